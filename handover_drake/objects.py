@@ -1,0 +1,297 @@
+"""Objects to hand over: one YAML file each, everything else derived from it.
+
+An object file names a mesh (any format trimesh reads), its mass, its colour
+(optionally bands of other colours, such as the grey parts of the sugar box
+that defeat the paper's colour filter, Sec. 3.2) and its symmetry group. From
+it come the simulation model (SDF with OBJ visuals, convex collision, inertia
+from the mesh at uniform density), the localizer's model and the grasp
+candidates.
+
+The frame of an object (O) is the frame of its mesh. The five objects of the
+paper (Sec. 4) live in models/objects/<name>/<name>.yaml, written by
+scripts/generate_objects.py; users pass the path of their own file wherever
+an object name is accepted.
+"""
+
+import dataclasses
+import functools
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from pydrake.common.yaml import yaml_load_typed
+
+from handover_drake.cache import cache_dir
+from handover_drake.errors import UserInputError
+
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+OBJECTS_DIR = MODELS_DIR / "objects"
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+@dataclasses.dataclass
+class ColorBand:
+    """Faces whose centroid lies in [lower, upper] along `axis` get `rgba`."""
+
+    axis: str = "z"
+    lower: float = 0.0
+    upper: float = 0.0
+    rgba: list[float] = dataclasses.field(default_factory=lambda: [0.5, 0.5, 0.5, 1.0])
+
+
+@dataclasses.dataclass
+class Symmetry:
+    """The object's rotational symmetry about its own frame.
+
+    `order` rotations by 2 pi k / order about `axis`; with `flip`, each also
+    composed with a half turn about the next axis (x -> y, y -> z, z -> x),
+    which gives the dihedral groups (a box is order 2 with flip: the 4
+    rotations of Sec. 4, "invariant with respect to 180-degree rotations
+    along x, y or z"). `continuous` marks a solid of revolution about `axis`,
+    for which `order` is the sampling used wherever a finite group is needed.
+    """
+
+    axis: str = "z"
+    order: int = 1
+    flip: bool = False
+    continuous: bool = False
+
+
+@dataclasses.dataclass
+class ObjectSpec:
+    """The contents of an object YAML file."""
+
+    name: str = ""
+    mesh: str = ""
+    mass: float = 0.0
+    rgba: list[float] = dataclasses.field(default_factory=lambda: [0.8, 0.2, 0.2, 1.0])
+    color_bands: list[ColorBand] = dataclasses.field(default_factory=list)
+    symmetry: Symmetry = dataclasses.field(default_factory=Symmetry)
+    mesh_scale: float = 1.0
+    friction: float = 0.8
+
+
+@dataclasses.dataclass(frozen=True)
+class ObjectModel:
+    """A loaded object: its spec, where it came from, and its mesh in metres."""
+
+    spec: ObjectSpec
+    yaml_path: Path
+    mesh_path: Path
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @functools.cached_property
+    def mesh(self) -> trimesh.Trimesh:
+        """The mesh in the object frame, in metres."""
+        loaded = trimesh.load(self.mesh_path, force="mesh")
+        if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+            raise UserInputError(f"{self.mesh_path}: not a triangle mesh; give an obj/ply/stl/off")
+        loaded.apply_scale(self.spec.mesh_scale)
+        return loaded
+
+    @property
+    def dimensions(self) -> np.ndarray:
+        """Axis-aligned extents in the object frame (m)."""
+        return self.mesh.extents.copy()
+
+    @property
+    def diameter(self) -> float:
+        """Largest distance between two vertices of the convex hull (m)."""
+        hull = self.mesh.convex_hull.vertices
+        return float(np.max(np.linalg.norm(hull[:, None] - hull[None], axis=-1)))
+
+    def _solid(self) -> trimesh.Trimesh:
+        return self.mesh if self.mesh.is_watertight else self.mesh.convex_hull
+
+    @property
+    def center_of_mass(self) -> np.ndarray:
+        """p_OBcm_O at uniform density (convex hull if the mesh is not closed)."""
+        return np.asarray(self._solid().center_mass, dtype=float)
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """Rotational inertia about the centre of mass, object axes (kg m^2)."""
+        solid = self._solid()
+        return np.asarray(solid.moment_inertia, dtype=float) * self.spec.mass / solid.volume
+
+    def symmetry_rotations(self) -> np.ndarray:
+        """The finite symmetry group as an array (K, 3, 3) of R_OO', identity first."""
+        return symmetry_rotations(self.spec.symmetry)
+
+
+def _axis_rotation(axis: int, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    i, j = (axis + 1) % 3, (axis + 2) % 3
+    rotation = np.eye(3)
+    rotation[i, i], rotation[i, j], rotation[j, i], rotation[j, j] = c, -s, s, c
+    return rotation
+
+
+def symmetry_rotations(symmetry: Symmetry) -> np.ndarray:
+    """The rotations of a :class:`Symmetry`, (K, 3, 3), identity first."""
+    axis = AXES[symmetry.axis]
+    cyclic = [_axis_rotation(axis, 2 * np.pi * k / symmetry.order) for k in range(symmetry.order)]
+    if symmetry.flip:
+        half_turn = _axis_rotation((axis + 1) % 3, np.pi)
+        cyclic += [r @ half_turn for r in cyclic]
+    return np.round(np.array(cyclic), 12)
+
+
+def _validate(spec: ObjectSpec, source: Path) -> None:
+    def bad(what: str) -> UserInputError:
+        return UserInputError(f"{source}: {what}")
+
+    if not spec.name:
+        raise bad("'name' is missing; add name: <identifier>")
+    if not spec.mesh:
+        raise bad("'mesh' is missing; add mesh: <file readable by trimesh>")
+    if not spec.mass > 0:
+        raise bad(f"'mass' must be positive (kg), got {spec.mass}")
+    for rgba in [spec.rgba] + [band.rgba for band in spec.color_bands]:
+        if len(rgba) != 4 or not all(0.0 <= c <= 1.0 for c in rgba):
+            raise bad(f"colour {rgba} must be four values r, g, b, a in [0, 1]")
+    for band in spec.color_bands:
+        if band.axis not in AXES or not band.lower < band.upper:
+            raise bad(f"colour band {band} needs axis x|y|z and lower < upper")
+    if spec.symmetry.axis not in AXES or spec.symmetry.order < 1:
+        raise bad("symmetry needs axis x|y|z and order >= 1")
+    if not spec.friction > 0 or not spec.mesh_scale > 0:
+        raise bad("'friction' and 'mesh_scale' must be positive")
+
+
+def registered_objects() -> list[str]:
+    """Names of the objects shipped under models/objects."""
+    return sorted(p.parent.name for p in OBJECTS_DIR.glob("*/*.yaml") if p.stem == p.parent.name)
+
+
+def load_object(name_or_path: str | Path) -> ObjectModel:
+    """Load a registered object by name, or an object YAML file by path."""
+    candidate = Path(name_or_path)
+    if candidate.suffix in (".yaml", ".yml"):
+        yaml_path = candidate.resolve()
+        if not yaml_path.is_file():
+            raise UserInputError(f"object file {candidate} does not exist")
+    else:
+        yaml_path = OBJECTS_DIR / str(name_or_path) / f"{name_or_path}.yaml"
+        if not yaml_path.is_file():
+            names = ", ".join(registered_objects())
+            raise UserInputError(
+                f"unknown object '{name_or_path}'; choose one of {names} or give an object .yaml"
+            )
+    try:
+        spec = yaml_load_typed(schema=ObjectSpec, filename=str(yaml_path))
+    except (RuntimeError, ValueError, TypeError, AssertionError) as error:
+        message = str(error).splitlines()[0]
+        raise UserInputError(f"{yaml_path}: {message}") from None
+    _validate(spec, yaml_path)
+    mesh_path = (yaml_path.parent / spec.mesh).resolve()
+    if not mesh_path.is_file():
+        raise UserInputError(f"{yaml_path}: mesh file {mesh_path} does not exist")
+    return ObjectModel(spec=spec, yaml_path=yaml_path, mesh_path=mesh_path)
+
+
+def color_parts(model: ObjectModel) -> list[tuple[trimesh.Trimesh, list[float]]]:
+    """Split the mesh into (part, rgba) by the colour bands; later bands win."""
+    from trimesh.intersections import slice_mesh_plane
+
+    pieces = [(model.mesh, list(model.spec.rgba))]
+    for band in model.spec.color_bands:
+        normal = np.zeros(3)
+        normal[AXES[band.axis]] = 1.0
+        split = []
+        for piece, rgba in pieces:
+            below = slice_mesh_plane(piece, normal, normal * band.lower, cap=False)
+            above = slice_mesh_plane(piece, -normal, normal * band.upper, cap=False)
+            inside = slice_mesh_plane(
+                slice_mesh_plane(piece, -normal, normal * band.lower, cap=False),
+                normal,
+                normal * band.upper,
+                cap=False,
+            )
+            for part, colour in ((below, rgba), (above, rgba), (inside, list(band.rgba))):
+                if part is not None and len(part.faces) > 0:
+                    split.append((part, colour))
+        pieces = split
+    return pieces
+
+
+def _fingerprint(model: ObjectModel) -> str:
+    digest = hashlib.sha256(model.yaml_path.read_bytes())
+    digest.update(model.mesh_path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def write_sdf(model: ObjectModel, out_dir: Path) -> Path:
+    """Write the object's SDF with one OBJ visual per colour part.
+
+    Collision is the convex hull of the mesh (Drake's `drake:declare_convex`),
+    inertia is the mesh's at uniform density. Returns the SDF path.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = model.name
+    visuals = []
+    for index, (part, rgba) in enumerate(color_parts(model)):
+        filename = f"{name}_visual_{index}.obj"
+        part.export(out_dir / filename, include_normals=True)
+        colour = " ".join(f"{c:.4g}" for c in rgba)
+        visuals.append(
+            f'      <visual name="visual_{index}">\n'
+            f"        <geometry><mesh><uri>{filename}</uri></mesh></geometry>\n"
+            f"        <material><diffuse>{colour}</diffuse></material>\n"
+            "      </visual>"
+        )
+    collision_file = f"{name}_collision.obj"
+    model.mesh.convex_hull.export(out_dir / collision_file, include_normals=True)
+    com = " ".join(f"{c:.9g}" for c in model.center_of_mass)
+    inertia = model.inertia
+    mu = model.spec.friction
+    sdf = f"""<?xml version="1.0"?>
+<!-- Generated from {model.yaml_path.name} by handover_drake.objects.write_sdf. -->
+<!-- fingerprint: {_fingerprint(model)} -->
+<sdf version="1.9" xmlns:drake="http://drake.mit.edu">
+  <model name="{name}">
+    <link name="{name}">
+      <inertial>
+        <pose>{com} 0 0 0</pose>
+        <mass>{model.spec.mass:.9g}</mass>
+        <inertia>
+          <ixx>{inertia[0, 0]:.9g}</ixx><ixy>{inertia[0, 1]:.9g}</ixy><ixz>{inertia[0, 2]:.9g}</ixz>
+          <iyy>{inertia[1, 1]:.9g}</iyy><iyz>{inertia[1, 2]:.9g}</iyz><izz>{inertia[2, 2]:.9g}</izz>
+        </inertia>
+      </inertial>
+{chr(10).join(visuals)}
+      <collision name="collision">
+        <geometry><mesh><uri>{collision_file}</uri><drake:declare_convex/></mesh></geometry>
+        <surface><friction><ode><mu>{mu}</mu><mu2>{mu}</mu2></ode></friction></surface>
+        <drake:proximity_properties>
+          <drake:mu_dynamic>{mu}</drake:mu_dynamic>
+          <drake:mu_static>{mu}</drake:mu_static>
+        </drake:proximity_properties>
+      </collision>
+    </link>
+  </model>
+</sdf>
+"""
+    sdf_path = out_dir / f"{name}.sdf"
+    sdf_path.write_text(sdf)
+    return sdf_path
+
+
+def object_sdf(model: ObjectModel) -> Path:
+    """The SDF of an object.
+
+    The one committed beside the YAML file when it was generated from the
+    same YAML and mesh (its fingerprint comment matches); otherwise one
+    generated once into the cache, keyed on that fingerprint.
+    """
+    fingerprint = f"<!-- fingerprint: {_fingerprint(model)} -->"
+    committed = model.yaml_path.parent / f"{model.name}.sdf"
+    if committed.is_file() and fingerprint in committed.read_text():
+        return committed
+    out_dir = cache_dir("objects", f"{model.name}-{_fingerprint(model)}")
+    sdf_path = out_dir / f"{model.name}.sdf"
+    return sdf_path if sdf_path.is_file() else write_sdf(model, out_dir)
