@@ -266,7 +266,6 @@ def write_sdf(model: ObjectModel, out_dir: Path) -> Path:
 {chr(10).join(visuals)}
       <collision name="collision">
         <geometry><mesh><uri>{collision_file}</uri><drake:declare_convex/></mesh></geometry>
-        <surface><friction><ode><mu>{mu}</mu><mu2>{mu}</mu2></ode></friction></surface>
         <drake:proximity_properties>
           <drake:mu_dynamic>{mu}</drake:mu_dynamic>
           <drake:mu_static>{mu}</drake:mu_static>
