@@ -1,0 +1,290 @@
+"""Pure numpy cores of the grasp stabilizer (Vezzani et al. 2017, Sec. 3.1, Fig. 2).
+
+Fingers are ordered (thumb, index, middle) everywhere. Units are SI: forces in
+N, proximal efforts in N m, angles in rad, times in s. A positive proximal
+effort closes its finger (presses the fingertip into the object).
+
+Each controller is a class holding only its configuration; its state is an
+explicit immutable value passed in and returned by ``update`` so that a
+LeafSystem can keep it in its Context.
+
+Default gains are chosen for the simulated hand of the station (effort limit
+2 N m, proximal link about 26 mm, joint damping about 0.01 N m s/rad and
+reflected inertia about 5e-5 kg m^2, so a free finger settles to the speed
+effort / damping within I / b = 5 ms, well inside one 20 ms control period).
+The real iCub's gains (Kp 4.8, Ki 10.6) map tactile units to PWM and do not
+transfer.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+FINGERS = ("thumb", "index", "middle")
+
+
+def grip_strength(forces: np.ndarray) -> float:
+    """Eq. (1): g = 2/3 f_thumb + 1/3 (f_index + f_middle)."""
+    f = np.asarray(forces, dtype=float)
+    return float(2.0 / 3.0 * f[0] + 1.0 / 3.0 * (f[1] + f[2]))
+
+
+def force_setpoints(g: float, u: float) -> np.ndarray:
+    """Force set-points (thumb, index, middle) for grip strength `g` and object-position action `u`.
+
+    thumb = g - u/3 and index = middle = (g + 2u/3)/2, which satisfies Eq. (1)
+    for every u: 2/3 (g - u/3) + 1/3 (g + 2u/3) = g. A positive u makes index
+    and middle push harder than the thumb, moving the object towards the thumb.
+    """
+    finger = 0.5 * (g + 2.0 * u / 3.0)
+    return np.array([g - u / 3.0, finger, finger])
+
+
+def triangle_edges(contacts: np.ndarray) -> np.ndarray:
+    """The set L of Fig. 2: edge lengths |thumb-index|, |index-middle|, |middle-thumb|.
+
+    `contacts` is 3x3, one contact point per row in finger order.
+    """
+    p = np.asarray(contacts, dtype=float).reshape(3, 3)
+    return np.linalg.norm(p - np.roll(p, -1, axis=0), axis=1)
+
+
+def object_position_alpha(
+    p_thumb: np.ndarray,
+    p_index: np.ndarray,
+    p_middle: np.ndarray,
+    p_A: np.ndarray,
+    p_B: np.ndarray,
+) -> float:
+    """Object position alpha_o of Fig. 3, in [0, pi].
+
+    C_o is the centroid of the contact triangle, A and B the bases of thumb
+    and middle finger, O the midpoint of A and B; alpha_o is the angle between
+    O->C_o and O->B. All points in one frame. It grows as the object moves
+    towards the thumb.
+    """
+    c = (np.asarray(p_thumb) + np.asarray(p_index) + np.asarray(p_middle)) / 3.0
+    o = 0.5 * (np.asarray(p_A, dtype=float) + np.asarray(p_B, dtype=float))
+    oc, ob = c - o, np.asarray(p_B, dtype=float) - o
+    return float(math.atan2(np.linalg.norm(np.cross(oc, ob)), float(np.dot(oc, ob))))
+
+
+@dataclasses.dataclass
+class ApproachConfig:
+    """Closing the fingers until contact (Sec. 3.1, last paragraph).
+
+    speed: closing speed of every proximal joint [rad/s] (20 deg/s as the
+      original).
+    force_threshold: a finger stops when its fingertip force exceeds this [N]
+      (the original's 40 tactile units are a light touch; 0.3 N is below the
+      0.5 N that held the lightest object).
+    close_limit: the proximal targets never go past this angle [rad] (the
+      prototype's joint limit 1.6 rad).
+    position_gain: stiffness of the position loop that tracks the targets
+      [N m/rad]; with damping b = 0.01 N m s/rad its time constant b / Kp is
+      0.2 s, ten periods of 20 ms.
+    damping_compensation: velocity feed-forward [N m s/rad], the joint damping,
+      so that a free finger moves at the target speed without lag.
+    """
+
+    speed: float = math.radians(20.0)
+    force_threshold: float = 0.3
+    close_limit: float = 1.6
+    position_gain: float = 0.05
+    damping_compensation: float = 0.01
+
+
+@dataclasses.dataclass(frozen=True)
+class ApproachState:
+    """Proximal position targets [rad] and which fingers have stopped."""
+
+    targets: np.ndarray
+    stopped: np.ndarray
+
+
+def position_effort(
+    q: np.ndarray,
+    q_target: np.ndarray,
+    v_target: np.ndarray,
+    config: ApproachConfig,
+    effort_limit: float,
+) -> np.ndarray:
+    """Proximal efforts [N m] of the position loop: Kp (q_target - q) + b v_target, saturated."""
+    tau = config.position_gain * (q_target - q) + config.damping_compensation * v_target
+    return np.clip(tau, -effort_limit, effort_limit)
+
+
+class Approach:
+    """Closes the three proximal joints at constant speed; each stops on contact."""
+
+    def __init__(self, config: ApproachConfig, effort_limit: float):
+        self.config = config
+        self.effort_limit = effort_limit
+
+    def start(self, q: np.ndarray) -> ApproachState:
+        """Targets start at the current proximal angles `q`; no finger has stopped."""
+        return ApproachState(np.array(q, dtype=float), np.zeros(3, dtype=bool))
+
+    def update(
+        self, state: ApproachState, q: np.ndarray, forces: np.ndarray, dt: float
+    ) -> tuple[ApproachState, np.ndarray]:
+        """One period `dt`: stop the fingers whose force exceeds the threshold, advance the rest.
+
+        A stopped finger keeps its last target, as a position-controlled hand
+        does when its reference stops moving. Returns the new state and the
+        proximal efforts.
+        """
+        c = self.config
+        stopped = state.stopped | (np.asarray(forces) > c.force_threshold)
+        moving = ~stopped & (state.targets < c.close_limit)
+        targets = np.where(moving, np.minimum(state.targets + c.speed * dt, c.close_limit),
+                           state.targets)
+        v_target = np.where(moving, c.speed, 0.0)
+        tau = position_effort(np.asarray(q), targets, v_target, c, self.effort_limit)
+        return ApproachState(targets, stopped), tau
+
+    def hold(self, state: ApproachState, q: np.ndarray) -> np.ndarray:
+        """Efforts that keep the stopped targets (the paper's baseline without stabilization)."""
+        return position_effort(np.asarray(q), state.targets, np.zeros(3), self.config,
+                               self.effort_limit)
+
+    @staticmethod
+    def done(state: ApproachState) -> bool:
+        """True once every fingertip has exceeded the threshold."""
+        return bool(np.all(state.stopped))
+
+
+@dataclasses.dataclass
+class ForcePIConfig:
+    """Low-level force loop, one per finger (Sec. 3.1, Fig. 2).
+
+    effort = lever_arm f_ref + Kp e + Ki integral(e) + centring_stiffness (q_grasp - q),
+    e = f_ref - f, saturated at the effort limit.
+
+    lever_arm: feed-forward from force to effort [m], the proximal link (26 mm).
+    proportional_gain: [N m / N]; Kp / lever_arm = 0.25 is the static loop
+      gain of a blocked finger, so a 20 ms sampled loop cannot ring.
+    integral_gain: [N m / (N s)]; lever_arm / Ki = 0.15 s is the time constant
+      with which the integral removes a force error (7.5 periods).
+    centring_stiffness: weak spring about the proximal angle at the start of
+      stabilization [N m/rad]; without it independent force loops on opposing
+      fingers let the object drift along the grasp axis (facts, 2 N m/rad).
+    """
+
+    lever_arm: float = 0.026
+    proportional_gain: float = 0.0065
+    integral_gain: float = 0.17
+    centring_stiffness: float = 2.0
+
+
+@dataclasses.dataclass(frozen=True)
+class ForcePIState:
+    """Integral of the force error of each finger [N s]."""
+
+    integral: np.ndarray
+
+
+class ForcePI:
+    """Per-finger PI force controller on the proximal joints with anti-windup."""
+
+    def __init__(self, config: ForcePIConfig, effort_limit: float):
+        self.config = config
+        self.effort_limit = effort_limit
+
+    @staticmethod
+    def start() -> ForcePIState:
+        return ForcePIState(np.zeros(3))
+
+    def update(
+        self,
+        state: ForcePIState,
+        f_ref: np.ndarray,
+        forces: np.ndarray,
+        q: np.ndarray,
+        q_grasp: np.ndarray,
+        dt: float,
+    ) -> tuple[ForcePIState, np.ndarray]:
+        """One period: proximal efforts [N m] for set-points `f_ref` and measured `forces` [N].
+
+        Anti-windup by conditional integration: a finger whose command is
+        saturated does not integrate an error that pushes it further out.
+        """
+        c = self.config
+        f_ref = np.asarray(f_ref, dtype=float)
+        error = f_ref - np.asarray(forces, dtype=float)
+        candidate = state.integral + error * dt
+        raw = (
+            c.lever_arm * f_ref
+            + c.proportional_gain * error
+            + c.integral_gain * candidate
+            + c.centring_stiffness * (np.asarray(q_grasp) - np.asarray(q))
+        )
+        tau = np.clip(raw, -self.effort_limit, self.effort_limit)
+        winding = (raw != tau) & (np.sign(error) == np.sign(raw - tau))
+        return ForcePIState(np.where(winding, state.integral, candidate)), tau
+
+
+@dataclasses.dataclass
+class ObjectPositionPIDConfig:
+    """High-level controller: PID on alpha_o moving the force set-points (Sec. 3.1, Fig. 2-3).
+
+    u = Kp e + Ki integral(e) - Kd d(alpha)/dt, e = alpha_target - alpha
+    (derivative on the measurement, so target changes do not kick), then
+    f_ref = force_setpoints(g, u).
+
+    grip_strength: target g of Eq. (1) [N] (the prototype held the box with
+      6-8 N, the can with 3-4 N, the cup with 0.5-1 N).
+    min_force: u is saturated so that no set-point falls below this [N], which
+      keeps every fingertip in contact.
+    proportional_gain: [N/rad]; with the object about 4 cm from O, 0.05 rad is
+      2 mm of slip and asks 0.5 N of imbalance, a fraction of g.
+    integral_gain: [N/(rad s)], removes the offset of gravity along the grasp
+      axis within a few seconds.
+    derivative_gain: [N s/rad], damps the object's motion along the axis.
+    """
+
+    grip_strength: float = 3.0
+    min_force: float = 0.2
+    proportional_gain: float = 10.0
+    integral_gain: float = 5.0
+    derivative_gain: float = 0.2
+
+
+@dataclasses.dataclass(frozen=True)
+class ObjectPositionState:
+    """Integral of the alpha_o error [rad s] and the previous alpha_o [rad] (nan at start)."""
+
+    integral: float
+    previous_alpha: float
+
+
+class ObjectPositionPID:
+    """PID on alpha_o whose action u is distributed over the set-points keeping Eq. (1)."""
+
+    def __init__(self, config: ObjectPositionPIDConfig):
+        self.config = config
+
+    @staticmethod
+    def start() -> ObjectPositionState:
+        return ObjectPositionState(0.0, math.nan)
+
+    def action_limits(self) -> tuple[float, float]:
+        """Range of u that keeps every set-point of force_setpoints(g, u) >= min_force."""
+        g, f_min = self.config.grip_strength, self.config.min_force
+        return 3.0 * f_min - 1.5 * g, 3.0 * (g - f_min)
+
+    def update(
+        self, state: ObjectPositionState, alpha_target: float, alpha: float, dt: float
+    ) -> tuple[ObjectPositionState, np.ndarray, float]:
+        """One period: returns the new state, the force set-points [N] and the action u [N]."""
+        c = self.config
+        error = alpha_target - alpha
+        rate = 0.0 if math.isnan(state.previous_alpha) else (alpha - state.previous_alpha) / dt
+        candidate = state.integral + error * dt
+        raw = c.proportional_gain * error + c.integral_gain * candidate - c.derivative_gain * rate
+        low, high = self.action_limits()
+        u = min(high, max(low, raw))
+        winding = u != raw and (error > 0) == (raw > u)
+        integral = state.integral if winding else candidate
+        return ObjectPositionState(integral, alpha), force_setpoints(c.grip_strength, u), u

@@ -1,0 +1,176 @@
+"""The grasp stabilizer's state machine as a pure core (paper Sec. 3.1, Fig. 2).
+
+open -> approach (close at constant speed until every fingertip touches) ->
+stabilize (force PI per finger under the alpha_o PID, targets from the GMM),
+or -> hold (the paper's baseline: only closing until contact) when
+stabilization is off; a release command returns to open from any mode.
+"""
+
+import dataclasses
+import enum
+import math
+
+import numpy as np
+
+from handover_drake.grasp.controllers import (
+    Approach,
+    ApproachConfig,
+    ApproachState,
+    ForcePI,
+    ForcePIConfig,
+    ForcePIState,
+    ObjectPositionPID,
+    ObjectPositionPIDConfig,
+    ObjectPositionState,
+    force_setpoints,
+    object_position_alpha,
+    position_effort,
+    triangle_edges,
+)
+from handover_drake.grasp.gmm import GraspGMM
+
+
+class GraspMode(enum.IntEnum):
+    OPEN = 0
+    APPROACH = 1
+    STABILIZE = 2
+    HOLD = 3
+
+
+class GraspCommand(enum.IntEnum):
+    """Values of the stabilizer's "command" input (>= 0.5 means grasp)."""
+
+    RELEASE = 0
+    GRASP = 1
+
+
+@dataclasses.dataclass
+class GraspStabilizerConfig:
+    """Everything the stabilizer of one hand needs (SI units).
+
+    period: control period [s] (20 ms as the original's loop).
+    stabilization: False gives the paper's baseline: close until contact, then
+      hold the proximal targets.
+    effort_limit: saturation of the proximal efforts [N m].
+    open_proximal: proximal angles of the open hand [rad] (thumb, index, middle).
+    open_non_proximal: non-proximal joint targets [rad] outside stabilization;
+      its length is the number of non-proximal joints.
+    thumb_base, middle_base: the points A and B of Fig. 3 [m], in the frame of
+      the contact points (the hand frame when the TactileSensor has one).
+    """
+
+    period: float = 0.02
+    stabilization: bool = True
+    effort_limit: float = 2.0
+    open_proximal: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    open_non_proximal: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    thumb_base: list[float] = dataclasses.field(default_factory=lambda: [0.0, -0.02, 0.0])
+    middle_base: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.02, 0.0])
+    approach: ApproachConfig = dataclasses.field(default_factory=ApproachConfig)
+    force: ForcePIConfig = dataclasses.field(default_factory=ForcePIConfig)
+    object_position: ObjectPositionPIDConfig = dataclasses.field(
+        default_factory=ObjectPositionPIDConfig)
+
+
+@dataclasses.dataclass(frozen=True)
+class StabilizerState:
+    """Mode, the controllers' states and the last outputs.
+
+    q_grasp: proximal angles at the start of stabilization [rad];
+    alpha, alpha_target: last measured and target alpha_o [rad] (nan before);
+    f_ref: force set-points [N]; effort: proximal efforts [N m];
+    non_proximal: non-proximal joint targets [rad].
+    """
+
+    mode: GraspMode
+    approach: ApproachState
+    force: ForcePIState
+    position: ObjectPositionState
+    q_grasp: np.ndarray
+    alpha: float
+    alpha_target: float
+    f_ref: np.ndarray
+    effort: np.ndarray
+    non_proximal: np.ndarray
+
+
+class GraspStateMachine:
+    """Steps a StabilizerState once per period from the command and the tactile reading."""
+
+    def __init__(self, config: GraspStabilizerConfig, gmm: GraspGMM | None = None):
+        n = len(config.open_non_proximal)
+        if gmm is not None and gmm.n_outputs != 1 + n:
+            raise ValueError(f"gmm: predicts {gmm.n_outputs - 1} non-proximal joints; the "
+                             f"config has {n} (open_non_proximal); refit or fix the config")
+        self.config = config
+        self.gmm = gmm
+        self.approach = Approach(config.approach, config.effort_limit)
+        self.force = ForcePI(config.force, config.effort_limit)
+        self.position = ObjectPositionPID(config.object_position)
+        self.open_non_proximal = np.asarray(config.open_non_proximal, dtype=float)
+
+    def initial_state(self) -> StabilizerState:
+        return StabilizerState(
+            mode=GraspMode.OPEN,
+            approach=self.approach.start(np.asarray(self.config.open_proximal, dtype=float)),
+            force=self.force.start(),
+            position=self.position.start(),
+            q_grasp=np.zeros(3),
+            alpha=math.nan,
+            alpha_target=math.nan,
+            f_ref=np.zeros(3),
+            effort=np.zeros(3),
+            non_proximal=self.open_non_proximal.copy(),
+        )
+
+    def step(
+        self,
+        s: StabilizerState,
+        grasp: bool,
+        q: np.ndarray,
+        forces: np.ndarray,
+        points: np.ndarray,
+        in_contact: np.ndarray,
+    ) -> StabilizerState:
+        """One period from proximal angles `q`, fingertip force magnitudes, contact points (3x3)
+        and contact flags."""
+        c, dt = self.config, self.config.period
+        q = np.asarray(q, dtype=float)
+        if not grasp:
+            tau = position_effort(q, np.asarray(c.open_proximal, dtype=float), np.zeros(3),
+                                  c.approach, c.effort_limit)
+            return dataclasses.replace(s, mode=GraspMode.OPEN, effort=tau, f_ref=np.zeros(3),
+                                       non_proximal=self.open_non_proximal.copy())
+        if s.mode == GraspMode.OPEN:
+            s = dataclasses.replace(s, mode=GraspMode.APPROACH, approach=self.approach.start(q))
+        if s.mode == GraspMode.APPROACH:
+            approach, tau = self.approach.update(s.approach, q, forces, dt)
+            s = dataclasses.replace(s, approach=approach, effort=tau)
+            if not Approach.done(approach):
+                return s
+            if not c.stabilization:
+                s = dataclasses.replace(s, mode=GraspMode.HOLD)
+            else:
+                s = dataclasses.replace(
+                    s, mode=GraspMode.STABILIZE, force=self.force.start(),
+                    position=self.position.start(), q_grasp=q.copy(), alpha_target=math.nan,
+                    f_ref=force_setpoints(c.object_position.grip_strength, 0.0))
+        if s.mode == GraspMode.HOLD:
+            return dataclasses.replace(s, effort=self.approach.hold(s.approach, q))
+        return self._stabilize(s, q, forces, np.asarray(points).reshape(3, 3), in_contact)
+
+    def _stabilize(self, s, q, forces, points, in_contact) -> StabilizerState:
+        """High level (only while all three fingertips touch) then low level."""
+        c, dt = self.config, self.config.period
+        if np.all(in_contact):
+            alpha = object_position_alpha(*points, c.thumb_base, c.middle_base)
+            alpha_target, non_proximal = s.alpha_target, s.non_proximal
+            if self.gmm is not None:
+                alpha_target, non_proximal = self.gmm.predict(triangle_edges(points))
+            elif math.isnan(alpha_target):
+                alpha_target = alpha
+            position, f_ref, _ = self.position.update(s.position, alpha_target, alpha, dt)
+            s = dataclasses.replace(s, alpha=alpha, alpha_target=alpha_target, position=position,
+                                    f_ref=f_ref, non_proximal=np.asarray(non_proximal))
+        force, tau = self.force.update(s.force, s.f_ref, forces, q, s.q_grasp, dt)
+        return dataclasses.replace(s, force=force, effort=tau)

@@ -1,0 +1,177 @@
+"""LeafSystems of the grasp stage (paper Sec. 3.1, Fig. 2): TactileSensor and GraspStabilizer.
+
+Both wrap the pure cores of this package; the stabilizer keeps its whole
+state (mode and controllers) as one immutable value in abstract state, so
+contexts stay independent.
+"""
+
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import ContactResults, MultibodyPlant
+from pydrake.multibody.tree import Body, BodyIndex
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from handover_drake.grasp.gmm import GraspGMM
+from handover_drake.grasp.stabilizer import GraspStabilizerConfig, GraspStateMachine
+from handover_drake.grasp.tactile import TactileConfig, TactileReading, sense
+
+
+def _body(plant: MultibodyPlant, body: BodyIndex | str) -> Body:
+    return plant.get_body(body) if isinstance(body, BodyIndex) else plant.GetBodyByName(body)
+
+
+class TactileSensor(LeafSystem):
+    """The three fingertip sensors of one hand, from the plant's contact results.
+
+    Input "contact_results" (AbstractValue ContactResults); input
+    "body_poses" (the plant's body poses output) only in "taxels" mode or
+    with a `reference_body`. Outputs, rows in finger order (thumb, index,
+    middle), in the frame of `reference_body` (world if None): "forces" (9,
+    the force of the object on each fingertip [N]), "force_magnitudes" (3),
+    "contact_points" (9, [m]; zeros when not in contact), "in_contact" (3, 1 or 0).
+
+    Point contact forces (contact_force() acts on body B) and hydroelastic
+    forces (F_Ac_W acts on the body of id_M, applied at the surface
+    centroid) are both read. Noise and dropout draws are seeded by
+    (config.seed, sample index), so readings are reproducible.
+    """
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        fingertips: Sequence[BodyIndex | str],
+        config: TactileConfig | None = None,
+        reference_body: BodyIndex | str | None = None,
+    ):
+        super().__init__()
+        if len(fingertips) != 3:
+            raise ValueError(f"fingertips: need 3 bodies (thumb, index, middle); got {fingertips}")
+        self._config = config or TactileConfig()
+        self._tips = [_body(plant, b).index() for b in fingertips]
+        self._geometries = [set(plant.GetCollisionGeometriesForBody(plant.get_body(b)))
+                            for b in self._tips]
+        self._reference = None if reference_body is None else _body(plant, reference_body).index()
+        self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
+        self._poses = None
+        if self._config.mode == "taxels" or self._reference is not None:
+            self._poses = plant.get_body_poses_output_port().Allocate()
+            self.DeclareAbstractInputPort("body_poses", self._poses)
+        for name, field in (("forces", "forces"), ("force_magnitudes", "magnitudes"),
+                            ("contact_points", "points"), ("in_contact", "in_contact")):
+            size = 9 if name in ("forces", "contact_points") else 3
+            self.DeclareVectorOutputPort(name, size, self._output(field))
+
+    def _output(self, field: str):
+        def calc(context, output: BasicVector):
+            value = getattr(self.reading(context), field)
+            output.SetFromVector(np.asarray(value, dtype=float).reshape(-1))
+        return calc
+
+    def _true_contacts(self, results: ContactResults) -> tuple[np.ndarray, np.ndarray]:
+        """Summed force on each fingertip and the force-weighted mean contact point (frame W)."""
+        forces, moments = np.zeros((3, 3)), np.zeros((3, 3))
+        weights = np.zeros(3)
+        pairs = []
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            f = info.contact_force()
+            for tip, body in enumerate(self._tips):
+                if info.bodyB_index() == body:
+                    pairs.append((tip, f, info.contact_point()))
+                elif info.bodyA_index() == body:
+                    pairs.append((tip, -f, info.contact_point()))
+        for i in range(results.num_hydroelastic_contacts()):
+            info = results.hydroelastic_contact_info(i)
+            surface = info.contact_surface()
+            f = info.F_Ac_W().translational()
+            for tip, geometries in enumerate(self._geometries):
+                if surface.id_M() in geometries:
+                    pairs.append((tip, f, surface.centroid()))
+                elif surface.id_N() in geometries:
+                    pairs.append((tip, -f, surface.centroid()))
+        for tip, f, p in pairs:
+            w = np.linalg.norm(f)
+            forces[tip] += f
+            moments[tip] += w * np.asarray(p)
+            weights[tip] += w
+        points = np.divide(moments, weights[:, None], out=np.zeros((3, 3)),
+                           where=weights[:, None] > 0.0)
+        return forces, points
+
+    def reading(self, context) -> TactileReading:
+        """The sensor reading in the output frame."""
+        results = self.get_input_port(0).Eval(context)
+        forces, points = self._true_contacts(results)
+        poses = None if self._poses is None else self.GetInputPort("body_poses").Eval(context)
+        X_WF = None
+        if poses is not None:
+            X_WF = [(poses[b].rotation().matrix(), poses[b].translation()) for b in self._tips]
+        rng = None
+        if self._config.noisy:
+            sample = int(round(context.get_time() / self._config.sample_period))
+            rng = np.random.default_rng([self._config.seed, sample])
+        r = sense(forces, points, self._config, rng, X_WF)
+        if self._reference is None:
+            return r
+        X_WR = poses[self._reference]
+        R_RW = X_WR.rotation().matrix().T
+        points_R = (r.points - X_WR.translation()) @ R_RW.T
+        points_R[~r.in_contact] = 0.0
+        return TactileReading(r.forces @ R_RW.T, r.magnitudes, points_R, r.in_contact)
+
+
+class GraspStabilizer(LeafSystem):
+    """The grasp stabilizer of one hand (Fig. 2), stepped every config.period.
+
+    Inputs: "command" (1: GraspCommand, >= 0.5 grasp), "force_magnitudes" (3)
+    [N], "contact_points" (9) [m] and "in_contact" (3) from the
+    TactileSensor, "proximal_positions" (3) [rad].
+    Outputs: "finger_effort" (3) proximal efforts [N m]; "distal_targets"
+    (len(config.open_non_proximal)) non-proximal joint targets [rad] for a
+    position controller; "mode" (1, GraspMode); "force_setpoints" (3) [N];
+    "object_position" (2: alpha_o and its target [rad], nan before stabilization).
+    Outputs are the last update's values (zero-order hold).
+    """
+
+    def __init__(self, config: GraspStabilizerConfig | None = None, gmm: GraspGMM | None = None):
+        super().__init__()
+        self._machine = GraspStateMachine(config or GraspStabilizerConfig(), gmm)
+        c = self._machine.config
+        self._state = self.DeclareAbstractState(
+            AbstractValue.Make(self._machine.initial_state()))
+        self._command = self.DeclareVectorInputPort("command", 1)
+        self._forces = self.DeclareVectorInputPort("force_magnitudes", 3)
+        self._points = self.DeclareVectorInputPort("contact_points", 9)
+        self._contact = self.DeclareVectorInputPort("in_contact", 3)
+        self._q = self.DeclareVectorInputPort("proximal_positions", 3)
+        outputs = {
+            "finger_effort": (3, lambda s: s.effort),
+            "distal_targets": (len(c.open_non_proximal), lambda s: s.non_proximal),
+            "mode": (1, lambda s: [float(s.mode)]),
+            "force_setpoints": (3, lambda s: s.f_ref),
+            "object_position": (2, lambda s: [s.alpha, s.alpha_target]),
+        }
+        for name, (size, read) in outputs.items():
+            self.DeclareVectorOutputPort(name, size, self._output(read),
+                                         prerequisites_of_calc={self.all_state_ticket()})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(c.period, 0.0, self._update)
+
+    def _output(self, read):
+        def calc(context, output: BasicVector):
+            s = context.get_abstract_state(self._state).get_value()
+            output.SetFromVector(np.asarray(read(s), dtype=float))
+        return calc
+
+    def _update(self, context, state) -> None:
+        s = context.get_abstract_state(self._state).get_value()
+        new = self._machine.step(
+            s,
+            grasp=bool(self._command.Eval(context)[0] >= 0.5),
+            q=self._q.Eval(context),
+            forces=self._forces.Eval(context),
+            points=self._points.Eval(context),
+            in_contact=self._contact.Eval(context) > 0.5,
+        )
+        state.get_mutable_abstract_state(self._state).set_value(new)
