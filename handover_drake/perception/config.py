@@ -1,0 +1,158 @@
+"""Knobs of point cloud acquisition and filtering (paper Sec. 3.2).
+
+Plain dataclasses with defaults, loadable with
+``pydrake.common.yaml.yaml_load_typed``. Lengths in metres, colours on the
+0-255 RGB scale. Each ``validate()`` raises :class:`UserInputError` naming the
+bad field and the fix.
+"""
+
+import dataclasses
+
+from handover_drake.errors import UserInputError
+
+HANDS = ("left", "right")
+METHODS = ("color", "kinematic")
+
+
+def _positive(name: str, value: float) -> None:
+    if not value > 0:
+        raise UserInputError(f"{name} = {value}: must be > 0; give a positive number")
+
+
+def _non_negative(name: str, value: float) -> None:
+    if not value >= 0:
+        raise UserInputError(f"{name} = {value}: must be >= 0; give zero or a positive number")
+
+
+@dataclasses.dataclass
+class CoarseBox:
+    """An axis-aligned box [lower, upper] (bounds included) in the first hand's frame H1."""
+
+    lower: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    upper: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    def validate(self, name: str) -> None:
+        if len(self.lower) != 3 or len(self.upper) != 3:
+            raise UserInputError(f"{name}: lower and upper need 3 values each (x, y, z)")
+        if any(lo > up for lo, up in zip(self.lower, self.upper, strict=True)):
+            raise UserInputError(f"{name}: lower {self.lower} exceeds upper {self.upper}; swap")
+
+
+@dataclasses.dataclass
+class CoarseFilterConfig:
+    """The coarse filter's box per hand; defaults from the original implementation."""
+
+    right: CoarseBox = dataclasses.field(
+        default_factory=lambda: CoarseBox(lower=[-0.03, -0.28, 0.0], upper=[0.15, 0.08, 0.25])
+    )
+    left: CoarseBox = dataclasses.field(
+        default_factory=lambda: CoarseBox(lower=[-0.10, -0.25, -0.25], upper=[0.15, 0.15, 0.02])
+    )
+
+    def box(self, hand: str) -> CoarseBox:
+        """The box around `hand` ("left" or "right")."""
+        if hand not in HANDS:
+            raise UserInputError(f"first hand {hand!r}: unknown; use one of {HANDS}")
+        return getattr(self, hand)
+
+    def validate(self) -> None:
+        for hand in HANDS:
+            getattr(self, hand).validate(f"coarse.{hand}")
+
+
+@dataclasses.dataclass
+class SaturationFilterConfig:
+    """Eq. 2: keep a point when the mean saturation S over its L neighbours exceeds mu.
+
+    The neighbours of a point are the points at distance <= r, the point itself
+    included; a point with L < min_neighbours is rejected. r = 3.2 cm is the
+    radius the original really used (its r = 0.001 went to a search on squared
+    distances).
+    """
+
+    r: float = 0.032
+    min_neighbours: int = 20
+    mu: float = 25.0
+
+    def validate(self) -> None:
+        _positive("saturation.r", self.r)
+        _positive("saturation.min_neighbours", self.min_neighbours)
+        _non_negative("saturation.mu", self.mu)
+
+
+@dataclasses.dataclass
+class KinematicFilterConfig:
+    """The kinematic hand filter (the paper's future work, Sec. 5).
+
+    A point is removed when its signed distance to the hand's geometry is <=
+    margin. The injected kinematic error is a rigid error on the hand pose of
+    exactly `error_translation` metres and `error_rotation` radians (about the
+    origin of H1) in directions drawn once from `error_seed`; zero disables it.
+    """
+
+    margin: float = 0.005
+    error_translation: float = 0.0
+    error_rotation: float = 0.0
+    error_seed: int = 0
+
+    def validate(self) -> None:
+        _non_negative("kinematic.margin", self.margin)
+        _non_negative("kinematic.error_translation", self.error_translation)
+        _non_negative("kinematic.error_rotation", self.error_rotation)
+
+
+@dataclasses.dataclass
+class CloudFilterConfig:
+    """Coarse filter, then the hand filter chosen by `method` ("color" or "kinematic").
+
+    A filtered cloud with fewer than `min_points` points is a failure: the
+    localizer subsamples L = 100 measurements from it (the original looped
+    forever with fewer).
+    """
+
+    method: str = "color"
+    min_points: int = 100
+    coarse: CoarseFilterConfig = dataclasses.field(default_factory=CoarseFilterConfig)
+    saturation: SaturationFilterConfig = dataclasses.field(default_factory=SaturationFilterConfig)
+    kinematic: KinematicFilterConfig = dataclasses.field(default_factory=KinematicFilterConfig)
+
+    def validate(self) -> None:
+        if self.method not in METHODS:
+            raise UserInputError(f"cloud_filter.method {self.method!r}: unknown; use {METHODS}")
+        _positive("cloud_filter.min_points", self.min_points)
+        self.coarse.validate()
+        self.saturation.validate()
+        self.kinematic.validate()
+
+
+@dataclasses.dataclass
+class AcquisitionConfig:
+    """Nearest-blob extraction from the head camera's cloud.
+
+    Points outside [min_range, max_range] from the camera are dropped. Blobs are
+    the connected components of the graph linking voxel centroids (voxel edge
+    `voxel_size`) closer than `cluster_radius`; components with fewer than
+    `min_cluster_points` points are noise. The blob holding the valid point
+    nearest to the camera is the acquisition, refused below `min_blob_points`:
+    the original asked for 7000 px, which we scale by a quarter, assuming its
+    640x480 images against our 320x240 camera (tune once the station runs).
+    """
+
+    min_range: float = 0.05
+    max_range: float = 1.5
+    voxel_size: float = 0.004
+    cluster_radius: float = 0.01
+    min_cluster_points: int = 20
+    min_blob_points: int = 1750
+
+    def validate(self) -> None:
+        _non_negative("acquisition.min_range", self.min_range)
+        if not self.max_range > self.min_range:
+            raise UserInputError(
+                f"acquisition.max_range = {self.max_range}: must exceed min_range "
+                f"= {self.min_range}; raise it"
+            )
+        _positive("acquisition.voxel_size", self.voxel_size)
+        _positive("acquisition.cluster_radius", self.cluster_radius)
+        _positive("acquisition.min_cluster_points", self.min_cluster_points)
+        _positive("acquisition.min_blob_points", self.min_blob_points)

@@ -1,0 +1,40 @@
+"""The value passed between the perception systems: a coloured cloud or a failure."""
+
+import dataclasses
+
+import numpy as np
+
+
+def _no_points() -> np.ndarray:
+    return np.zeros((0, 3))
+
+
+def _no_colors() -> np.ndarray:
+    return np.zeros((0, 3), dtype=np.uint8)
+
+
+@dataclasses.dataclass
+class CloudResult:
+    """A coloured point cloud in frame `frame`, or a failure with its reason.
+
+    points (N, 3) float64 in metres, colors (N, 3) uint8 RGB, row for row.
+    `counts` records how many points survived each stage, in order (e.g.
+    {"valid": ..., "blob": ...} or {"input": ..., "coarse": ..., "hand": ...}).
+    A failed result keeps the points of the last stage reached, for display.
+    """
+
+    ok: bool = False
+    reason: str = "no cloud yet"
+    frame: str = ""
+    points: np.ndarray = dataclasses.field(default_factory=_no_points)
+    colors: np.ndarray = dataclasses.field(default_factory=_no_colors)
+    counts: dict[str, int] = dataclasses.field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def subset(self, mask: np.ndarray) -> "CloudResult":
+        """The same result with only the rows where `mask` holds."""
+        return dataclasses.replace(
+            self, points=self.points[mask], colors=self.colors[mask], counts=dict(self.counts)
+        )

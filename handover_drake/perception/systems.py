@@ -1,0 +1,96 @@
+"""The Drake systems of paper Sec. 3.2, thin wrappers of :func:`acquire` and
+:func:`filter_cloud`.
+
+Outputs are computed in calc functions that depend only on the input ports,
+so Drake caches them until an input changes.
+"""
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.perception import BaseField, Fields, PointCloud
+from pydrake.systems.framework import AbstractValue, LeafSystem
+
+from handover_drake.perception.acquisition import acquire
+from handover_drake.perception.cloud_filter import filter_cloud
+from handover_drake.perception.config import AcquisitionConfig, CloudFilterConfig
+from handover_drake.perception.hand_shapes import HandShapes
+from handover_drake.perception.results import CloudResult
+
+
+class PointCloudAcquisition(LeafSystem):
+    """The nearest blob of the head camera's cloud, in the first hand's frame H1.
+
+    Input "point_cloud": PointCloud in the camera frame C with XYZs and RGBs
+    (DepthImageToPointCloud's output). Inputs "X_WC", "X_WH1": RigidTransform.
+    Output "cloud": CloudResult in H1, or ok=False with the reason.
+    """
+
+    def __init__(self, config: AcquisitionConfig):
+        super().__init__()
+        config.validate()
+        self._config = config
+        self._point_cloud = self.DeclareAbstractInputPort(
+            "point_cloud", AbstractValue.Make(PointCloud())
+        )
+        self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
+        self._X_WH1 = self.DeclareAbstractInputPort("X_WH1", AbstractValue.Make(RigidTransform()))
+        self.DeclareAbstractOutputPort(
+            "cloud",
+            lambda: AbstractValue.Make(CloudResult()),
+            self._calc_cloud,
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
+
+    def _calc_cloud(self, context, output) -> None:
+        cloud: PointCloud = self._point_cloud.Eval(context)
+        if not cloud.has_xyzs() or not cloud.has_rgbs():
+            output.set_value(CloudResult(reason="point_cloud lacks the XYZs or RGBs field"))
+            return
+        result = acquire(
+            points_C=cloud.xyzs().T,
+            colors=cloud.rgbs().T,
+            X_WC=self._X_WC.Eval(context).GetAsMatrix4(),
+            X_WH1=self._X_WH1.Eval(context).GetAsMatrix4(),
+            config=self._config,
+        )
+        output.set_value(result)
+
+
+class CloudFilter(LeafSystem):
+    """Coarse filter then hand filter ("color": Eq. 2, or "kinematic") on the acquired cloud.
+
+    Input "cloud": CloudResult in H1. Input "hand_shapes": HandShapes in H1,
+    evaluated (so it must be connected) with the kinematic method only.
+    Output "filtered_cloud": CloudResult in H1, ok=False with the reason when
+    the acquisition failed or too few points remain.
+    """
+
+    def __init__(self, config: CloudFilterConfig, first_hand: str):
+        super().__init__()
+        config.validate()
+        config.coarse.box(first_hand)
+        self._config = config
+        self._first_hand = first_hand
+        self._cloud = self.DeclareAbstractInputPort("cloud", AbstractValue.Make(CloudResult()))
+        self._hand_shapes = self.DeclareAbstractInputPort(
+            "hand_shapes", AbstractValue.Make(HandShapes())
+        )
+        self.DeclareAbstractOutputPort(
+            "filtered_cloud",
+            lambda: AbstractValue.Make(CloudResult()),
+            self._calc_filtered_cloud,
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
+
+    def _calc_filtered_cloud(self, context, output) -> None:
+        shapes = self._hand_shapes.Eval(context) if self._config.method == "kinematic" else None
+        cloud: CloudResult = self._cloud.Eval(context)
+        output.set_value(filter_cloud(cloud, self._config, self._first_hand, shapes))
+
+
+def to_point_cloud(result: CloudResult) -> PointCloud:
+    """A Drake PointCloud (XYZs | RGBs) of a result's points, e.g. for Meshcat.SetObject."""
+    cloud = PointCloud(len(result), Fields(BaseField.kXYZs | BaseField.kRGBs))
+    cloud.mutable_xyzs()[:] = np.asarray(result.points, dtype=np.float32).T
+    cloud.mutable_rgbs()[:] = np.asarray(result.colors, dtype=np.uint8).T
+    return cloud
