@@ -6,9 +6,10 @@ so Drake caches them until an input changes.
 """
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.perception import BaseField, Fields, PointCloud
-from pydrake.systems.framework import AbstractValue, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from handover_drake.perception.acquisition import acquire
 from handover_drake.perception.cloud_filter import filter_cloud
