@@ -9,11 +9,14 @@ explicit immutable value passed in and returned by ``update`` so that a
 LeafSystem can keep it in its Context.
 
 Default gains are chosen for the simulated hand of the station (effort limit
-2 N m, proximal link about 26 mm, joint damping about 0.01 N m s/rad and
-reflected inertia about 5e-5 kg m^2, so a free finger settles to the speed
-effort / damping within I / b = 5 ms, well inside one 20 ms control period).
-The real iCub's gains (Kp 4.8, Ki 10.6) map tactile units to PWM and do not
-transfer.
+2 N m, proximal link about 26 mm, joint damping b about 0.01 N m s/rad and
+reflected inertia I about 5e-5 kg m^2) and a 2 ms control period: the
+joints are damping-dominated (I / b = 5 ms), so a stiffness K commanded by a
+loop sampled every T is well damped only while K T / b <= 0.5; the 2 N m/rad
+centring spring needs T <= 2.5 ms. Gains are stated as time constants where
+possible, so they hold for other periods within that bound. The real iCub's
+gains (Kp 4.8, Ki 10.6 every 20 ms) map tactile units to PWM on geared
+motors and do not transfer.
 """
 
 import dataclasses
@@ -82,8 +85,9 @@ class ApproachConfig:
     close_limit: the proximal targets never go past this angle [rad] (the
       prototype's joint limit 1.6 rad).
     position_gain: stiffness of the position loop that tracks the targets
-      [N m/rad]; with damping b = 0.01 N m s/rad its time constant b / Kp is
-      0.2 s, ten periods of 20 ms.
+      [N m/rad]; with b = 0.01 N m s/rad and I = 5e-5 kg m^2 it is critically
+      damped with time constant b / Kp = 20 ms; a finger pressing with it
+      reaches the threshold 0.3 N within 0.016 rad (45 ms) of further travel.
     damping_compensation: velocity feed-forward [N m s/rad], the joint damping,
       so that a free finger moves at the target speed without lag.
     """
@@ -91,7 +95,7 @@ class ApproachConfig:
     speed: float = math.radians(20.0)
     force_threshold: float = 0.3
     close_limit: float = 1.6
-    position_gain: float = 0.05
+    position_gain: float = 0.5
     damping_compensation: float = 0.01
 
 
@@ -164,9 +168,9 @@ class ForcePIConfig:
 
     lever_arm: feed-forward from force to effort [m], the proximal link (26 mm).
     proportional_gain: [N m / N]; Kp / lever_arm = 0.25 is the static loop
-      gain of a blocked finger, so a 20 ms sampled loop cannot ring.
-    integral_gain: [N m / (N s)]; lever_arm / Ki = 0.15 s is the time constant
-      with which the integral removes a force error (7.5 periods).
+      gain of a blocked finger, small enough that the sampled loop cannot ring.
+    integral_gain: [N m / (N s)]; lever_arm / Ki = 0.1 s is the time constant
+      with which the integral removes a force error.
     centring_stiffness: weak spring about the proximal angle at the start of
       stabilization [N m/rad]; without it independent force loops on opposing
       fingers let the object drift along the grasp axis (facts, 2 N m/rad).
@@ -174,7 +178,7 @@ class ForcePIConfig:
 
     lever_arm: float = 0.026
     proportional_gain: float = 0.0065
-    integral_gain: float = 0.17
+    integral_gain: float = 0.26
     centring_stiffness: float = 2.0
 
 

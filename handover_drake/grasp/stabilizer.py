@@ -48,7 +48,9 @@ class GraspCommand(enum.IntEnum):
 class GraspStabilizerConfig:
     """Everything the stabilizer of one hand needs (SI units).
 
-    period: control period [s] (20 ms as the original's loop).
+    period: control period [s]. The original looped every 20 ms on geared
+      motors; the simulated fingers are damping-dominated and the centring
+      spring needs <= 2.5 ms (see controllers), so 2 ms, the plant's step.
     stabilization: False gives the paper's baseline: close until contact, then
       hold the proximal targets.
     effort_limit: saturation of the proximal efforts [N m].
@@ -59,7 +61,7 @@ class GraspStabilizerConfig:
       the contact points (the hand frame when the TactileSensor has one).
     """
 
-    period: float = 0.02
+    period: float = 0.002
     stabilization: bool = True
     effort_limit: float = 2.0
     open_proximal: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])

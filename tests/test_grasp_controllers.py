@@ -1,0 +1,260 @@
+"""The grasp controllers (paper Sec. 3.1, Eq. 1, Fig. 2-3) against small numpy plants."""
+
+import dataclasses
+import math
+import unittest
+
+import numpy as np
+
+from handover_drake.grasp.controllers import (
+    Approach,
+    ApproachConfig,
+    ForcePI,
+    ForcePIConfig,
+    ObjectPositionPID,
+    ObjectPositionPIDConfig,
+    force_setpoints,
+    grip_strength,
+    object_position_alpha,
+    triangle_edges,
+)
+from handover_drake.grasp.stabilizer import (
+    GraspMode,
+    GraspStabilizerConfig,
+    GraspStateMachine,
+)
+
+PERIOD = 0.002
+EFFORT_LIMIT = 2.0
+
+
+def steps(duration: float) -> range:
+    """The control periods in `duration` seconds."""
+    return range(round(duration / PERIOD))
+
+
+class FingerPlant:
+    """Three damping-dominated proximal joints (the station's figures) pressing fixed walls.
+
+    I q'' = tau - b q' - r f, f = max(0, k r (q - q_contact) + d r q') past the wall.
+    """
+
+    inertia, damping, lever, stiffness, contact_damping = 5e-5, 0.01, 0.026, 3000.0, 2.0
+    substep = 5e-5
+
+    def __init__(self, q_contact=(0.3, 0.3, 0.3), q=(0.0, 0.0, 0.0)):
+        self.q_contact = np.asarray(q_contact, dtype=float)
+        self.q = np.asarray(q, dtype=float)
+        self.v = np.zeros(3)
+
+    def force(self) -> np.ndarray:
+        penetration = self.lever * (self.q - self.q_contact)
+        f = self.stiffness * penetration + self.contact_damping * self.lever * self.v
+        return np.where(penetration > 0.0, np.maximum(f, 0.0), 0.0)
+
+    def advance(self, tau: np.ndarray, duration: float = PERIOD) -> None:
+        for _ in range(round(duration / self.substep)):
+            a = (tau - self.damping * self.v - self.lever * self.force()) / self.inertia
+            self.v = self.v + a * self.substep
+            self.q = self.q + self.v * self.substep
+
+
+class TestGripStrength(unittest.TestCase):
+    def test_eq1(self):
+        self.assertAlmostEqual(grip_strength(forces=[3.0, 1.5, 1.5]), 3.0, places=12)
+        self.assertAlmostEqual(grip_strength(forces=[0.0, 3.0, 0.0]), 1.0, places=12)
+
+    def test_setpoints_keep_grip_strength(self):
+        for g in (0.5, 3.0, 8.0):
+            for u in (-2.0, -0.3, 0.0, 0.7, 5.0):
+                f = force_setpoints(g=g, u=u)
+                self.assertAlmostEqual(grip_strength(forces=f), g, places=12)
+                self.assertEqual(f[1], f[2])
+                self.assertAlmostEqual(f[0], g - u / 3.0, places=12)
+
+
+class TestTriangleEdges(unittest.TestCase):
+    def test_right_triangle(self):
+        contacts = np.array([[0.0, 0.0, 0.0], [0.03, 0.0, 0.0], [0.03, 0.04, 0.0]])
+        np.testing.assert_allclose(triangle_edges(contacts=contacts), [0.03, 0.04, 0.05],
+                                   atol=1e-15)
+
+
+class TestObjectPositionAlpha(unittest.TestCase):
+    A, B = np.array([0.0, -0.02, 0.0]), np.array([0.0, 0.02, 0.0])
+
+    def alpha(self, centroid):
+        c = np.asarray(centroid, dtype=float)
+        offsets = np.array([[0.01, 0.0, 0.0], [-0.005, 0.01, 0.0], [-0.005, -0.01, 0.0]])
+        p = c + offsets
+        return object_position_alpha(p_thumb=p[0], p_index=p[1], p_middle=p[2],
+                                     p_A=self.A, p_B=self.B)
+
+    def test_known_triangles(self):
+        self.assertAlmostEqual(self.alpha([0.04, 0.0, 0.0]), math.pi / 2, places=12)
+        self.assertAlmostEqual(self.alpha([0.04, 0.04, 0.0]), math.pi / 4, places=12)
+        self.assertAlmostEqual(self.alpha([0.04, -0.04, 0.0]), 3 * math.pi / 4, places=12)
+        self.assertAlmostEqual(self.alpha([0.0, 0.0, 0.04]), math.pi / 2, places=12)
+
+    def test_grows_towards_thumb(self):
+        alphas = [self.alpha([0.04, y, 0.0]) for y in (0.01, 0.0, -0.01)]
+        self.assertLess(alphas[0], alphas[1])
+        self.assertLess(alphas[1], alphas[2])
+
+
+class TestApproach(unittest.TestCase):
+    def test_closes_at_constant_speed_and_stops_per_finger(self):
+        config = ApproachConfig()
+        approach = Approach(config=config, effort_limit=EFFORT_LIMIT)
+        plant = FingerPlant(q_contact=(0.3, 0.5, 0.7))
+        state = approach.start(q=plant.q)
+        stop_times = [None, None, None]
+        for k in steps(3.0):
+            previous = state.targets.copy()
+            state, tau = approach.update(state=state, q=plant.q, forces=plant.force(), dt=PERIOD)
+            self.assertTrue(np.all(np.abs(tau) <= EFFORT_LIMIT))
+            moving = ~state.stopped
+            np.testing.assert_allclose(state.targets[moving] - previous[moving],
+                                       config.speed * PERIOD, rtol=1e-12)
+            for i in range(3):
+                if state.stopped[i] and stop_times[i] is None:
+                    stop_times[i] = k * PERIOD
+            plant.advance(tau=tau)
+            if Approach.done(state):
+                break
+        self.assertTrue(Approach.done(state))
+        # Each finger stops about when it reaches its wall at 20 deg/s (plus tracking lag).
+        for i, q_contact in enumerate((0.3, 0.5, 0.7)):
+            self.assertAlmostEqual(stop_times[i], q_contact / config.speed, delta=0.1)
+        self.assertTrue(np.all(plant.force() > 0.0))
+
+    def test_close_limit_and_saturation(self):
+        config = ApproachConfig(close_limit=0.2, position_gain=100.0)
+        approach = Approach(config=config, effort_limit=EFFORT_LIMIT)
+        state = approach.start(q=np.zeros(3))
+        for _ in steps(2.0):
+            state, tau = approach.update(state=state, q=np.zeros(3), forces=np.zeros(3),
+                                         dt=PERIOD)
+        np.testing.assert_array_equal(state.targets, [0.2, 0.2, 0.2])
+        np.testing.assert_array_equal(tau, [EFFORT_LIMIT] * 3)
+        self.assertFalse(Approach.done(state))
+
+    def test_hold_keeps_targets(self):
+        approach = Approach(config=ApproachConfig(), effort_limit=EFFORT_LIMIT)
+        state = approach.start(q=np.array([0.1, 0.2, 0.3]))
+        np.testing.assert_allclose(approach.hold(state=state, q=np.array([0.1, 0.2, 0.3])), 0.0)
+        tau = approach.hold(state=state, q=np.array([0.0, 0.2, 0.3]))
+        self.assertAlmostEqual(tau[0], 0.1 * ApproachConfig().position_gain, places=12)
+
+
+class TestForcePI(unittest.TestCase):
+    def pressed_plant(self):
+        plant = FingerPlant(q=(0.3, 0.3, 0.3))
+        plant.advance(tau=np.full(3, 0.005), duration=0.2)
+        return plant
+
+    def test_step_response_settles(self):
+        pi = ForcePI(config=ForcePIConfig(), effort_limit=EFFORT_LIMIT)
+        plant = self.pressed_plant()
+        q_grasp, state = plant.q.copy(), pi.start()
+        f_ref = np.array([4.0, 2.0, 2.0])
+        history = []
+        for _ in steps(1.5):
+            state, tau = pi.update(state=state, f_ref=f_ref, forces=plant.force(), q=plant.q,
+                                   q_grasp=q_grasp, dt=PERIOD)
+            plant.advance(tau=tau)
+            history.append(plant.force())
+        history = np.array(history)
+        np.testing.assert_allclose(history[-1], f_ref, rtol=0.005)
+        np.testing.assert_allclose(history[400:], np.broadcast_to(f_ref, history[400:].shape),
+                                   rtol=0.02)
+        self.assertTrue(np.all(history.max(axis=0) < 1.1 * f_ref))
+
+    def test_centring_spring(self):
+        pi = ForcePI(config=ForcePIConfig(), effort_limit=EFFORT_LIMIT)
+        _, tau = pi.update(state=pi.start(), f_ref=np.zeros(3), forces=np.zeros(3),
+                           q=np.array([0.5, 0.4, 0.3]), q_grasp=np.full(3, 0.4), dt=PERIOD)
+        np.testing.assert_allclose(tau, 2.0 * np.array([-0.1, 0.0, 0.1]), atol=1e-15)
+
+    def test_saturation_and_anti_windup(self):
+        pi = ForcePI(config=ForcePIConfig(), effort_limit=EFFORT_LIMIT)
+        plant = self.pressed_plant()
+        q_grasp, state = plant.q.copy(), pi.start()
+        for _ in steps(0.2):
+            state, tau = pi.update(state=state, f_ref=np.full(3, 200.0), forces=plant.force(),
+                                   q=plant.q, q_grasp=q_grasp, dt=PERIOD)
+            np.testing.assert_array_equal(tau, np.full(3, EFFORT_LIMIT))
+            plant.advance(tau=tau)
+        np.testing.assert_array_equal(state.integral, np.zeros(3))
+        f_ref = np.full(3, 2.0)
+        for _ in steps(1.0):
+            state, tau = pi.update(state=state, f_ref=f_ref, forces=plant.force(), q=plant.q,
+                                   q_grasp=q_grasp, dt=PERIOD)
+            plant.advance(tau=tau)
+        np.testing.assert_allclose(plant.force(), f_ref, rtol=0.03)
+
+
+class TestObjectPositionPID(unittest.TestCase):
+    """alpha' = kappa (u - d): net squeeze imbalance moves the object, d a gravity offset."""
+
+    kappa, disturbance = 0.5, 0.3
+
+    def test_step_response_settles_and_keeps_eq1(self):
+        config = ObjectPositionPIDConfig()
+        pid = ObjectPositionPID(config=config)
+        state, alpha, target = pid.start(), 1.3, 1.5
+        for _ in steps(8.0):
+            state, f_ref, u = pid.update(state=state, alpha_target=target, alpha=alpha,
+                                         dt=PERIOD)
+            self.assertAlmostEqual(grip_strength(forces=f_ref), config.grip_strength, places=12)
+            alpha += self.kappa * (u - self.disturbance) * PERIOD
+        self.assertAlmostEqual(alpha, target, delta=1e-4)
+        self.assertAlmostEqual(u, self.disturbance, delta=1e-3)
+
+    def test_saturation_and_anti_windup(self):
+        config = ObjectPositionPIDConfig()
+        pid = ObjectPositionPID(config=config)
+        low, high = pid.action_limits()
+        state = pid.start()
+        for _ in range(50):
+            state, f_ref, u = pid.update(state=state, alpha_target=3.0, alpha=0.0, dt=PERIOD)
+        self.assertEqual(u, high)
+        self.assertAlmostEqual(f_ref.min(), config.min_force, places=12)
+        self.assertEqual(state.integral, 0.0)
+        state, f_ref, u = pid.update(state=state, alpha_target=0.0, alpha=3.0, dt=PERIOD)
+        self.assertEqual(u, low)
+        self.assertAlmostEqual(f_ref.min(), config.min_force, places=12)
+
+
+class TestGraspStateMachine(unittest.TestCase):
+    points = np.array([[0.03, -0.005, 0.0], [0.06, 0.01, 0.0], [0.06, -0.01, 0.0]])
+
+    def run_machine(self, config, duration, grasp=True, machine_state=None, plant=None):
+        machine = GraspStateMachine(config=config)
+        s = machine_state or machine.initial_state()
+        plant = plant or FingerPlant()
+        for _ in steps(duration):
+            f = plant.force()
+            s = machine.step(s, grasp=grasp, q=plant.q, forces=f, points=self.points,
+                             in_contact=f > 0.05)
+            plant.advance(tau=s.effort, duration=PERIOD)
+        return s, plant
+
+    def test_approach_then_stabilize(self):
+        config = GraspStabilizerConfig()
+        s, plant = self.run_machine(config=config, duration=2.0)
+        self.assertEqual(s.mode, GraspMode.STABILIZE)
+        g = config.object_position.grip_strength
+        np.testing.assert_allclose(s.f_ref, [g, g / 2, g / 2], atol=1e-9)
+        np.testing.assert_allclose(plant.force(), s.f_ref, rtol=0.02)
+
+    def test_baseline_holds_and_release_opens(self):
+        config = dataclasses.replace(GraspStabilizerConfig(), stabilization=False)
+        s, plant = self.run_machine(config=config, duration=1.5)
+        self.assertEqual(s.mode, GraspMode.HOLD)
+        self.assertTrue(np.all(plant.force() > 0.0))
+        s, plant = self.run_machine(config=config, duration=1.0, grasp=False, machine_state=s,
+                                    plant=plant)
+        self.assertEqual(s.mode, GraspMode.OPEN)
+        np.testing.assert_allclose(plant.force(), 0.0)
+        np.testing.assert_allclose(plant.q, 0.0, atol=0.02)
