@@ -1,0 +1,111 @@
+"""The scenario: every knob of a simulated handover, loaded from YAML.
+
+A `Scenario` is a dataclass read with Drake's `yaml_load_typed`, so a YAML
+file names only what differs from the defaults. Default scenarios live in
+models/scenarios/*.scenario.yaml. Unknown keys, objects and values get a
+one-line :class:`UserInputError` listing the valid choices.
+"""
+
+import dataclasses
+from pathlib import Path
+
+from pydrake.common.yaml import yaml_load_typed
+
+from handover_drake.errors import UserInputError
+from handover_drake.objects import MODELS_DIR, load_object, registered_objects
+from handover_drake.station.camera import CameraConfig
+from handover_drake.station.hands import HandConfig
+from handover_drake.station.icub import SIDES, IcubConfig
+
+SCENARIOS_DIR = MODELS_DIR / "scenarios"
+GRASPS = ("lateral", "top", "bottom")
+CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
+CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
+
+
+@dataclasses.dataclass
+class NoiseConfig:
+    """Sensor noise, all zero by default (a perfect simulator)."""
+
+    depth_std: float = 0.0
+    """Standard deviation of the additive Gaussian noise on every depth pixel (m)."""
+
+
+@dataclasses.dataclass
+class Scenario:
+    """One handover setup (see models/scenarios/default.scenario.yaml)."""
+
+    object: str = "sugar_box"
+    """A registered object name or the path of an object YAML file."""
+    first_hand: str = "left"
+    """The hand that holds the object first: left or right."""
+    grasp: str = "lateral"
+    """How the first hand holds the object: lateral, top or bottom (Table 3)."""
+    time_step: float = 0.002
+    """Discrete MultibodyPlant step (s); 2 ms held fingertip grasps here (facts.md)."""
+    contact_model: str = "point"
+    discrete_contact_approximation: str = "sap"
+    squeeze_effort: float = 0.5
+    """Proximal effort of the simple finger closing used by `handover sim` (N m)."""
+    distal_angle: float = 0.3
+    """Initial distal joint angle of the fingers (rad)."""
+    seed: int = 0
+    noise: NoiseConfig = dataclasses.field(default_factory=NoiseConfig)
+    icub: IcubConfig = dataclasses.field(default_factory=IcubConfig)
+    hand: HandConfig = dataclasses.field(default_factory=HandConfig)
+    camera: CameraConfig = dataclasses.field(default_factory=CameraConfig)
+
+    @property
+    def second_hand(self) -> str:
+        return "right" if self.first_hand == "left" else "left"
+
+
+def _choice(field: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise UserInputError(f"{field} '{value}' is not valid; choose one of {', '.join(choices)}")
+
+
+def validate(scenario: Scenario) -> Scenario:
+    """Check every choice of a scenario; returns it unchanged or raises UserInputError."""
+    load_object(scenario.object)
+    _choice("first_hand", scenario.first_hand, SIDES)
+    _choice("grasp", scenario.grasp, GRASPS)
+    _choice("contact_model", scenario.contact_model, CONTACT_MODELS)
+    _choice(
+        "discrete_contact_approximation",
+        scenario.discrete_contact_approximation,
+        CONTACT_APPROXIMATIONS,
+    )
+    if not scenario.time_step > 0:
+        raise UserInputError(f"time_step must be positive, got {scenario.time_step}")
+    if scenario.noise.depth_std < 0:
+        raise UserInputError(f"noise.depth_std must be >= 0, got {scenario.noise.depth_std}")
+    return scenario
+
+
+def load_scenario(path: str | Path | None = None, **overrides: object) -> Scenario:
+    """Load a scenario file (default: models/scenarios/default.scenario.yaml).
+
+    Keyword overrides replace top-level fields after loading, e.g.
+    ``load_scenario(object="little_cup", first_hand="right")``.
+    """
+    path = Path(path) if path is not None else SCENARIOS_DIR / "default.scenario.yaml"
+    if not path.is_file():
+        raise UserInputError(f"scenario file {path} does not exist")
+    try:
+        scenario = yaml_load_typed(schema=Scenario, filename=str(path))
+    except (RuntimeError, ValueError, TypeError, AssertionError) as error:
+        message = str(error).splitlines()[0]
+        fields = ", ".join(f.name for f in dataclasses.fields(Scenario))
+        raise UserInputError(f"{path}: {message} (valid top-level keys: {fields})") from None
+    for key, value in overrides.items():
+        if key not in {f.name for f in dataclasses.fields(Scenario)}:
+            raise UserInputError(f"unknown scenario field '{key}'")
+        if value is not None:
+            setattr(scenario, key, value)
+    return validate(scenario)
+
+
+def object_choices() -> str:
+    """The registered object names, for help texts."""
+    return ", ".join(registered_objects())

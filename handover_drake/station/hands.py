@@ -1,0 +1,234 @@
+"""Three-finger tactile hands (thumb, index, middle) mounted on the iCub hand frames.
+
+The icub-models bodies have no fingers, so each hand is a model of ours,
+generated as SDF and welded to the iKin hand frame H of its side
+(`l_hand_dh_frame`, `r_hand_dh_frame`). In H the fingers of the real hand
+point along +x and the palm faces -z (left) or +z (right); we call these
+directions f (fingers) and n (palm normal), and t = -y (towards the thumb).
+
+The hand is a palm box and three two-link fingers standing out of the palm
+along n, opposed along f: the thumb at the wrist end of the palm, index and
+middle side by side at the finger end. Closing turns each finger towards the
+others, so the three fingertips pinch an object held in front of the palm (the
+precision grasp of Sec. 3.1). Link lengths from facts.md: proximal link =
+proximal phalanx, distal link = middle + distal phalanges. The proximal joints
+are effort-driven (the analogue of the iCub's motor voltage) for the force
+loops; the distal joints are position-controlled (the GMM's non-proximal
+targets, Fig. 2). Only the fingertip spheres and the palm collide.
+
+Grey, low-saturation colours, as the real iCub hand (Fig. 5).
+"""
+
+import dataclasses
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
+
+from handover_drake.station.icub import hand_frame, prefix
+
+FINGERS = ("thumb", "index", "middle")
+PALM_GREY = [0.55, 0.55, 0.57, 1.0]
+FINGER_GREY = [0.42, 0.42, 0.44, 1.0]
+
+
+@dataclasses.dataclass
+class HandConfig:
+    """Geometry and joint properties of one hand (SI units).
+
+    The joint settings are those that held fingertip grasps in Drake 1.51 here
+    (facts.md): damping 0.01 N m s/rad, rotor inertia 5e-5 kg m^2, limits
+    -0.7..1.6 rad, effort limit 2 N m.
+    """
+
+    proximal_lengths: list[float] = dataclasses.field(
+        default_factory=lambda: [0.026, 0.0259, 0.0285]
+    )
+    distal_lengths: list[float] = dataclasses.field(
+        default_factory=lambda: [0.0388, 0.0388, 0.0408]
+    )
+    fingertip_radius: float = 0.007
+    finger_radius: float = 0.007
+    palm_half_extents: list[float] = dataclasses.field(
+        default_factory=lambda: [0.045, 0.03, 0.012]
+    )
+    thumb_base_f: float = -0.04
+    finger_base_f: float = 0.04
+    finger_spacing_t: float = 0.03
+    link_mass: float = 0.01
+    joint_damping: float = 0.01
+    rotor_inertia: float = 5e-5
+    joint_lower: float = -0.7
+    joint_upper: float = 1.6
+    effort_limit: float = 2.0
+    distal_kp: float = 5.0
+    distal_kd: float = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class HandDirections:
+    """The hand's directions f, t, n expressed in H (see module docstring)."""
+
+    f: np.ndarray
+    t: np.ndarray
+    n: np.ndarray
+
+    @staticmethod
+    def of(side: str) -> "HandDirections":
+        n_z = -1.0 if prefix(side) == "l" else 1.0
+        return HandDirections(
+            f=np.array([1.0, 0.0, 0.0]), t=np.array([0.0, -1.0, 0.0]), n=np.array([0.0, 0.0, n_z])
+        )
+
+    def to_H(self, f: float, t: float, n: float) -> np.ndarray:
+        return f * self.f + t * self.t + n * self.n
+
+
+def finger_base(config: HandConfig, side: str, finger: str) -> np.ndarray:
+    """p_HB: the base (proximal joint) of a finger, in H. A and B of Fig. 3 are thumb and middle."""
+    d = HandDirections.of(side)
+    palm_top = config.palm_half_extents[2]
+    if finger == "thumb":
+        return d.to_H(config.thumb_base_f, 0.0, palm_top)
+    t = 0.5 * config.finger_spacing_t * (1.0 if finger == "index" else -1.0)
+    return d.to_H(config.finger_base_f, t, palm_top)
+
+
+def flexion_axis(side: str, finger: str) -> np.ndarray:
+    """Joint axis in H such that a positive angle turns the finger towards the others."""
+    d = HandDirections.of(side)
+    axis = np.cross(d.n, d.f)
+    return axis if finger == "thumb" else -axis
+
+
+def model_name(side: str) -> str:
+    return f"{side}_hand"
+
+
+def joint_names(side: str, kind: str) -> list[str]:
+    """The proximal or distal joints of a hand, in FINGERS order."""
+    return [f"{prefix(side)}_{finger}_{kind}_joint" for finger in FINGERS]
+
+
+def fingertip_body(side: str, finger: str) -> str:
+    return f"{prefix(side)}_{finger}_distal"
+
+
+def _pose(p: np.ndarray, rotation: RotationMatrix) -> str:
+    rpy = RollPitchYaw(rotation).vector()
+    return " ".join(f"{v:.6f}" for v in (*p, *rpy))
+
+
+def _inertial(mass: float, radius: float, length: float, center: np.ndarray) -> str:
+    i_long = 0.5 * mass * radius**2
+    i_tr = mass * (3 * radius**2 + length**2) / 12
+    i = max(i_long, i_tr)
+    return (
+        f"<inertial><pose>{_pose(center, RotationMatrix())}</pose><mass>{mass}</mass>"
+        f"<inertia><ixx>{i:.3e}</ixx><iyy>{i:.3e}</iyy><izz>{i:.3e}</izz>"
+        "<ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>"
+    )
+
+
+def _capsule_visual(name: str, start: np.ndarray, direction: np.ndarray, length: float,
+                    radius: float, rgba: list[float]) -> str:
+    along_n = RotationMatrix.MakeFromOneVector(direction, 2)
+    center = start + 0.5 * length * direction
+    colour = " ".join(str(c) for c in rgba)
+    return (
+        f'<visual name="{name}"><pose>{_pose(center, along_n)}</pose>'
+        f"<geometry><capsule><radius>{radius}</radius><length>{length}</length></capsule>"
+        f"</geometry><material><diffuse>{colour}</diffuse></material></visual>"
+    )
+
+
+def hand_sdf(config: HandConfig, side: str) -> str:
+    """The SDF text of one hand; link frames are parallel to H, at their joints."""
+    d = HandDirections.of(side)
+    p = prefix(side)
+    half = np.array(config.palm_half_extents)
+    palm_size = " ".join(f"{2 * h:.4f}" for h in half)
+    palm_rot = RotationMatrix(np.column_stack([d.f, d.t, np.cross(d.f, d.t)]))
+    palm_pose = _pose(np.zeros(3), palm_rot)
+    grey = " ".join(str(c) for c in PALM_GREY)
+    links = [
+        f'<link name="{p}_palm">'
+        + _inertial(0.05, 0.03, 0.09, np.zeros(3))
+        + f'<visual name="palm"><pose>{palm_pose}</pose><geometry><box><size>{palm_size}'
+        f"</size></box></geometry><material><diffuse>{grey}</diffuse></material></visual>"
+        f'<collision name="palm"><pose>{palm_pose}</pose><geometry><box><size>{palm_size}'
+        "</size></box></geometry></collision></link>"
+    ]
+    joints = {"proximal": [], "distal": []}
+    r = config.finger_radius
+    for k, finger in enumerate(FINGERS):
+        base = finger_base(config, side, finger)
+        axis = " ".join(f"{a:.6f}" for a in flexion_axis(side, finger))
+        l1, l2 = config.proximal_lengths[k], config.distal_lengths[k]
+        distal_origin = base + l1 * d.n
+        tip_center = l2 - config.fingertip_radius
+        for kind, origin, length, parent in (
+            ("proximal", base, l1, f"{p}_palm"),
+            ("distal", distal_origin, tip_center, f"{p}_{finger}_proximal"),
+        ):
+            name = f"{p}_{finger}_{kind}"
+            body = _inertial(config.link_mass, r, length, 0.5 * length * d.n)
+            body += _capsule_visual(kind, np.zeros(3), d.n, length, r * 0.9, FINGER_GREY)
+            if kind == "distal":
+                tip = _pose(tip_center * d.n, RotationMatrix())
+                body += (
+                    f'<visual name="fingertip"><pose>{tip}</pose><geometry><sphere><radius>'
+                    f"{config.fingertip_radius}</radius></sphere></geometry><material><diffuse>"
+                    f"{grey}</diffuse></material></visual>"
+                    f'<collision name="fingertip"><pose>{tip}</pose><geometry><sphere><radius>'
+                    f"{config.fingertip_radius}</radius></sphere></geometry></collision>"
+                )
+            links.append(
+                f'<link name="{name}"><pose relative_to="{p}_palm">'
+                f"{_pose(origin, RotationMatrix())}</pose>{body}</link>"
+            )
+            joints[kind].append(
+                f'<joint name="{name}_joint" type="revolute"><parent>{parent}</parent>'
+                f"<child>{name}</child><axis><xyz>{axis}</xyz><limit>"
+                f"<lower>{config.joint_lower}</lower><upper>{config.joint_upper}</upper>"
+                f"<effort>{config.effort_limit}</effort></limit>"
+                f"<dynamics><damping>{config.joint_damping}</damping></dynamics></axis></joint>"
+            )
+    return (
+        '<?xml version="1.0"?><sdf version="1.9">'
+        f'<model name="{model_name(side)}">{"".join(links)}'
+        f'{"".join(joints["proximal"] + joints["distal"])}</model></sdf>'
+    )
+
+
+def add_hand(
+    plant: MultibodyPlant, config: HandConfig, side: str, icub: ModelInstanceIndex
+) -> ModelInstanceIndex:
+    """Add one hand, welded to the iCub hand frame of `side`, with its actuators.
+
+    Actuators, in order: the three proximal joints (effort, no PD), then the
+    three distal joints (PD). The desired state of the model instance is
+    therefore [q_distal_targets for all six actuators..., v...], of which only
+    the distal entries matter; see :func:`hand_desired_state`.
+    """
+    (instance,) = Parser(plant).AddModelsFromString(hand_sdf(config, side), "sdf")
+    palm = plant.GetFrameByName(f"{prefix(side)}_palm", instance)
+    plant.WeldFrames(plant.GetFrameByName(hand_frame(side), icub), palm, RigidTransform())
+    for kind in ("proximal", "distal"):
+        for name in joint_names(side, kind):
+            # The SDF parser made an actuator for each joint with an effort limit.
+            actuator = plant.GetJointActuatorByName(name, instance)
+            actuator.set_default_rotor_inertia(config.rotor_inertia)
+            if kind == "distal":
+                actuator.set_controller_gains(
+                    PdControllerGains(p=config.distal_kp, d=config.distal_kd)
+                )
+    return instance
+
+
+def hand_desired_state(distal_targets: np.ndarray) -> np.ndarray:
+    """Desired state for a hand's PD port: proximal entries are unused (effort-driven)."""
+    q = np.concatenate([np.zeros(3), distal_targets])
+    return np.concatenate([q, np.zeros(6)])

@@ -1,0 +1,166 @@
+"""The iCub body from the icub-models package, prepared for Drake.
+
+We use iCubGazeboV2_7: the v2.7 iCub (the v2.x series is the paper's robot
+generation), the newest complete Gazebo body in icub-models 3.2.0 with both
+7-DOF arms, the 3-DOF torso and the 3-DOF neck; its URDF carries the iKin hand
+frames `l_hand_dh_frame` / `r_hand_dh_frame` that the paper's hand frame is.
+
+Its URDF is rewritten once into the cache (keyed on the icub-models version):
+- the STL meshes, which Drake 1.51 cannot load, become OBJ files with normals;
+- the leg joints become fixed (the paper's robot stands still);
+- the hand meshes are dropped: they carry iCub's fingers frozen in one pose,
+  and handover_drake.station.hands mounts articulated fingers instead;
+- mesh collisions are replaced by the mesh's bounding box on the arm links
+  (upper arm, forearm) and the chest; the rest of the body has none;
+- the Gazebo plugins are removed.
+"""
+
+import dataclasses
+import xml.etree.ElementTree as ET
+from importlib.metadata import version
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
+
+from handover_drake.cache import cache_dir
+
+ICUB_MODEL = "iCubGazeboV2_7"
+SIDES = ("left", "right")
+LEG_WORDS = ("hip", "knee", "ankle")
+TORSO_JOINTS = ("torso_pitch", "torso_roll", "torso_yaw")
+NECK_JOINTS = ("neck_pitch", "neck_roll", "neck_yaw")
+ARM_JOINT_SUFFIXES = (
+    "shoulder_pitch",
+    "shoulder_roll",
+    "shoulder_yaw",
+    "elbow",
+    "wrist_prosup",
+    "wrist_pitch",
+    "wrist_yaw",
+)
+BOX_COLLISION_SUFFIXES = ("upper_arm", "forearm")
+
+
+def prefix(side: str) -> str:
+    """URDF prefix of a side: 'l' or 'r'."""
+    if side not in SIDES:
+        raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+    return side[0]
+
+
+def arm_joints(side: str) -> list[str]:
+    """The 7 arm joints of a side, shoulder to wrist (iKin order)."""
+    return [f"{prefix(side)}_{suffix}" for suffix in ARM_JOINT_SUFFIXES]
+
+
+def hand_frame(side: str) -> str:
+    """The iKin hand frame of a side: the paper's hand reference frame (Fig. 13b)."""
+    return f"{prefix(side)}_hand_dh_frame"
+
+
+def controlled_joints() -> list[str]:
+    """Torso, neck, left arm, right arm: the position-controlled joints, in actuator order."""
+    return [*TORSO_JOINTS, *NECK_JOINTS, *arm_joints("left"), *arm_joints("right")]
+
+
+@dataclasses.dataclass
+class IcubConfig:
+    """PD gains of the position-controlled joints (on Drake's implicit PD actuators)."""
+
+    arm_kp: float = 200.0
+    arm_kd: float = 8.0
+    torso_kp: float = 600.0
+    torso_kd: float = 30.0
+    neck_kp: float = 50.0
+    neck_kd: float = 2.0
+    effort_limit: float = 60.0
+
+
+def _meshes_root() -> Path:
+    import icub_models
+
+    return Path(icub_models.get_models_path()).parent / "meshes"
+
+
+def _obj_for(stl_uri: str, out_dir: Path) -> Path:
+    relative = stl_uri.removeprefix("package://iCub/meshes/")
+    obj = out_dir / Path(relative).with_suffix(".obj")
+    if not obj.is_file():
+        obj.parent.mkdir(parents=True, exist_ok=True)
+        mesh = trimesh.load(_meshes_root() / relative, force="mesh")
+        mesh.export(obj, include_normals=True)
+    return obj
+
+
+def _box_collision(link: ET.Element, visual: ET.Element, obj: Path) -> None:
+    scale = np.array([float(s) for s in visual.find("geometry/mesh").get("scale").split()])
+    mesh = trimesh.load(obj, force="mesh")
+    lower, upper = mesh.bounds * scale
+    origin = np.array([float(v) for v in visual.find("origin").get("xyz").split()])
+    collision = ET.SubElement(link, "collision", name=f"{link.get('name')}_box")
+    center = origin + (lower + upper) / 2
+    ET.SubElement(collision, "origin", xyz=" ".join(f"{c:.6f}" for c in center), rpy="0 0 0")
+    geometry = ET.SubElement(collision, "geometry")
+    ET.SubElement(geometry, "box", size=" ".join(f"{s:.6f}" for s in upper - lower))
+
+
+def icub_urdf() -> Path:
+    """The rewritten URDF in the cache (built on first use)."""
+    out_dir = cache_dir(f"icub-models-{version('icub-models')}", ICUB_MODEL)
+    urdf = out_dir / "model.urdf"
+    if urdf.is_file():
+        return urdf
+    import icub_models
+
+    tree = ET.parse(icub_models.get_model_file(ICUB_MODEL))
+    robot = tree.getroot()
+    for gazebo in robot.findall("gazebo"):
+        robot.remove(gazebo)
+    for joint in robot.findall("joint"):
+        if joint.get("type") == "revolute" and any(w in joint.get("name") for w in LEG_WORDS):
+            joint.set("type", "fixed")
+            for child in list(joint):
+                if child.tag in ("axis", "limit", "dynamics"):
+                    joint.remove(child)
+    for link in robot.findall("link"):
+        name = link.get("name")
+        for collision in link.findall("collision"):
+            link.remove(collision)
+        for visual in link.findall("visual"):
+            if name.endswith("_hand"):
+                link.remove(visual)
+                continue
+            mesh = visual.find("geometry/mesh")
+            obj = _obj_for(mesh.get("filename"), out_dir / "meshes")
+            mesh.set("filename", str(obj))
+            if name == "chest" or name.endswith(BOX_COLLISION_SUFFIXES):
+                _box_collision(link, visual, obj)
+    tree.write(urdf)
+    return urdf
+
+
+def add_icub(plant: MultibodyPlant, config: IcubConfig) -> ModelInstanceIndex:
+    """Add the iCub, root welded to the world, with PD actuators on its controlled joints.
+
+    Must be called before `plant.Finalize()`. The actuators follow
+    :func:`controlled_joints`; their desired state is the model instance's
+    desired-state input port.
+    """
+    parser = Parser(plant)
+    (instance,) = parser.AddModels(str(icub_urdf()))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("root_link", instance))
+    for name in controlled_joints():
+        joint = plant.GetJointByName(name, instance)
+        if name in TORSO_JOINTS:
+            kp, kd = config.torso_kp, config.torso_kd
+        elif name in NECK_JOINTS:
+            kp, kd = config.neck_kp, config.neck_kd
+        else:
+            kp, kd = config.arm_kp, config.arm_kd
+        actuator = plant.AddJointActuator(name, joint, config.effort_limit)
+        actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
+    return instance

@@ -1,0 +1,96 @@
+"""Where the object starts in the first hand, and finger angles that touch it.
+
+The in-hand grasps of Table 3 (lateral, top, bottom), in the hand directions
+f, t, n of :mod:`handover_drake.station.hands`, with the object's thinnest
+horizontal axis x_O pinched along f:
+- lateral: the long axis z_O along t, y_O along n (the palm on a side face);
+- top: z_O along -n (the palm on the object's top face);
+- bottom: z_O along +n (the palm on its bottom face).
+The object is put as close to the palm as a 4 mm gap allows, and each
+finger's proximal angle is the first, from open, at which its fingertip
+sphere reaches the object surface (signed distances to the mesh by Open3D).
+"""
+
+import numpy as np
+import open3d as o3d
+from pydrake.math import RigidTransform, RotationMatrix
+
+from handover_drake.objects import ObjectModel
+from handover_drake.station.hands import (
+    FINGERS,
+    HandConfig,
+    HandDirections,
+    finger_base,
+    flexion_axis,
+)
+
+PALM_GAP = 0.004
+CONTACT_DEPTH = 0.0005
+
+
+def R_H_O(side: str, grasp: str) -> RotationMatrix:
+    """Rotation of the object in the hand frame for a named in-hand grasp."""
+    d = HandDirections.of(side)
+    z_O = {"lateral": d.t, "top": -d.n, "bottom": d.n}[grasp]
+    x_O = d.f
+    y_O = np.cross(z_O, x_O)
+    return RotationMatrix(np.column_stack([x_O, y_O, z_O]))
+
+
+def _rotate(axis: np.ndarray, angles: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """Rodrigues rotation of one vector by many angles about a unit axis: (K, 3)."""
+    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    return vector * c + np.cross(axis, vector) * s + np.outer(1 - c, axis * axis.dot(vector))
+
+
+def fingertip_centers(
+    config: HandConfig, side: str, finger: str, proximal: np.ndarray, distal: float
+) -> np.ndarray:
+    """p_H of the fingertip sphere centre for many proximal angles: (K, 3)."""
+    k = FINGERS.index(finger)
+    d = HandDirections.of(side)
+    axis = flexion_axis(side, finger)
+    tip = config.distal_lengths[k] - config.fingertip_radius
+    return (
+        finger_base(config, side, finger)
+        + _rotate(axis, proximal, config.proximal_lengths[k] * d.n)
+        + _rotate(axis, proximal + distal, tip * d.n)
+    )
+
+
+def object_pose_in_hand(
+    model: ObjectModel, config: HandConfig, side: str, grasp: str
+) -> RigidTransform:
+    """X_HO for a named grasp: centred on the fingers, PALM_GAP off the palm."""
+    d = HandDirections.of(side)
+    R = R_H_O(side, grasp)
+    vertices_H = model.mesh.vertices @ R.matrix().T
+    lowest_n = float(np.min(vertices_H @ d.n))
+    palm_top = config.palm_half_extents[2]
+    center_f = 0.5 * (config.thumb_base_f + config.finger_base_f)
+    offset_n = palm_top + PALM_GAP - lowest_n
+    return RigidTransform(R, d.to_H(center_f, 0.0, offset_n))
+
+
+def touching_angles(
+    model: ObjectModel, config: HandConfig, side: str, X_HO: RigidTransform, distal: float
+) -> np.ndarray:
+    """Proximal angle of each finger (FINGERS order) at which its tip touches the object."""
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(model.mesh.vertices, dtype=o3d.core.float32),
+        o3d.core.Tensor(model.mesh.faces, dtype=o3d.core.uint32),
+    )
+    angles = np.linspace(config.joint_lower, config.joint_upper, 461)
+    X_OH = X_HO.inverse()
+    result = []
+    for finger in FINGERS:
+        centers_O = (X_OH.rotation().matrix() @ fingertip_centers(
+            config, side, finger, angles, distal).T).T + X_OH.translation()
+        query = o3d.core.Tensor(centers_O, dtype=o3d.core.float32)
+        distance = scene.compute_signed_distance(query).numpy()  # negative inside
+        reach = distance <= config.fingertip_radius - CONTACT_DEPTH
+        if not reach.any():
+            raise ValueError(f"the {finger} cannot reach {model.name} in this grasp")
+        result.append(angles[np.argmax(reach)])
+    return np.array(result)

@@ -1,0 +1,139 @@
+"""`handover sim`: the station with the object closed into the first hand.
+
+The simple finger closing of the station demo: every proximal joint of the
+first hand pushes with the scenario's squeeze_effort plus a weak centring
+spring about its touching angle (the spring that facts.md found necessary to
+keep opposing fingers from pushing the object out along the grasp axis), the
+second hand stays open, the arms hold their home posture. The full tactile
+stabilizer of Sec. 3.1 lives in handover_drake.grasp.
+"""
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import AffineSystem, ConstantVectorSource
+
+from handover_drake.scenario import Scenario
+from handover_drake.station.builder import OPEN_PROXIMAL, Station, build_station
+from handover_drake.station.hands import model_name
+
+CENTRING_STIFFNESS = 2.0
+"""N m/rad, facts.md."""
+
+
+@dataclasses.dataclass
+class SimResult:
+    """What `handover sim` reports."""
+
+    object: str
+    first_hand: str
+    duration: float
+    wall_seconds: float
+    real_time_factor: float
+    displacement_mm: float
+    """Translation of the object in the first hand's frame, start to end."""
+    rotation_deg: float
+    fell: bool
+    """The object ended more than 5 cm from where it started in the hand."""
+    fingertip_contacts: int
+    """Object-fingertip contact pairs at the end."""
+    record: str | None = None
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _squeeze(station: Station, side: str) -> AffineSystem:
+    """tau = squeeze + k (q_touch - q) on the proximal joints, from the hand state."""
+    plant = station.plant
+    hand = station.hands[side]
+    q_touch = plant.GetDefaultPositions(hand)[:3]
+    if side != station.scenario.first_hand:
+        q_touch = np.full(3, OPEN_PROXIMAL)
+    squeeze = station.scenario.squeeze_effort if side == station.scenario.first_hand else -0.2
+    D = np.zeros((3, 12))
+    D[:, :3] = -CENTRING_STIFFNESS * np.eye(3)
+    y0 = squeeze + CENTRING_STIFFNESS * q_touch
+    return AffineSystem(D=D, y0=y0)
+
+
+def _X_HO(station: Station, context) -> RigidTransform:
+    diagram = station.diagram
+    X_WH = diagram.GetOutputPort(f"{model_name(station.scenario.first_hand)}.X_WH").Eval(context)
+    return X_WH.inverse() @ diagram.GetOutputPort("object.X_WO").Eval(context)
+
+
+def simulate_station(
+    scenario: Scenario,
+    duration: float,
+    meshcat: Meshcat | None = None,
+    record: Path | None = None,
+) -> SimResult:
+    """Simulate the held object for `duration` seconds; optionally record an HTML replay."""
+    if not duration > 0:
+        raise ValueError(f"duration must be positive, got {duration}")
+    if record is not None and meshcat is None:
+        meshcat = Meshcat()
+    station = build_station(scenario, meshcat)
+    builder = DiagramBuilder()
+    station_system = builder.AddSystem(station.diagram)
+    home = builder.AddSystem(ConstantVectorSource(station.home_desired_state))
+    builder.Connect(home.get_output_port(), station_system.GetInputPort("icub.desired_state"))
+    for side in station.hands:
+        name = model_name(side)
+        squeeze = builder.AddSystem(_squeeze(station, side))
+        builder.Connect(station_system.GetOutputPort(f"{name}.state"), squeeze.get_input_port())
+        builder.Connect(
+            squeeze.get_output_port(), station_system.GetInputPort(f"{name}.finger_effort")
+        )
+        distal = builder.AddSystem(ConstantVectorSource(np.full(3, scenario.distal_angle)))
+        builder.Connect(
+            distal.get_output_port(), station_system.GetInputPort(f"{name}.distal_targets")
+        )
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    station_context = station.diagram.GetMyContextFromRoot(context)
+    X_HO_start = _X_HO(station, station_context)
+    if meshcat is not None and record is not None:
+        meshcat.StartRecording()
+    start = time.perf_counter()
+    simulator.AdvanceTo(duration)
+    wall = time.perf_counter() - start
+    X_HO_end = _X_HO(station, station_context)
+    if meshcat is not None and record is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        record.parent.mkdir(parents=True, exist_ok=True)
+        record.write_text(meshcat.StaticHtml())
+    contacts = station.diagram.GetOutputPort("contact_results").Eval(station_context)
+    object_body = station.object_body_index
+    touching = sum(
+        1
+        for i in range(contacts.num_point_pair_contacts())
+        if object_body
+        in (
+            int(contacts.point_pair_contact_info(i).bodyA_index()),
+            int(contacts.point_pair_contact_info(i).bodyB_index()),
+        )
+    )
+    delta = X_HO_start.inverse() @ X_HO_end
+    displacement = float(np.linalg.norm(X_HO_end.translation() - X_HO_start.translation()))
+    return SimResult(
+        object=station.object_model.name,
+        first_hand=scenario.first_hand,
+        duration=duration,
+        wall_seconds=wall,
+        real_time_factor=duration / wall,
+        displacement_mm=1000 * displacement,
+        rotation_deg=float(np.degrees(delta.rotation().ToAngleAxis().angle())),
+        fell=displacement > 0.05,
+        fingertip_contacts=touching,
+        record=str(record) if record is not None else None,
+    )
