@@ -1,0 +1,94 @@
+"""The stable-grasp GMM (paper Sec. 3.1): fit, Gaussian mixture regression on L, save/load."""
+
+import tempfile
+import unittest
+from pathlib import Path
+
+import numpy as np
+
+from handover_drake.errors import UserInputError
+from handover_drake.grasp.gmm import GraspGMM, GraspGMMParameters
+
+NOISE = 0.005
+
+
+def truth(edges: np.ndarray) -> np.ndarray:
+    """A known smooth map L -> [alpha_o, two non-proximal joints], different per object size."""
+    L1, L2, L3 = edges.T
+    large = (edges.mean(axis=1) > 0.05).astype(float)
+    alpha = 1.3 + 4.0 * (L1 - L3) + 0.2 * large
+    return np.column_stack([alpha, 0.4 + 5.0 * L2 - 0.1 * large, 0.2 + 3.0 * L1 - 2.0 * L3])
+
+
+def demonstrations(count: int, seed: int, noise: float = NOISE) -> np.ndarray:
+    """Grasps of small (edges about 3 cm) and large (about 7 cm) objects."""
+    rng = np.random.default_rng(seed)
+    size = np.where(rng.random(count) < 0.5, 0.03, 0.07)
+    edges = size[:, None] + rng.uniform(-0.006, 0.006, (count, 3))
+    return np.column_stack([edges, truth(edges) + rng.normal(0.0, noise, (count, 3))])
+
+
+class TestGraspGMMRegression(unittest.TestCase):
+    def test_held_out_conditional_mean(self):
+        model = GraspGMM.fit(demonstrations=demonstrations(count=400, seed=1), n_components=2,
+                             seed=0)
+        self.assertEqual(model.n_outputs, 3)
+        held_out = demonstrations(count=100, seed=2, noise=0.0)
+        predictions = np.array([np.concatenate([[a], theta]) for a, theta in
+                                (model.predict(edges=row[:3]) for row in held_out)])
+        rms = np.sqrt(np.mean((predictions - held_out[:, 3:]) ** 2, axis=0))
+        np.testing.assert_array_less(rms, 2.0 * NOISE)
+
+    def test_responsibilities(self):
+        model = GraspGMM.fit(demonstrations=demonstrations(count=200, seed=1))
+        h = model.responsibilities(edges=np.full(3, 0.03))
+        self.assertAlmostEqual(h.sum(), 1.0, places=12)
+        self.assertGreater(h.max(), 0.999)
+
+    def test_fit_is_seeded(self):
+        data = demonstrations(count=200, seed=1)
+        a = GraspGMM.fit(demonstrations=data, seed=5).parameters()
+        b = GraspGMM.fit(demonstrations=data, seed=5).parameters()
+        self.assertEqual(a, b)
+
+
+class TestGraspGMMFile(unittest.TestCase):
+    def test_save_load_round_trip(self):
+        model = GraspGMM.fit(demonstrations=demonstrations(count=200, seed=1))
+        with tempfile.TemporaryDirectory() as directory:
+            path = Path(directory) / "grasp" / "model.yaml"
+            model.save(path=path)
+            text = path.read_text()
+            loaded = GraspGMM.load(path=path)
+        self.assertIn("weights:", text)
+        edges = np.array([0.031, 0.028, 0.033])
+        alpha, theta = model.predict(edges=edges)
+        alpha_loaded, theta_loaded = loaded.predict(edges=edges)
+        self.assertAlmostEqual(alpha, alpha_loaded, places=12)
+        np.testing.assert_allclose(theta, theta_loaded, atol=1e-12)
+
+    def test_missing_file(self):
+        with self.assertRaisesRegex(UserInputError, "no such file"):
+            GraspGMM.load(path=Path("/nonexistent/model.yaml"))
+
+
+class TestGraspGMMValidation(unittest.TestCase):
+    def test_bad_demonstrations(self):
+        with self.assertRaisesRegex(UserInputError, "demonstrations"):
+            GraspGMM.fit(demonstrations=np.zeros((50, 3)))
+        with self.assertRaisesRegex(UserInputError, "demonstrations"):
+            GraspGMM.fit(demonstrations=np.zeros((3, 5)))
+        data = demonstrations(count=50, seed=1)
+        data[4, 2] = np.nan
+        with self.assertRaisesRegex(UserInputError, "nan"):
+            GraspGMM.fit(demonstrations=data)
+
+    def test_bad_parameters(self):
+        with self.assertRaisesRegex(UserInputError, "GraspGMM parameters"):
+            GraspGMM(GraspGMMParameters(weights=[1.0], means=[[0.0, 0.0, 0.0, 1.0]],
+                                        covariances=[np.eye(3).tolist()]))
+
+    def test_bad_edges(self):
+        model = GraspGMM.fit(demonstrations=demonstrations(count=50, seed=1))
+        with self.assertRaisesRegex(ValueError, "edges"):
+            model.predict(edges=np.zeros(2))
