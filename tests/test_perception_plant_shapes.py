@@ -1,0 +1,80 @@
+"""HandShapes read from a MultibodyPlant at its joint angles."""
+
+import numpy as np
+import pytest
+from pydrake.geometry import Box, Capsule, Cylinder, Ellipsoid, Sphere
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
+from pydrake.multibody.tree import RevoluteJoint, SpatialInertia
+from pydrake.systems.framework import DiagramBuilder
+
+from handover_drake.perception.plant_shapes import hand_shapes_from_plant
+
+
+def two_link_hand(extra_shape=None):
+    """A palm box welded to the world and a finger on a revolute joint about y at x = 0.1."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    inertia = SpatialInertia.SolidSphereWithMass(0.1, 0.01)
+    palm = plant.AddRigidBody("palm", inertia)
+    finger = plant.AddRigidBody("finger", inertia)
+    friction = CoulombFriction(0.5, 0.5)
+    plant.WeldFrames(plant.world_frame(), palm.body_frame(), RigidTransform([0.0, 0.0, 0.5]))
+    plant.RegisterCollisionGeometry(palm, RigidTransform(), Box(0.2, 0.1, 0.02), "palm", friction)
+    plant.AddJoint(
+        RevoluteJoint("knuckle", palm.body_frame(), finger.body_frame(), [0.0, 1.0, 0.0])
+    )
+    along_x = RigidTransform(RotationMatrix.MakeYRotation(np.pi / 2), [0.05, 0.0, 0.0])
+    shapes = [("link", Capsule(0.01, 0.1), along_x), ("tip", Sphere(0.012), [0.1, 0.0, 0.0])]
+    shapes += [("pad", Cylinder(0.005, 0.02), [0.05, 0.0, 0.0])]
+    if extra_shape is not None:
+        shapes.append(("extra", extra_shape, RigidTransform()))
+    for name, shape, pose in shapes:
+        X_BG = pose if isinstance(pose, RigidTransform) else RigidTransform(pose)
+        plant.RegisterCollisionGeometry(finger, X_BG, shape, name, friction)
+    plant.Finalize()
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    return plant, plant.GetMyMutableContextFromRoot(context), scene_graph.model_inspector()
+
+
+class TestHandShapesFromPlant:
+    def test_shapes_follow_the_joint_angle(self):
+        plant, context, inspector = two_link_hand()
+        palm, finger = plant.GetBodyByName("palm"), plant.GetBodyByName("finger")
+        plant.GetJointByName("knuckle").set_angle(context, -np.pi / 2)  # finger points up (+z)
+        shapes = hand_shapes_from_plant(
+            plant=plant,
+            plant_context=context,
+            inspector=inspector,
+            bodies=[palm, finger],
+            frame=palm.body_frame(),
+        )
+        assert shapes.frame == "H1" and len(shapes) == 4
+        np.testing.assert_allclose(shapes.box_half_extents, [[0.1, 0.05, 0.01]])
+        np.testing.assert_allclose(shapes.box_poses[0], np.eye(4), atol=1e-12)
+        np.testing.assert_allclose(shapes.sphere_centers, [[0.0, 0.0, 0.1]], atol=1e-12)
+        np.testing.assert_allclose(shapes.sphere_radii, [0.012])
+        np.testing.assert_allclose(shapes.capsule_radii, [0.01, 0.005])
+        np.testing.assert_allclose(
+            np.sort(np.stack([shapes.capsule_starts[0], shapes.capsule_ends[0]]), axis=0),
+            [[0.0, 0.0, 0.0], [0.0, 0.0, 0.1]],
+            atol=1e-12,
+        )
+        np.testing.assert_allclose(
+            # Past the tip sphere; past the pad cylinder's end (as a capsule); beside the link.
+            shapes.signed_distance(np.array([[0, 0, 0.13], [0.03, 0, 0.05], [0, 0.03, 0.05]])),
+            [0.018, 0.015, 0.02],
+            atol=1e-12,
+        )
+
+    def test_other_shapes_are_refused(self):
+        plant, context, inspector = two_link_hand(extra_shape=Ellipsoid(0.01, 0.02, 0.03))
+        with pytest.raises(ValueError, match="finger has a Ellipsoid collision shape"):
+            hand_shapes_from_plant(
+                plant=plant,
+                plant_context=context,
+                inspector=inspector,
+                bodies=[plant.GetBodyByName("finger")],
+                frame=plant.world_frame(),
+            )
