@@ -5,6 +5,7 @@ import math
 import unittest
 
 import numpy as np
+from pydrake.common.yaml import yaml_load_typed
 
 from handover_drake.grasp.controllers import (
     Approach,
@@ -258,3 +259,21 @@ class TestGraspStateMachine(unittest.TestCase):
         self.assertEqual(s.mode, GraspMode.OPEN)
         np.testing.assert_allclose(plant.force(), 0.0)
         np.testing.assert_allclose(plant.q, 0.0, atol=0.02)
+
+
+class TestConfigYaml(unittest.TestCase):
+    def test_load_typed(self):
+        config = yaml_load_typed(schema=GraspStabilizerConfig, data="""
+period: 0.004
+stabilization: false
+open_non_proximal: [0.1, 0.2]
+force: {integral_gain: 0.3}
+object_position: {grip_strength: 6.0}
+""")
+        self.assertEqual(config.period, 0.004)
+        self.assertFalse(config.stabilization)
+        self.assertEqual(config.open_non_proximal, [0.1, 0.2])
+        self.assertEqual(config.force.integral_gain, 0.3)
+        self.assertEqual(config.force.lever_arm, ForcePIConfig().lever_arm)
+        self.assertEqual(config.object_position.grip_strength, 6.0)
+        self.assertEqual(config.approach, ApproachConfig())
