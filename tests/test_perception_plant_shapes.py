@@ -18,9 +18,10 @@ def two_link_hand(extra_shape=None):
     inertia = SpatialInertia.SolidSphereWithMass(0.1, 0.01)
     palm = plant.AddRigidBody("palm", inertia)
     finger = plant.AddRigidBody("finger", inertia)
-    friction = CoulombFriction(0.5, 0.5)
+    friction, grey = CoulombFriction(0.5, 0.5), [0.5, 0.5, 0.5, 1.0]
     plant.WeldFrames(plant.world_frame(), palm.body_frame(), RigidTransform([0.0, 0.0, 0.5]))
     plant.RegisterCollisionGeometry(palm, RigidTransform(), Box(0.2, 0.1, 0.02), "palm", friction)
+    plant.RegisterVisualGeometry(palm, RigidTransform(), Box(0.2, 0.1, 0.02), "palm", grey)
     plant.AddJoint(
         RevoluteJoint("knuckle", palm.body_frame(), finger.body_frame(), [0.0, 1.0, 0.0])
     )
@@ -31,7 +32,10 @@ def two_link_hand(extra_shape=None):
         shapes.append(("extra", extra_shape, RigidTransform()))
     for name, shape, pose in shapes:
         X_BG = pose if isinstance(pose, RigidTransform) else RigidTransform(pose)
-        plant.RegisterCollisionGeometry(finger, X_BG, shape, name, friction)
+        plant.RegisterVisualGeometry(finger, X_BG, shape, name, grey)
+    plant.RegisterCollisionGeometry(
+        finger, RigidTransform([0.1, 0, 0]), Sphere(0.01), "tip", friction
+    )
     plant.Finalize()
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
@@ -68,9 +72,27 @@ class TestHandShapesFromPlant:
             atol=1e-12,
         )
 
+    def test_collision_geometry(self):
+        plant, context, inspector = two_link_hand()
+        shapes = hand_shapes_from_plant(
+            plant=plant,
+            plant_context=context,
+            inspector=inspector,
+            bodies=[plant.GetBodyByName("palm"), plant.GetBodyByName("finger")],
+            frame=plant.world_frame(),
+            frame_name="W",
+            geometry="collision",
+        )
+        assert (len(shapes.box_poses), len(shapes.capsule_radii), len(shapes.sphere_radii)) == (
+            1,
+            0,
+            1,
+        )
+        np.testing.assert_allclose(shapes.sphere_centers, [[0.1, 0.0, 0.5]], atol=1e-12)
+
     def test_other_shapes_are_refused(self):
         plant, context, inspector = two_link_hand(extra_shape=Ellipsoid(0.01, 0.02, 0.03))
-        with pytest.raises(ValueError, match="finger has a Ellipsoid collision shape"):
+        with pytest.raises(ValueError, match="finger has a Ellipsoid visual shape"):
             hand_shapes_from_plant(
                 plant=plant,
                 plant_context=context,

@@ -1,10 +1,11 @@
 """The hand's :class:`HandShapes` from a MultibodyPlant at its current joint angles.
 
-The collision geometries of the given bodies are read from SceneGraph and
-posed by the plant's kinematics, so calling this at the measured joint angles
-gives the geometry of the kinematic hand filter. Boxes, capsules and spheres
-are exact; a cylinder becomes the capsule on the same segment (covering its
-end discs, a little larger than the cylinder). Other shapes are refused.
+The visual (what the camera sees) or collision geometries of the given
+bodies are read from SceneGraph and posed by the plant's kinematics, so
+calling this at the measured joint angles gives the geometry of the kinematic
+hand filter. Boxes, capsules and spheres are exact; a cylinder becomes the
+capsule on the same segment (covering its end discs, a little larger than the
+cylinder). Other shapes are refused.
 """
 
 import collections
@@ -25,14 +26,20 @@ def hand_shapes_from_plant(
     bodies: list[RigidBody],
     frame: Frame,
     frame_name: str = "H1",
+    geometry: str = "visual",
 ) -> HandShapes:
-    """The collision shapes of `bodies`, expressed in `frame` (named `frame_name`)."""
+    """The `geometry` ("visual" or "collision") shapes of `bodies`, expressed in `frame`
+    (named `frame_name`)."""
+    geometries_of = {
+        "visual": plant.GetVisualGeometriesForBody,
+        "collision": plant.GetCollisionGeometriesForBody,
+    }[geometry]
     rows = collections.defaultdict(list)
     for body in bodies:
         X_FB = plant.CalcRelativeTransform(plant_context, frame, body.body_frame())
-        for geometry in plant.GetCollisionGeometriesForBody(body):
-            shape = inspector.GetShape(geometry)
-            X_FG = (X_FB @ inspector.GetPoseInFrame(geometry)).GetAsMatrix4()
+        for geometry_id in geometries_of(body):
+            shape = inspector.GetShape(geometry_id)
+            X_FG = (X_FB @ inspector.GetPoseInFrame(geometry_id)).GetAsMatrix4()
             if isinstance(shape, Box):
                 rows["box_poses"].append(X_FG)
                 rows["box_half_extents"].append(
@@ -49,6 +56,6 @@ def hand_shapes_from_plant(
             else:
                 raise ValueError(
                     f"hand_shapes_from_plant: {body.name()} has a {type(shape).__name__} "
-                    "collision shape; use boxes, capsules, cylinders or spheres"
+                    f"{geometry} shape; use boxes, capsules, cylinders or spheres"
                 )
     return HandShapes(frame=frame_name, **{name: np.array(row) for name, row in rows.items()})
