@@ -1,6 +1,7 @@
 """The `handover` command line.
 
-Every module of this package other than this one defines one subcommand with
+Every module of this package whose name does not start with "_" defines one
+subcommand with
 ``register(subparsers)``, which adds a parser whose ``func(args) -> int`` runs
 it. Bad input raises :class:`handover_drake.UserInputError`: the message is
 printed as one line and the exit code is 2.
@@ -20,6 +21,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
         module = importlib.import_module(f"{__name__}.{info.name}")
         module.register(subparsers)
     return parser
@@ -33,7 +36,3 @@ def main(argv: list[str] | None = None) -> int:
     except UserInputError as error:
         print(f"handover {args.command}: error: {error}", file=sys.stderr)
         return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -16,12 +16,12 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, ConstantVectorSource
 
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station, build_station
-from handover_drake.station.hands import model_name
+from handover_drake.station.hands import FINGERS, fingertip_body, model_name
 
 CENTRING_STIFFNESS = 2.0
 """N m/rad, facts.md."""
@@ -41,8 +41,8 @@ class SimResult:
     rotation_deg: float
     fell: bool
     """The object ended more than 5 cm from where it started in the hand."""
-    fingertip_contacts: int
-    """Object-fingertip contact pairs at the end."""
+    fingertip_forces: dict[str, float]
+    """Contact force magnitude on each fingertip of the first hand at the end (N)."""
     record: str | None = None
 
     def as_dict(self) -> dict:
@@ -63,10 +63,26 @@ def _squeeze(station: Station, side: str) -> AffineSystem:
     return AffineSystem(D=D, y0=y0)
 
 
-def _X_HO(station: Station, context) -> RigidTransform:
+def _X_HO(station: Station, context: Context) -> RigidTransform:
     diagram = station.diagram
     X_WH = diagram.GetOutputPort(f"{model_name(station.scenario.first_hand)}.X_WH").Eval(context)
     return X_WH.inverse() @ diagram.GetOutputPort("object.X_WO").Eval(context)
+
+
+def fingertip_forces(station: Station, station_context: Context) -> dict[str, float]:
+    """Magnitude of the object's contact force on each first-hand fingertip (N)."""
+    plant = station.plant
+    side = station.scenario.first_hand
+    tips = {int(plant.GetBodyByName(fingertip_body(side, f)).index()): f for f in FINGERS}
+    forces = dict.fromkeys(FINGERS, 0.0)
+    contacts = station.diagram.GetOutputPort("contact_results").Eval(station_context)
+    for i in range(contacts.num_point_pair_contacts()):
+        info = contacts.point_pair_contact_info(i)
+        bodies = {int(info.bodyA_index()), int(info.bodyB_index())}
+        if station.object_body_index in bodies:
+            for body in bodies & tips.keys():
+                forces[tips[body]] += float(np.linalg.norm(info.contact_force()))
+    return forces
 
 
 def simulate_station(
@@ -112,17 +128,6 @@ def simulate_station(
         meshcat.PublishRecording()
         record.parent.mkdir(parents=True, exist_ok=True)
         record.write_text(meshcat.StaticHtml())
-    contacts = station.diagram.GetOutputPort("contact_results").Eval(station_context)
-    object_body = station.object_body_index
-    touching = sum(
-        1
-        for i in range(contacts.num_point_pair_contacts())
-        if object_body
-        in (
-            int(contacts.point_pair_contact_info(i).bodyA_index()),
-            int(contacts.point_pair_contact_info(i).bodyB_index()),
-        )
-    )
     delta = X_HO_start.inverse() @ X_HO_end
     displacement = float(np.linalg.norm(X_HO_end.translation() - X_HO_start.translation()))
     return SimResult(
@@ -134,6 +139,6 @@ def simulate_station(
         displacement_mm=1000 * displacement,
         rotation_deg=float(np.degrees(delta.rotation().ToAngleAxis().angle())),
         fell=displacement > 0.05,
-        fingertip_contacts=touching,
+        fingertip_forces=fingertip_forces(station, station_context),
         record=str(record) if record is not None else None,
     )

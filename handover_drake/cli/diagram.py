@@ -1,0 +1,35 @@
+"""`handover diagram`: render the station Diagram through Graphviz."""
+
+import argparse
+import shutil
+import subprocess
+from pathlib import Path
+
+from handover_drake.cli._common import add_scenario_options, scenario_from
+from handover_drake.errors import UserInputError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("diagram", help="render the station Diagram as SVG")
+    add_scenario_options(parser)
+    parser.add_argument("--out", type=Path, default=Path("diagrams/station.svg"))
+    parser.add_argument("--depth", type=int, default=1, help="Graphviz nesting depth")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.out.suffix != ".svg":
+        raise UserInputError(f"--out {args.out}: give a .svg path")
+    dot = shutil.which("dot")
+    if dot is None:
+        raise UserInputError("Graphviz 'dot' not found; install the Debian package graphviz")
+    scenario = scenario_from(args)
+    from handover_drake.station.builder import build_station
+
+    station = build_station(scenario)
+    graph = station.diagram.GetGraphvizString(max_depth=args.depth)
+    svg = subprocess.run([dot, "-Tsvg"], input=graph, capture_output=True, text=True, check=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(svg.stdout)
+    print(f"wrote {args.out}")
+    return 0

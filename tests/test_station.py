@@ -1,0 +1,157 @@
+"""The simulated station: build, camera, held object, scenario errors, CLI."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from handover_drake.errors import UserInputError
+from handover_drake.objects import registered_objects
+from handover_drake.scenario import load_scenario
+from handover_drake.station.builder import build_station
+from handover_drake.station.hands import FINGERS
+from handover_drake.station.icub import SIDES, controlled_joints
+from handover_drake.station.sim import simulate_station
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+class TestBuild:
+    @pytest.mark.parametrize("first_hand", SIDES)
+    @pytest.mark.parametrize("name", registered_objects())
+    def test_every_object_and_hand(self, name: str, first_hand: str) -> None:
+        station = build_station(load_scenario(object=name, first_hand=first_hand))
+        context = station.diagram.CreateDefaultContext()
+        X_WH = station.diagram.GetOutputPort(f"{first_hand}_hand.X_WH").Eval(context)
+        X_WO = station.diagram.GetOutputPort("object.X_WO").Eval(context)
+        # The object starts in front of the first hand's palm, within a hand's reach.
+        assert np.linalg.norm(X_WO.translation() - X_WH.translation()) < 0.15
+        assert station.diagram.GetInputPort("icub.desired_state").size() == 2 * len(
+            controlled_joints()
+        )
+        assert station.diagram.GetInputPort(f"{first_hand}_hand.finger_effort").size() == 3
+
+    def test_exported_ports(self) -> None:
+        diagram = build_station(load_scenario()).diagram
+        outputs = {diagram.get_output_port(i).get_name() for i in range(diagram.num_output_ports())}
+        for port in (
+            "icub.state",
+            "left_hand.state",
+            "right_hand.X_WH",
+            "object.X_WO",
+            "contact_results",
+            "camera.rgb_image",
+            "camera.depth_image",
+            "camera.label_image",
+            "camera.point_cloud",
+            "camera.X_WC",
+        ):
+            assert port in outputs
+
+
+class TestCamera:
+    def test_depth_image_sees_the_hand_and_object(self) -> None:
+        station = build_station(load_scenario())
+        diagram = station.diagram
+        context = diagram.CreateDefaultContext()
+        depth = diagram.GetOutputPort("camera.depth_image").Eval(context).data[:, :, 0]
+        labels = diagram.GetOutputPort("camera.label_image").Eval(context).data[:, :, 0]
+        assert depth.shape == (240, 320)
+        X_WC = diagram.GetOutputPort("camera.X_WC").Eval(context)
+        X_WH = diagram.GetOutputPort("left_hand.X_WH").Eval(context)
+        p_C = X_WC.inverse() @ X_WH.translation()
+        u = int(257.0 * p_C[0] / p_C[2] + 159.5)
+        v = int(257.0 * p_C[1] / p_C[2] + 119.5)
+        window = depth[max(v - 20, 0) : v + 20, max(u - 20, 0) : u + 20]
+        assert np.isfinite(window).sum() > 100
+        object_pixels = int((labels == station.object_body_index).sum())
+        assert object_pixels > 2000
+
+    def test_depth_noise_is_seeded(self) -> None:
+        def depth(seed: int) -> np.ndarray:
+            scenario = load_scenario(seed=seed)
+            scenario.noise.depth_std = 0.002
+            diagram = build_station(scenario).diagram
+            context = diagram.CreateDefaultContext()
+            return np.array(diagram.GetOutputPort("camera.depth_image").Eval(context).data)
+
+        first, again, other = depth(1), depth(1), depth(2)
+        finite = np.isfinite(first)
+        np.testing.assert_array_equal(first[finite], again[finite])
+        assert np.abs(first[finite] - other[finite]).mean() > 5e-4
+
+
+class TestHeldObject:
+    @pytest.mark.parametrize("name", ["sugar_box", "little_cup"])
+    def test_every_fingertip_presses_the_object(self, name: str) -> None:
+        result = simulate_station(load_scenario(object=name), duration=0.5)
+        assert not result.fell
+        assert set(result.fingertip_forces) == set(FINGERS)
+        assert all(force > 0.5 for force in result.fingertip_forces.values()), result
+
+
+class TestScenarioErrors:
+    def test_unknown_object_lists_choices(self) -> None:
+        with pytest.raises(UserInputError, match="unknown object 'teapot'; choose one of chips"):
+            load_scenario(object="teapot")
+
+    def test_unknown_hand(self) -> None:
+        with pytest.raises(UserInputError, match="first_hand 'middle' is not valid; choose one of"):
+            load_scenario(first_hand="middle")
+
+    def test_unknown_key(self, tmp_path: Path) -> None:
+        path = tmp_path / "bad.scenario.yaml"
+        path.write_text("object: sugar_box\ncolour: red\n")
+        with pytest.raises(UserInputError, match=r"\['colour'\] were unknown .*valid top-level"):
+            load_scenario(path)
+
+    def test_bad_value(self, tmp_path: Path) -> None:
+        path = tmp_path / "bad.scenario.yaml"
+        path.write_text("grasp: sideways\n")
+        with pytest.raises(UserInputError, match="grasp 'sideways' is not valid"):
+            load_scenario(path)
+
+    def test_missing_file(self, tmp_path: Path) -> None:
+        with pytest.raises(UserInputError, match="does not exist"):
+            load_scenario(tmp_path / "none.yaml")
+
+
+class TestCli:
+    def run(self, *args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-m", "handover_drake.cli", *args],
+            capture_output=True,
+            text=True,
+            cwd=REPO,
+        )
+
+    def test_sim_json(self) -> None:
+        result = self.run("sim", "--object", "chips_can", "--duration", "0.3", "--json")
+        assert result.returncode == 0, result.stderr
+        payload = json.loads(result.stdout)
+        assert payload["object"] == "chips_can"
+        assert payload["fell"] is False
+        assert payload["real_time_factor"] > 0
+
+    def test_sim_unknown_object_exits_2(self) -> None:
+        result = self.run("sim", "--object", "teapot", "--duration", "0.1")
+        assert result.returncode == 2
+        assert result.stderr.strip().splitlines() == [
+            "handover sim: error: unknown object 'teapot'; choose one of chips_can, "
+            "chocolate_pudding_box, little_cup, mustard_bottle, sugar_box or give an object .yaml"
+        ]
+
+    def test_sim_bad_duration_exits_2(self) -> None:
+        result = self.run("sim", "--duration", "-1")
+        assert result.returncode == 2
+        assert "--duration must be positive" in result.stderr
+
+    def test_diagram_svg(self, tmp_path: Path) -> None:
+        out = tmp_path / "station.svg"
+        result = self.run("diagram", "--out", str(out))
+        assert result.returncode == 0, result.stderr
+        assert "<svg" in out.read_text()
+        assert "head_camera" in out.read_text()
