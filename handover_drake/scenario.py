@@ -12,7 +12,10 @@ from pathlib import Path
 from pydrake.common.yaml import yaml_load_typed
 
 from handover_drake.errors import UserInputError
+from handover_drake.grasp.controllers import ObjectPositionPIDConfig
+from handover_drake.grasp.stabilizer import GraspStabilizerConfig
 from handover_drake.objects import MODELS_DIR, load_object, registered_objects
+from handover_drake.perception.config import PerceptionConfig
 from handover_drake.station.camera import CameraConfig
 from handover_drake.station.hands import HandConfig
 from handover_drake.station.icub import SIDES, IcubConfig
@@ -45,15 +48,28 @@ class Scenario:
     """Discrete MultibodyPlant step (s); 2 ms held fingertip grasps here (facts.md)."""
     contact_model: str = "point"
     discrete_contact_approximation: str = "sap"
-    squeeze_effort: float = 0.5
-    """Proximal effort of the simple finger closing used by `handover sim` (N m)."""
+    squeeze_effort: float = 0.0
+    """Proximal effort of the simple finger closing used by `handover sim` (N m);
+    0 means from the object's mass m: 0.3 + 0.8 m (0.5 N m held the sugar box,
+    0.8 N m the mustard bottle, and the little cup slips less under less)."""
     distal_angle: float = 0.3
     """Initial distal joint angle of the fingers (rad)."""
     seed: int = 0
+    stabilization: bool = True
+    """Tactile grasp stabilization (Sec. 3.1); False is the paper's baseline (Table 1): close
+    until contact only. It sets grasp_controller.stabilization."""
+    grasp_controller: GraspStabilizerConfig = dataclasses.field(
+        default_factory=lambda: GraspStabilizerConfig(
+            object_position=ObjectPositionPIDConfig(grip_strength=0.0)))
+    """The first hand's grasp stabilizer (`handover hold`). Its hand geometry (thumb_base,
+    middle_base, open angles, effort limit) is set from `hand`; grip_strength 0 means twice the
+    static minimum from the object's weight and friction."""
     noise: NoiseConfig = dataclasses.field(default_factory=NoiseConfig)
     icub: IcubConfig = dataclasses.field(default_factory=IcubConfig)
     hand: HandConfig = dataclasses.field(default_factory=HandConfig)
     camera: CameraConfig = dataclasses.field(default_factory=CameraConfig)
+    perception: PerceptionConfig = dataclasses.field(default_factory=PerceptionConfig)
+    """Point cloud acquisition and filtering (Sec. 3.2); cloud_filter.method: color|kinematic."""
 
     @property
     def second_hand(self) -> str:
@@ -76,10 +92,13 @@ def validate(scenario: Scenario) -> Scenario:
         scenario.discrete_contact_approximation,
         CONTACT_APPROXIMATIONS,
     )
+    if scenario.squeeze_effort < 0:
+        raise UserInputError(f"squeeze_effort must be >= 0, got {scenario.squeeze_effort}")
     if not scenario.time_step > 0:
         raise UserInputError(f"time_step must be positive, got {scenario.time_step}")
     if scenario.noise.depth_std < 0:
         raise UserInputError(f"noise.depth_std must be >= 0, got {scenario.noise.depth_std}")
+    scenario.perception.validate()
     return scenario
 
 

@@ -156,3 +156,16 @@ class AcquisitionConfig:
         _positive("acquisition.cluster_radius", self.cluster_radius)
         _positive("acquisition.min_cluster_points", self.min_cluster_points)
         _positive("acquisition.min_blob_points", self.min_blob_points)
+
+
+@dataclasses.dataclass
+class PerceptionConfig:
+    """The scenario's perception: acquisition of the nearest blob, then the cloud filter
+    (its `method` is "the method chosen in the scenario")."""
+
+    acquisition: AcquisitionConfig = dataclasses.field(default_factory=AcquisitionConfig)
+    cloud_filter: CloudFilterConfig = dataclasses.field(default_factory=CloudFilterConfig)
+
+    def validate(self) -> None:
+        self.acquisition.validate()
+        self.cloud_filter.validate()
