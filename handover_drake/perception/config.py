@@ -67,17 +67,22 @@ class SaturationFilterConfig:
     The neighbours of a point are the points at distance <= r, the point itself
     included; a point with L < min_neighbours is rejected. r = 3.2 cm is the
     radius the original really used (its r = 0.001 went to a search on squared
-    distances).
+    distances). With voxel_size > 0 the neighbourhoods are searched on a voxel
+    grid of that edge (every point of a voxel at its centroid, see
+    filters.voxel_neighbourhood_mean): on a 20,000-point camera blob the exact
+    search visits ~3000 neighbours per point. voxel_size = 0 is the exact search.
     """
 
     r: float = 0.032
     min_neighbours: int = 20
     mu: float = 25.0
+    voxel_size: float = 0.004
 
     def validate(self) -> None:
         _positive("saturation.r", self.r)
         _positive("saturation.min_neighbours", self.min_neighbours)
         _non_negative("saturation.mu", self.mu)
+        _non_negative("saturation.voxel_size", self.voxel_size)
 
 
 @dataclasses.dataclass

@@ -33,19 +33,57 @@ def saturation(colors: np.ndarray) -> np.ndarray:
     return (np.abs(r - g) + np.abs(r - b) + np.abs(b - g)) / 3.0
 
 
+def neighbourhood_sums(points: np.ndarray, r: float, *columns: np.ndarray) -> list[np.ndarray]:
+    """For each point, the sum of every column (N,) over the points at distance <= r,
+    the point itself included."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    i, j = cKDTree(points).query_pairs(r, output_type="ndarray").T
+    n = len(points)
+    sums = []
+    for column in columns:
+        column = np.asarray(column, dtype=float)
+        sums.append(
+            column + np.bincount(i, column[j], minlength=n) + np.bincount(j, column[i], minlength=n)
+        )
+    return sums
+
+
 def neighbourhood_mean(
     points: np.ndarray, values: np.ndarray, r: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """For each point, the number L of points at distance <= r (itself included), and the
     mean of `values` over them."""
+    counts, sums = neighbourhood_sums(points, r, np.ones(len(values)), values)
+    return counts, sums / counts
+
+
+def voxel_neighbourhood_mean(
+    points: np.ndarray, values: np.ndarray, r: float, voxel_size: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`neighbourhood_mean` on a voxel grid: every point of a voxel gets the count and
+    mean of the points of the voxels whose centroid is within r of its voxel's centroid.
+
+    Each voxel (edge `voxel_size`) stands for its points at their centroid, with their
+    number as weight and their sum of `values`, so a neighbourhood's L and mean are
+    the exact weighted sums over the voxel graph. A point's neighbourhood differs
+    from the exact one only by points within about one voxel diagonal of the
+    sphere of radius r; the search runs on the voxels, not on all the points.
+    """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     values = np.asarray(values, dtype=float)
-    pairs = cKDTree(points).query_pairs(r, output_type="ndarray")
-    i, j = pairs.T
-    n = len(points)
-    counts = 1 + np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
-    sums = values + np.bincount(i, values[j], minlength=n) + np.bincount(j, values[i], minlength=n)
-    return counts, sums / counts
+    if len(points) == 0:
+        return np.zeros(0), np.zeros(0)
+    keys = np.floor(points / voxel_size).astype(np.int64)
+    _, voxel_of_point = np.unique(keys, axis=0, return_inverse=True)
+    voxel_of_point = voxel_of_point.reshape(-1)
+    weights = np.bincount(voxel_of_point).astype(float)
+    centroids = np.column_stack(
+        [np.bincount(voxel_of_point, points[:, k]) / weights for k in range(3)]
+    )
+    counts, sums = neighbourhood_sums(
+        centroids, r, weights, np.bincount(voxel_of_point, values, minlength=len(weights))
+    )
+    return counts[voxel_of_point], (sums / counts)[voxel_of_point]
 
 
 def saturation_hand_filter(
@@ -57,8 +95,16 @@ def saturation_hand_filter(
     itself included (a radius search in the cloud returns the query point, as
     in the original). The point is kept when L >= config.min_neighbours and
     S = mean saturation over the neighbourhood > config.mu (strictly).
+    With config.voxel_size > 0, L and S come from
+    :func:`voxel_neighbourhood_mean` (the neighbourhood search on the voxel
+    grid); with 0 from the exact :func:`neighbourhood_mean`.
     """
-    counts, mean_saturation = neighbourhood_mean(points, saturation(colors), config.r)
+    if config.voxel_size > 0:
+        counts, mean_saturation = voxel_neighbourhood_mean(
+            points, saturation(colors), config.r, config.voxel_size
+        )
+    else:
+        counts, mean_saturation = neighbourhood_mean(points, saturation(colors), config.r)
     return (counts >= config.min_neighbours) & (mean_saturation > config.mu)
 
 
