@@ -50,8 +50,9 @@ class Scenario:
     discrete_contact_approximation: str = "sap"
     squeeze_effort: float = 0.0
     """Proximal effort of the simple finger closing used by `handover sim` (N m);
-    0 means from the object's mass m: 0.3 + 0.8 m (0.5 N m held the sugar box,
-    0.8 N m the mustard bottle, and the little cup slips less under less)."""
+    0 means from the object's mass m: 0.5 N m plus 3 N m/kg above 0.5 kg (tuned
+    here: 0.5 N m held four of the five objects best, the 0.6 kg mustard bottle
+    fell at 0.5 and held at 0.8)."""
     distal_angle: float = 0.3
     """Initial distal joint angle of the fingers (rad)."""
     seed: int = 0

@@ -1,7 +1,7 @@
 """`handover sim`: the station with the object closed into the first hand.
 
 The simple finger closing of the station demo: every proximal joint of the
-first hand pushes with the scenario's squeeze_effort plus a weak centring
+first hand pushes with the squeeze effort (see squeeze_effort) plus a weak centring
 spring about its touching angle (the spring that facts.md found necessary to
 keep opposing fingers from pushing the object out along the grasp axis), the
 second hand stays open, the arms hold their home posture. The full tactile
@@ -49,6 +49,13 @@ class SimResult:
         return dataclasses.asdict(self)
 
 
+def squeeze_effort(station: Station) -> float:
+    """The scenario's squeeze_effort, or when 0 one from the object's mass (see Scenario)."""
+    if station.scenario.squeeze_effort > 0:
+        return station.scenario.squeeze_effort
+    return 0.5 + 3.0 * max(0.0, station.object_model.spec.mass - 0.5)
+
+
 def _squeeze(station: Station, side: str) -> AffineSystem:
     """tau = squeeze + k (q_touch - q) on the proximal joints, from the hand state."""
     plant = station.plant
@@ -56,7 +63,7 @@ def _squeeze(station: Station, side: str) -> AffineSystem:
     q_touch = plant.GetDefaultPositions(hand)[:3]
     if side != station.scenario.first_hand:
         q_touch = np.full(3, OPEN_PROXIMAL)
-    squeeze = station.scenario.squeeze_effort if side == station.scenario.first_hand else -0.2
+    squeeze = squeeze_effort(station) if side == station.scenario.first_hand else -0.2
     D = np.zeros((3, 12))
     D[:, :3] = -CENTRING_STIFFNESS * np.eye(3)
     y0 = squeeze + CENTRING_STIFFNESS * q_touch
