@@ -19,13 +19,20 @@ def acquire(
 
     points_C (N, 3) in the camera frame C (NaN or inf rows are invalid pixels);
     colors (N, 3) RGB 0-255; X_WC, X_WH1 4x4 poses of the camera and the first
-    hand in the world. Counts: "valid" (finite, within range), "blob".
+    hand in the world. Counts: "valid" (finite, within range), "blob". The result's
+    indices are the rows of points_C.
     """
     points_C = np.asarray(points_C, dtype=float).reshape(-1, 3)
     colors = np.asarray(colors, dtype=np.uint8).reshape(-1, 3)
     distance = np.linalg.norm(points_C, axis=1)
     valid = (distance >= config.min_range) & (distance <= config.max_range)  # False on NaN
-    result = CloudResult(ok=False, frame="C", points=points_C[valid], colors=colors[valid])
+    result = CloudResult(
+        ok=False,
+        frame="C",
+        points=points_C[valid],
+        colors=colors[valid],
+        indices=np.flatnonzero(valid),
+    )
     result.counts["valid"] = len(result)
     if len(result) == 0:
         result.reason = (

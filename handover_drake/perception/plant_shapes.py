@@ -5,13 +5,15 @@ bodies are read from SceneGraph and posed by the plant's kinematics, so
 calling this at the measured joint angles gives the geometry of the kinematic
 hand filter. Boxes, capsules and spheres are exact; a cylinder becomes the
 capsule on the same segment (covering its end discs, a little larger than the
-cylinder). Other shapes are refused.
+cylinder). A mesh or convex mesh becomes the box bounding its convex hull in
+the geometry's frame (larger than the mesh: it removes a margin around the
+robot's links). Other shapes are refused.
 """
 
 import collections
 
 import numpy as np
-from pydrake.geometry import Box, Capsule, Cylinder, SceneGraphInspector, Sphere
+from pydrake.geometry import Box, Capsule, Convex, Cylinder, Mesh, SceneGraphInspector, Sphere
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, RigidBody
 from pydrake.systems.framework import Context
@@ -53,9 +55,17 @@ def hand_shapes_from_plant(
             elif isinstance(shape, Sphere):
                 rows["sphere_centers"].append(X_FG[:3, 3])
                 rows["sphere_radii"].append(shape.radius())
+            elif isinstance(shape, Mesh | Convex):
+                hull = shape.GetConvexHull()
+                vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+                lower, upper = vertices.min(axis=0), vertices.max(axis=0)
+                X_GB = np.eye(4)
+                X_GB[:3, 3] = (lower + upper) / 2
+                rows["box_poses"].append(X_FG @ X_GB)
+                rows["box_half_extents"].append((upper - lower) / 2)
             else:
                 raise ValueError(
                     f"hand_shapes_from_plant: {body.name()} has a {type(shape).__name__} "
-                    f"{geometry} shape; use boxes, capsules, cylinders or spheres"
+                    f"{geometry} shape; use boxes, capsules, cylinders, spheres or meshes"
                 )
     return HandShapes(frame=frame_name, **{name: np.array(row) for name, row in rows.items()})

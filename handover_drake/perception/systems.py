@@ -1,5 +1,5 @@
-"""The Drake systems of paper Sec. 3.2, thin wrappers of :func:`acquire` and
-:func:`filter_cloud`.
+"""The Drake systems of paper Sec. 3.2, thin wrappers of :func:`acquire`,
+:func:`hand_shapes_from_plant` and :func:`filter_cloud`.
 
 Outputs are computed in calc functions that depend only on the input ports,
 so Drake caches them until an input changes.
@@ -7,7 +7,10 @@ so Drake caches them until an input changes.
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import SceneGraphInspector
 from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import Frame, ModelInstanceIndex, RigidBody
 from pydrake.perception import BaseField, Fields, PointCloud
 from pydrake.systems.framework import LeafSystem
 
@@ -15,6 +18,7 @@ from handover_drake.perception.acquisition import acquire
 from handover_drake.perception.cloud_filter import filter_cloud
 from handover_drake.perception.config import AcquisitionConfig, CloudFilterConfig
 from handover_drake.perception.hand_shapes import HandShapes
+from handover_drake.perception.plant_shapes import hand_shapes_from_plant
 from handover_drake.perception.results import CloudResult
 
 
@@ -55,6 +59,69 @@ class PointCloudAcquisition(LeafSystem):
             config=self._config,
         )
         output.set_value(result)
+
+
+class HandShapesFromState(LeafSystem):
+    """The hand's geometry by forward kinematics at the measured joint angles.
+
+    One vector input "<instance>.state" ([q; v] of that model instance of
+    `plant`) per entry of `instances`; output "hand_shapes": the
+    :class:`HandShapes` of `parts` (pairs of bodies and "visual" or "collision")
+    expressed in `frame`, named `frame_name`. The kinematic error the filter may
+    inject is not applied here but by the CloudFilter (KinematicFilterConfig).
+    """
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        inspector: SceneGraphInspector,
+        instances: list[ModelInstanceIndex],
+        parts: list[tuple[list[RigidBody], str]],
+        frame: Frame,
+        frame_name: str = "H1",
+    ):
+        super().__init__()
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._inspector = inspector
+        self._parts = parts
+        self._frame = frame
+        self._frame_name = frame_name
+        self._states = [
+            (
+                instance,
+                plant.num_positions(instance),
+                self.DeclareVectorInputPort(
+                    f"{plant.GetModelInstanceName(instance)}.state",
+                    plant.num_positions(instance) + plant.num_velocities(instance),
+                ),
+            )
+            for instance in instances
+        ]
+        self.DeclareAbstractOutputPort(
+            "hand_shapes",
+            lambda: AbstractValue.Make(HandShapes()),
+            self._calc_hand_shapes,
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
+
+    def _calc_hand_shapes(self, context, output) -> None:
+        for instance, num_positions, port in self._states:
+            q = port.Eval(context)[:num_positions]
+            self._plant.SetPositions(self._plant_context, instance, q)
+        shapes = [
+            hand_shapes_from_plant(
+                self._plant,
+                self._plant_context,
+                self._inspector,
+                bodies,
+                self._frame,
+                self._frame_name,
+                geometry,
+            )
+            for bodies, geometry in self._parts
+        ]
+        output.set_value(HandShapes.union(shapes))
 
 
 class CloudFilter(LeafSystem):

@@ -1,0 +1,190 @@
+"""Acquisition and filtering on the simulated station (paper Sec. 3.2, Fig. 4).
+
+:func:`add_perception` wires the perception systems to a built station's
+exported ports; :func:`run_cloud` evaluates them once at the station's
+default (home) state and scores the filtered cloud with the label image.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+from pydrake.geometry import Meshcat, Rgba
+from pydrake.math import RigidTransform
+from pydrake.perception import BaseField, Fields, PointCloud
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from handover_drake.perception.config import PerceptionConfig
+from handover_drake.perception.filters import coarse_box_filter
+from handover_drake.perception.hand_shapes import HandShapes
+from handover_drake.perception.results import CloudResult
+from handover_drake.perception.scores import ObjectScores, object_scores
+from handover_drake.perception.systems import (
+    CloudFilter,
+    HandShapesFromState,
+    PointCloudAcquisition,
+    to_point_cloud,
+)
+from handover_drake.scenario import Scenario
+from handover_drake.station.builder import Station, build_station
+from handover_drake.station.hands import model_name
+from handover_drake.station.icub import hand_frame, prefix
+
+ARM_LINKS = ("forearm", "wrist_1")
+"""iCub links next to the hand frame that the camera sees inside the coarse box."""
+
+KEPT_RGBA = Rgba(0.0, 0.0, 1.0, 1.0)
+
+
+def hand_parts(station: Station, side: str) -> list[tuple[list, str]]:
+    """The bodies of the kinematic filter: the hand model's primitives and the
+    forearm and wrist links (meshes, as their bounding boxes), all visual."""
+    plant = station.plant
+    hand = [plant.get_body(i) for i in plant.GetBodyIndices(station.hands[side])]
+    arm = [plant.GetBodyByName(f"{prefix(side)}_{link}", station.icub) for link in ARM_LINKS]
+    return [(hand + arm, "visual")]
+
+
+def add_perception(
+    builder: DiagramBuilder, station: Station, config: PerceptionConfig, first_hand: str
+) -> None:
+    """Add `station.diagram` and the acquisition, hand shapes and filter systems to
+    `builder`; exports "perception.cloud", "perception.hand_shapes",
+    "perception.filtered_cloud" and the station's outputs under their names."""
+    diagram = builder.AddSystem(station.diagram)
+    plant = station.plant
+    acquisition = builder.AddSystem(PointCloudAcquisition(config.acquisition))
+    acquisition.set_name("perception.acquisition")
+    builder.Connect(
+        diagram.GetOutputPort("camera.point_cloud"), acquisition.GetInputPort("point_cloud")
+    )
+    builder.Connect(diagram.GetOutputPort("camera.X_WC"), acquisition.GetInputPort("X_WC"))
+    hand = model_name(first_hand)
+    builder.Connect(diagram.GetOutputPort(f"{hand}.X_WH"), acquisition.GetInputPort("X_WH1"))
+    inspector = station.diagram.GetSubsystemByName("scene_graph").model_inspector()
+    shapes = builder.AddSystem(
+        HandShapesFromState(
+            plant,
+            inspector,
+            [station.icub, station.hands[first_hand]],
+            hand_parts(station, first_hand),
+            plant.GetFrameByName(hand_frame(first_hand), station.icub),
+        )
+    )
+    shapes.set_name("perception.hand_shapes")
+    builder.Connect(diagram.GetOutputPort("icub.state"), shapes.get_input_port(0))
+    builder.Connect(diagram.GetOutputPort(f"{hand}.state"), shapes.get_input_port(1))
+    cloud_filter = builder.AddSystem(CloudFilter(config.cloud_filter, first_hand))
+    cloud_filter.set_name("perception.cloud_filter")
+    builder.Connect(acquisition.GetOutputPort("cloud"), cloud_filter.GetInputPort("cloud"))
+    builder.Connect(shapes.GetOutputPort("hand_shapes"), cloud_filter.GetInputPort("hand_shapes"))
+    builder.ExportOutput(acquisition.GetOutputPort("cloud"), "perception.cloud")
+    builder.ExportOutput(shapes.GetOutputPort("hand_shapes"), "perception.hand_shapes")
+    builder.ExportOutput(cloud_filter.GetOutputPort("filtered_cloud"), "perception.filtered_cloud")
+    for i in range(station.diagram.num_output_ports()):
+        port = diagram.get_output_port(i)
+        builder.ExportOutput(port, port.get_name())
+
+
+@dataclasses.dataclass
+class CloudRun:
+    """One acquisition and filtering on the station, scored with the label image.
+
+    raw: the acquired blob in H1; filtered: after the coarse and hand filters;
+    coarse: how many raw points the coarse box kept; shapes: the hand's
+    geometry in H1 (before any injected error); labels: the label image,
+    row-major; X_WH1: the first hand's pose; seconds: wall time of the
+    acquisition and of the filtering (hand shapes included).
+    """
+
+    object: str
+    first_hand: str
+    method: str
+    raw: CloudResult
+    filtered: CloudResult
+    coarse: int
+    scores: ObjectScores
+    shapes: HandShapes
+    labels: np.ndarray
+    object_label: int
+    X_WH1: RigidTransform
+    seconds: dict[str, float]
+
+    def as_dict(self) -> dict:
+        """The counts, scores and times, for JSON."""
+        return {
+            "object": self.object,
+            "first_hand": self.first_hand,
+            "method": self.method,
+            "ok": self.filtered.ok,
+            "reason": self.filtered.reason,
+            "counts": {"raw": len(self.raw), "coarse": self.coarse, "filtered": len(self.filtered)},
+            "stages": self.filtered.counts,
+            "scores": dataclasses.asdict(self.scores),
+            "seconds": self.seconds,
+        }
+
+
+def score(
+    raw: CloudResult, filtered: CloudResult, scenario: Scenario, labels: np.ndarray, label: int
+) -> tuple[int, ObjectScores]:
+    """The coarse count and the scores of `filtered` (reference: object points of `raw`
+    inside the coarse box)."""
+    box = scenario.perception.cloud_filter.coarse.box(scenario.first_hand)
+    reference = raw.indices[coarse_box_filter(raw.points, box)]
+    return len(reference), object_scores(filtered.indices, reference, labels, label)
+
+
+def build_cloud_diagram(
+    scenario: Scenario, meshcat: Meshcat | None = None
+) -> tuple[Diagram, Station]:
+    """The station with the perception systems of the scenario's config."""
+    station = build_station(scenario, meshcat=meshcat)
+    builder = DiagramBuilder()
+    add_perception(builder, station, scenario.perception, scenario.first_hand)
+    diagram = builder.Build()
+    diagram.set_name("station_with_perception")
+    return diagram, station
+
+
+def run_cloud(scenario: Scenario, meshcat: Meshcat | None = None) -> CloudRun:
+    """Acquire and filter one cloud at the station's home state, with the scenario's method."""
+    diagram, station = build_cloud_diagram(scenario, meshcat)
+    context = diagram.CreateDefaultContext()
+    start = time.perf_counter()
+    raw = diagram.GetOutputPort("perception.cloud").Eval(context)
+    acquired = time.perf_counter()
+    filtered = diagram.GetOutputPort("perception.filtered_cloud").Eval(context)
+    done = time.perf_counter()
+    labels = np.asarray(diagram.GetOutputPort("camera.label_image").Eval(context).data).reshape(-1)
+    coarse, scores = score(raw, filtered, scenario, labels, station.object_body_index)
+    X_WH1 = diagram.GetOutputPort(f"{model_name(scenario.first_hand)}.X_WH").Eval(context)
+    if meshcat is not None:
+        diagram.ForcedPublish(context)
+        show_clouds(meshcat, raw, filtered, X_WH1)
+    return CloudRun(
+        object=scenario.object,
+        first_hand=scenario.first_hand,
+        method=scenario.perception.cloud_filter.method,
+        raw=raw,
+        filtered=filtered,
+        coarse=coarse,
+        scores=scores,
+        shapes=diagram.GetOutputPort("perception.hand_shapes").Eval(context),
+        labels=labels,
+        object_label=station.object_body_index,
+        X_WH1=X_WH1,
+        seconds={"acquisition": acquired - start, "filter": done - acquired},
+    )
+
+
+def show_clouds(
+    meshcat: Meshcat, raw: CloudResult, filtered: CloudResult, X_WH1: RigidTransform
+) -> None:
+    """Meshcat "/clouds/raw" (the acquired points in their colours) and "/clouds/kept"
+    (the filtered points in blue, as in Fig. 4), posed at the first hand's frame."""
+    meshcat.SetTransform("/clouds", X_WH1)
+    meshcat.SetObject("/clouds/raw", to_point_cloud(raw), point_size=0.002)
+    kept = PointCloud(len(filtered), Fields(BaseField.kXYZs))
+    kept.mutable_xyzs()[:] = np.asarray(filtered.points, dtype=np.float32).T
+    meshcat.SetObject("/clouds/kept", kept, point_size=0.003, rgba=KEPT_RGBA)
