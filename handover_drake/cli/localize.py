@@ -1,0 +1,134 @@
+"""`handover localize`: the pose of a mesh in a point cloud with the MUPF (paper Sec. 3.3)."""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from handover_drake.errors import UserInputError
+
+CLOUD_SUFFIXES = (".npy", ".ply", ".pcd")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "localize",
+        help="estimate the pose of an object mesh in a point cloud (MUPF)",
+        description=(
+            "Localize a mesh in a point cloud with the Memory Unscented Particle Filter. "
+            "Prints the 4x4 pose of the mesh frame in the cloud frame (X_CO), the time and "
+            "the likelihood. Non-finite cloud points are dropped and counted."
+        ),
+    )
+    parser.add_argument("--mesh", required=True, type=Path, help="mesh in metres (obj/ply/stl/off)")
+    parser.add_argument(
+        "--cloud", required=True, type=Path, help="points in metres: .npy (N x 3), .ply or .pcd"
+    )
+    parser.add_argument(
+        "--contacts", type=Path, help="optional fingertip contact points, .npy (K x 3)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--particles", type=int, help="number of particles N (default 100)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.set_defaults(func=run)
+
+
+def load_mesh(path: Path):
+    """A trimesh.Trimesh from any file trimesh reads, or a UserInputError."""
+    import trimesh
+
+    if not path.is_file():
+        raise UserInputError(f"mesh file {path} does not exist; give an obj/ply/stl/off file")
+    try:
+        mesh = trimesh.load(path, force="mesh")
+    except Exception as error:  # trimesh raises many types for unreadable files
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise UserInputError(f"{path}: not a mesh ({reason}); give an obj/ply/stl/off") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise UserInputError(f"{path}: not a triangle mesh; give an obj/ply/stl/off with faces")
+    return mesh
+
+
+def load_points(path: Path, what: str) -> np.ndarray:
+    """An (N, 3) float array from .npy, .ply or .pcd, non-finite rows kept."""
+    if not path.is_file():
+        raise UserInputError(f"{what} file {path} does not exist")
+    suffix = path.suffix.lower()
+    if suffix not in CLOUD_SUFFIXES:
+        raise UserInputError(f"{path}: unknown {what} format '{suffix}'; give .npy, .ply or .pcd")
+    try:
+        if suffix == ".npy":
+            points = np.load(path, allow_pickle=False)
+        else:
+            import open3d as o3d
+
+            cloud = o3d.io.read_point_cloud(
+                str(path), remove_nan_points=False, remove_infinite_points=False
+            )
+            points = np.asarray(cloud.points)
+    except (OSError, ValueError) as error:
+        raise UserInputError(f"{path}: cannot read {what} ({str(error)[:80]})") from None
+    if points.ndim != 2 or points.shape[1] != 3 or not np.issubdtype(points.dtype, np.number):
+        raise UserInputError(
+            f"{path}: {what} must be an N x 3 array of numbers, got {points.shape}"
+        )
+    return points.astype(np.float64)
+
+
+def run(args: argparse.Namespace) -> int:
+    from handover_drake.localization import (
+        MIN_POINTS,
+        MemoryUnscentedParticleFilter,
+        MeshDistanceModel,
+        MupfConfig,
+        split_finite,
+    )
+
+    if args.particles is not None and args.particles < 1:
+        raise UserInputError(f"--particles must be at least 1, got {args.particles}")
+    mesh = load_mesh(args.mesh)
+    points, dropped = split_finite(load_points(args.cloud, "cloud"))
+    if dropped:
+        print(f"handover localize: dropped {dropped} non-finite cloud points", file=sys.stderr)
+    if len(points) < MIN_POINTS:
+        raise UserInputError(
+            f"{args.cloud}: {len(points)} finite points ({dropped} NaN/inf dropped); "
+            f"need at least {MIN_POINTS}"
+        )
+    contacts = None
+    if args.contacts is not None:
+        contacts, dropped_contacts = split_finite(load_points(args.contacts, "contacts"))
+        if dropped_contacts:
+            raise UserInputError(f"{args.contacts}: {dropped_contacts} contacts are NaN/inf")
+    config = MupfConfig()
+    if args.particles is not None:
+        config.num_particles = args.particles
+    mupf = MemoryUnscentedParticleFilter(MeshDistanceModel(mesh), config)
+    start = time.perf_counter()
+    estimate = mupf.localize(points, np.random.default_rng(args.seed), contacts)
+    seconds = time.perf_counter() - start
+    result = {
+        "pose": estimate.X_CO.tolist(),
+        "seconds": seconds,
+        "log_likelihood": estimate.log_likelihood,
+        "mean_distance": estimate.mean_distance,
+        "num_points": len(points),
+        "dropped_points": dropped,
+        "num_measurements": estimate.num_measurements,
+        "particles": config.num_particles,
+        "seed": args.seed,
+    }
+    if args.json:
+        print(json.dumps(result))
+    else:
+        with np.printoptions(precision=5, suppress=True):
+            print(f"X_CO (mesh frame in cloud frame):\n{estimate.X_CO}")
+        print(
+            f"{seconds:.3f} s, log-likelihood {estimate.log_likelihood:.2f}, "
+            f"mean distance {1000 * estimate.mean_distance:.2f} mm, "
+            f"{estimate.num_measurements} measurements of {len(points)} points"
+        )
+    return 0

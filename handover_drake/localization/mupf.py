@@ -1,0 +1,386 @@
+"""The Memory Unscented Particle Filter (paper Sec. 3.3, after Vezzani et al. 2016), in numpy.
+
+State (Eq. 3): x = [x, y, z, phi, theta, psi], the pose X_CO of the object O in
+the cloud frame C with ZYZ Euler angles. The object is stationary (Eq. 5),
+x_{t+1} = x_t + w_t with a small artificial noise w_t ~ N(0, Q). Measurements
+(Eq. 4) are points y_t on the object surface, processed one per time step.
+
+Per time step, for all N particles at once (one batch of 13 N sigma points,
+one distance query):
+
+1. predict: P^- = P + Q (the mean does not move, Eq. 5);
+2. unscented correction with y_t; the predicted measurement of a sigma point
+   is the closest point of the posed mesh to y_t, and the measurement noise
+   is R (or the contact noise for tactile points);
+3. proposal: draw x_t ~ N(x^+, P^+) from the particle's corrected Gaussian;
+4. weights with memory: the memory likelihood Lambda_t(x) is the product of
+   the proximity likelihoods (Eqs. 6-7) of the m most recent measurements.
+   The weight increment is Lambda_t(x_t) / Lambda_{t-1}(x_{t-1}) times
+   p(x_t | x_{t-1}) / q(x_t | x_{t-1}, y_t) (a sequential Monte Carlo sampler
+   with the transition as backward kernel), so every measurement counts once;
+   the original multiplied the whole window in at every step and so counted
+   each measurement up to m times;
+5. systematic resampling when N_eff < N * resample_threshold.
+
+After the last measurement the output is the MAP particle (Eq. 8), with the
+posterior estimated as Lambda_L(x^j) sum_i w^i_{L-1} p(x^j | x^i_{L-1}).
+Angles are never averaged: sigma-point deviations are the generated offsets,
+state differences are wrapped, so the naive Euler averaging of the original
+does not arise.
+
+Ours, beyond the paper (both can be switched off in :class:`MupfConfig`):
+the search region is centred on the centroid of the cloud (not the hand), and
+the best few particles are refined by point-to-surface ICP on the same
+measurements, keeping the most likely.
+"""
+
+import dataclasses
+import itertools
+import math
+
+import numpy as np
+
+from handover_drake.localization.euler import (
+    euler_zyz_to_matrix,
+    matrix_to_euler_zyz,
+    random_rotations,
+    wrap_angle,
+)
+from handover_drake.localization.model import MeshDistanceModel
+
+STATE_DIM = 6
+MIN_POINTS = 10
+AXIS_PERMUTATIONS = np.array(
+    [
+        m
+        for m in (
+            np.diag(signs)[list(order)]
+            for order in itertools.permutations(range(3))
+            for signs in itertools.product((1.0, -1.0), repeat=3)
+        )
+        if np.linalg.det(m) > 0
+    ]
+)
+"""The 24 rotations that map the object's axes onto its axes (signed permutations)."""
+
+
+@dataclasses.dataclass
+class MupfConfig:
+    """Parameters of the MUPF. Defaults are tuned (scripts/bench_localization.py);
+    :meth:`paper` gives the original's values (reference facts, "MUPF").
+    """
+
+    num_particles: int = 100
+    """N. The paper uses 1200; a search region centred on the cloud and the refinement need
+    fewer, and the cost is linear in N."""
+    num_measurements: int = 100
+    """L, the cloud is down-sampled to L points (farthest-point sampling)."""
+    memory: int | None = 30
+    """m, the window of recent measurements in the weights; None: all so far (the paper's
+    m = L). The cost of the weights is N m L distance queries; with farthest-point ordered
+    measurements the 30 most recent still cover the whole visible surface."""
+    process_noise: tuple[float, ...] = (1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4)
+    """diag Q of the artificial noise of Eq. 5 (m^2, rad^2)."""
+    measurement_noise: float = 2.5e-5
+    """R = sigma_p^2 of the proximity likelihood, Eq. 7, and of the unscented correction
+    (m^2); sigma_p = 5 mm. The paper's 2 cm cannot tell a bottle upside down from upright."""
+    contact_noise: float = 1e-4
+    """sigma_p^2 for tactile contact points (m^2); fingertip contacts are sharper than vision."""
+    initial_covariance: tuple[float, ...] = (4e-4, 4e-4, 4e-4, 0.25, 0.25, 0.25)
+    """diag P0 of every particle's unscented filter (m^2, rad^2)."""
+    alpha: float = 1.0
+    """Unscented transform spread."""
+    kappa: float = 2.0
+    """Unscented transform secondary scaling."""
+    beta: float = 30.0
+    """Unscented transform prior-knowledge term (weights the central sigma point's covariance)."""
+    resample_threshold: float = 0.05
+    """Resample (systematic) when N_eff < N * resample_threshold; the paper's N / 20."""
+    search_half_size: float | None = None
+    """Half-size (m) of the initial position box around the cloud centroid; None: radius of
+    the object. Orientations are uniform on SO(3)."""
+    refine_candidates: int = 1
+    """Ours: number of best distinct particles refined by ICP (each from 24 orientations)
+    after the filter; 0 disables the refinement."""
+    refine_iterations: int = 20
+    """Ours: ICP iterations per refined particle."""
+
+    @classmethod
+    def paper(cls) -> "MupfConfig":
+        """The original implementation's parameters, without our refinement."""
+        return cls(
+            num_particles=1200,
+            memory=None,
+            measurement_noise=4e-4,
+            process_noise=(1e-4, 1e-4, 1e-4, 1e-2, 1e-2, 1e-2),
+            initial_covariance=(0.04, 0.04, 0.04, math.pi**2, (math.pi / 2) ** 2, math.pi**2),
+            search_half_size=0.2,
+            refine_candidates=0,
+        )
+
+
+@dataclasses.dataclass
+class MupfEstimate:
+    """The result of one localization."""
+
+    X_CO: np.ndarray
+    """4x4 pose of the object (mesh frame O) in the cloud frame C."""
+    state: np.ndarray
+    """[x, y, z, phi, theta, psi] (Eq. 3) of X_CO."""
+    log_likelihood: float
+    """Sum over the measurements of the log proximity likelihood (Eqs. 6-7) at the estimate."""
+    mean_distance: float
+    """Mean distance (m) of the measurements to the posed mesh."""
+    num_measurements: int
+    """Measurements used: down-sampled cloud points plus contacts."""
+
+
+def split_finite(points: np.ndarray) -> tuple[np.ndarray, int]:
+    """The rows of an (N, 3) array with all coordinates finite, and the number dropped."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    finite = np.isfinite(points).all(axis=1)
+    return points[finite], int(np.count_nonzero(~finite))
+
+
+def downsample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
+    """`count` points by farthest-point sampling from a random start; all of them, in
+    farthest-point order, when there are fewer. The order spreads the first measurements
+    over the whole visible surface."""
+    count = min(count, len(points))
+    chosen = np.empty(count, dtype=np.int64)
+    chosen[0] = rng.integers(len(points))
+    nearest = np.linalg.norm(points - points[chosen[0]], axis=1)
+    for k in range(1, count):
+        chosen[k] = int(np.argmax(nearest))
+        nearest = np.minimum(nearest, np.linalg.norm(points - points[chosen[k]], axis=1))
+    return points[chosen]
+
+
+def state_to_transform(state: np.ndarray) -> np.ndarray:
+    """4x4 X_CO of a state (Eq. 3)."""
+    transform = np.eye(4)
+    transform[:3, :3] = euler_zyz_to_matrix(state[3:])
+    transform[:3, 3] = state[:3]
+    return transform
+
+
+def _sqrt_psd(covariance: np.ndarray) -> np.ndarray:
+    """Lower Cholesky factors of a batch of covariances, symmetrized, with a tiny jitter."""
+    symmetric = 0.5 * (covariance + np.swapaxes(covariance, -1, -2))
+    jitter = 1e-12 * np.eye(covariance.shape[-1])
+    try:
+        return np.linalg.cholesky(symmetric + jitter)
+    except np.linalg.LinAlgError:
+        values, vectors = np.linalg.eigh(symmetric)
+        factor = vectors * np.sqrt(np.clip(values, 1e-12, None))[..., None, :]
+        return np.linalg.cholesky(factor @ np.swapaxes(factor, -1, -2) + jitter)
+
+
+def _log_gaussian(delta: np.ndarray, chol: np.ndarray) -> np.ndarray:
+    """log N(delta; 0, L L^T) for a batch of deviations (..., 6) and factors (..., 6, 6)."""
+    z = np.linalg.solve(chol, delta[..., None])[..., 0]
+    log_det = np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(-1)
+    return -0.5 * (z * z).sum(-1) - log_det - 0.5 * STATE_DIM * math.log(2 * math.pi)
+
+
+def _state_delta(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    delta = a - b
+    delta[..., 3:] = wrap_angle(delta[..., 3:])
+    return delta
+
+
+def _kabsch(source: np.ndarray, target: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Batched weighted rigid fits: 4x4 T (K, 4, 4) minimizing sum w |T source - target|^2."""
+    w = weights / weights.sum()
+    mu_s = np.einsum("m,kmi->ki", w, source)
+    mu_t = np.einsum("m,kmi->ki", w, target)
+    cov = np.einsum("m,kmi,kmj->kij", w, target - mu_t[:, None], source - mu_s[:, None])
+    u, _, vt = np.linalg.svd(cov)
+    d = np.sign(np.linalg.det(u @ vt))
+    u[:, :, 2] *= d[:, None]
+    transform = np.tile(np.eye(4), (len(source), 1, 1))
+    transform[:, :3, :3] = u @ vt
+    transform[:, :3, 3] = mu_t - np.einsum("kij,kj->ki", transform[:, :3, :3], mu_s)
+    return transform
+
+
+class MemoryUnscentedParticleFilter:
+    """Localizes a mesh in a point cloud (and optional tactile contacts) with the MUPF."""
+
+    def __init__(self, model: MeshDistanceModel, config: MupfConfig | None = None) -> None:
+        self.model = model
+        self.config = config or MupfConfig()
+        n = STATE_DIM
+        c = self.config
+        lam = c.alpha**2 * (n + c.kappa) - n
+        self._spread = n + lam
+        self._wm = np.full(2 * n + 1, 1.0 / (2 * self._spread))
+        self._wm[0] = lam / self._spread
+        self._wc = self._wm.copy()
+        self._wc[0] += 1.0 - c.alpha**2 + c.beta
+
+    def _to_object(self, states: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """p_O = R_CO^T (y - p_CO) for states (..., 6) and points (..., M, 3) -> (..., M, 3)."""
+        rotation = euler_zyz_to_matrix(states[..., 3:])
+        return (points - states[..., None, :3]) @ rotation
+
+    def log_likelihood(
+        self, states: np.ndarray, points: np.ndarray, variances: np.ndarray
+    ) -> np.ndarray:
+        """Sum of log proximity likelihoods (Eqs. 6-7) of points (M, 3) for states (..., 6)."""
+        if len(points) == 0:
+            return np.zeros(states.shape[:-1])
+        distance = self.model.distances(self._to_object(states, points))
+        return -0.5 * (distance**2 / variances + np.log(2 * math.pi * variances)).sum(-1)
+
+    def _predicted_measurements(self, sigma: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Closest points of the mesh posed at each sigma point (N, S, 6) to y, in C."""
+        p_O = self._to_object(sigma, y[None, None, None, :])[..., 0, :]
+        closest_O = self.model.closest_points(p_O)
+        rotation = euler_zyz_to_matrix(sigma[..., 3:])
+        return (rotation @ closest_O[..., None])[..., 0] + sigma[..., :3]
+
+    def _initial_particles(
+        self, centre: np.ndarray, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
+        c = self.config
+        half = c.search_half_size if c.search_half_size is not None else self.model.diameter / 2
+        states = np.empty((c.num_particles, STATE_DIM))
+        states[:, :3] = centre + rng.uniform(-half, half, size=(c.num_particles, 3))
+        states[:, 3:] = matrix_to_euler_zyz(random_rotations(c.num_particles, rng))
+        covariances = np.tile(np.diag(c.initial_covariance), (c.num_particles, 1, 1))
+        return states, covariances
+
+    def localize(
+        self,
+        points_C: np.ndarray,
+        rng: np.random.Generator,
+        contacts_C: np.ndarray | None = None,
+    ) -> MupfEstimate:
+        """Estimate X_CO from finite cloud points (N >= 1, 3) and optional contacts (K, 3).
+
+        The cloud is down-sampled to L points; contacts, when given, are processed first
+        with their own noise and stay in the memory window's weights like any measurement.
+        """
+        c = self.config
+        cloud = downsample(np.asarray(points_C, dtype=np.float64), c.num_measurements, rng)
+        contacts = np.zeros((0, 3)) if contacts_C is None else np.asarray(contacts_C, float)
+        measurements = np.vstack([contacts, cloud])
+        variances = np.concatenate(
+            [np.full(len(contacts), c.contact_noise), np.full(len(cloud), c.measurement_noise)]
+        )
+        states, covariances = self._initial_particles(cloud.mean(axis=0), rng)
+        log_weights = np.full(c.num_particles, -math.log(c.num_particles))
+        log_memory = np.zeros(c.num_particles)
+        for t, (y, r) in enumerate(zip(measurements, variances, strict=True)):
+            corrected, corrected_cov, prior_root = self._unscented_correction(
+                states, covariances, y, r
+            )
+            corrected_root = _sqrt_psd(corrected_cov)
+            noise = rng.standard_normal((c.num_particles, STATE_DIM))
+            proposed = corrected + (corrected_root @ noise[..., None])[..., 0]
+            proposed[:, 3:] = wrap_angle(proposed[:, 3:])
+            window = slice(0 if c.memory is None else max(0, t + 1 - c.memory), t + 1)
+            new_memory = self.log_likelihood(proposed, measurements[window], variances[window])
+            log_prior = _log_gaussian(_state_delta(proposed, states), prior_root)
+            log_proposal = _log_gaussian(_state_delta(proposed, corrected), corrected_root)
+            previous = (states, log_weights, prior_root)
+            log_weights = log_weights + new_memory - log_memory + log_prior - log_proposal
+            log_weights -= np.logaddexp.reduce(log_weights)
+            states, covariances, log_memory = proposed, corrected_cov, new_memory
+            effective = np.exp(-np.logaddexp.reduce(2 * log_weights))
+            if t + 1 < len(measurements) and effective < c.resample_threshold * c.num_particles:
+                index = _systematic_resample(log_weights, rng)
+                states, covariances, log_memory = (
+                    a[index] for a in (states, covariances, log_memory)
+                )
+                log_weights = np.full(c.num_particles, -math.log(c.num_particles))
+        order = np.argsort(-self._log_posterior(states, log_memory, *previous))
+        best = self._refine(states[order], measurements, variances)
+        best_ll = float(self.log_likelihood(best, measurements, variances))
+        distance = self.model.distances(self._to_object(best, measurements))
+        return MupfEstimate(
+            X_CO=state_to_transform(best),
+            state=best,
+            log_likelihood=best_ll,
+            mean_distance=float(distance.mean()),
+            num_measurements=len(measurements),
+        )
+
+    def _unscented_correction(
+        self, states: np.ndarray, covariances: np.ndarray, y: np.ndarray, r: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One prediction (Eq. 5) and unscented correction with measurement y for all particles
+        at once: corrected means (N, 6), covariances (N, 6, 6), and the Cholesky factors of the
+        predicted covariances (the transition density of the weights)."""
+        predicted_cov = covariances + np.diag(self.config.process_noise)
+        root = _sqrt_psd(self._spread * predicted_cov)
+        offsets = np.concatenate(
+            [
+                np.zeros((len(states), 1, STATE_DIM)),
+                np.swapaxes(root, 1, 2),
+                -np.swapaxes(root, 1, 2),
+            ],
+            axis=1,
+        )
+        y_hat = self._predicted_measurements(states[:, None] + offsets, y)
+        y_mean = self._wm @ y_hat
+        dy = y_hat - y_mean[:, None]
+        weighted_dy = self._wc[:, None] * dy
+        p_yy = np.swapaxes(weighted_dy, 1, 2) @ dy + r * np.eye(3)
+        p_xy = np.swapaxes(offsets, 1, 2) @ weighted_dy
+        gain = p_xy @ np.linalg.inv(p_yy)
+        corrected = states + (gain @ (y - y_mean)[..., None])[..., 0]
+        corrected_cov = predicted_cov - gain @ p_yy @ np.swapaxes(gain, 1, 2)
+        return corrected, corrected_cov, root / math.sqrt(self._spread)
+
+    def _log_posterior(
+        self,
+        states: np.ndarray,
+        log_memory: np.ndarray,
+        previous_states: np.ndarray,
+        previous_log_weights: np.ndarray,
+        previous_roots: np.ndarray,
+    ) -> np.ndarray:
+        """log p_{L|L}(x^j) up to a constant (Eq. 8): Lambda_L(x^j) times the predicted prior
+        sum_i w^i_{L-1} N(x^j; x^i_{L-1}, P^-_i)."""
+        delta = _state_delta(states[:, None], previous_states[None])
+        log_kernel = _log_gaussian(delta, np.broadcast_to(previous_roots, delta.shape + (6,)))
+        return log_memory + np.logaddexp.reduce(log_kernel + previous_log_weights, axis=1)
+
+    def _refine(self, ranked: np.ndarray, points: np.ndarray, variances: np.ndarray) -> np.ndarray:
+        """Ours: ICP (exact closest points, weighted rigid fit) started from the best distinct
+        particles, each also turned by the 24 rotations that permute the object's axes (the
+        discrete modes a partial view leaves open: a bottle upside down, a box with two
+        similar sides swapped); the most likely state (Eqs. 6-7) afterwards. Without
+        refinement, the MAP particle (Eq. 8)."""
+        c = self.config
+        if c.refine_candidates == 0:
+            return ranked[0]
+        _, first = np.unique(ranked, axis=0, return_index=True)
+        starts = np.stack(
+            [state_to_transform(s) for s in ranked[np.sort(first)[: c.refine_candidates]]]
+        )
+        transforms = np.repeat(starts, len(AXIS_PERMUTATIONS), axis=0)
+        transforms[:, :3, :3] = np.einsum(
+            "kij,ajl->kail", starts[:, :3, :3], AXIS_PERMUTATIONS
+        ).reshape(-1, 3, 3)
+        weights = 1.0 / variances
+        for _ in range(c.refine_iterations):
+            rotation, position = transforms[:, :3, :3], transforms[:, :3, 3]
+            p_O = (points[None] - position[:, None]) @ rotation
+            closest_O = self.model.closest_points(p_O)
+            transforms = _kabsch(closest_O, np.broadcast_to(points, closest_O.shape), weights)
+        states = np.concatenate(
+            [transforms[:, :3, 3], matrix_to_euler_zyz(transforms[:, :3, :3])], axis=1
+        )
+        candidates = np.vstack([ranked[:1], states])
+        return candidates[int(np.argmax(self.log_likelihood(candidates, points, variances)))]
+
+
+def _systematic_resample(log_weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Indices drawn by systematic resampling from normalized log weights."""
+    count = len(log_weights)
+    cumulative = np.cumsum(np.exp(log_weights))
+    cumulative[-1] = 1.0
+    return np.searchsorted(cumulative, (rng.random() + np.arange(count)) / count)

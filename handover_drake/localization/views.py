@@ -1,0 +1,84 @@
+"""Synthetic partial views of an object and the ADD-S error, for tests and the benchmark.
+
+A view is what a depth camera at the origin of the cloud frame C, looking along
++z, sees of the object at X_CO: the first ray hits on the mesh, on a grid of
+rays `spacing` apart at the object's distance, with Gaussian noise. Fingertip
+contacts are points on the far side of the object, where a hand holding it in
+front of the camera would touch it.
+"""
+
+import numpy as np
+import open3d as o3d
+import trimesh
+
+from handover_drake.localization.euler import random_rotations
+from handover_drake.localization.model import MeshDistanceModel
+
+
+def random_pose(
+    rng: np.random.Generator, distance: float = 0.5, spread: float = 0.05
+) -> np.ndarray:
+    """A random X_CO: uniform rotation, position `distance` ahead of the camera +- `spread`."""
+    transform = np.eye(4)
+    transform[:3, :3] = random_rotations(1, rng)[0]
+    transform[:3, 3] = np.array([0.0, 0.0, distance]) + rng.uniform(-spread, spread, 3)
+    return transform
+
+
+def render_view(
+    mesh: trimesh.Trimesh,
+    X_CO: np.ndarray,
+    rng: np.random.Generator,
+    noise: float = 0.0015,
+    spacing: float = 0.002,
+) -> np.ndarray:
+    """Ray-cast points (N, 3) in C of the mesh posed at X_CO, with N(0, noise^2) per axis."""
+    posed = mesh.copy().apply_transform(X_CO)
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(np.asarray(posed.vertices, np.float32)),
+        o3d.core.Tensor(np.asarray(posed.faces, np.uint32)),
+    )
+    depth = X_CO[2, 3]
+    radius = np.linalg.norm(posed.vertices[:, :2] - X_CO[:2, 3], axis=1).max()
+    steps = np.arange(-radius, radius + spacing, spacing) / depth
+    u, v = np.meshgrid(steps + X_CO[0, 3] / depth, steps + X_CO[1, 3] / depth)
+    directions = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], axis=1)
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    rays = np.hstack([np.zeros_like(directions), directions]).astype(np.float32)
+    hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
+    visible = np.isfinite(hit)
+    points = directions[visible] * hit[visible, None]
+    return points + rng.normal(scale=noise, size=points.shape)
+
+
+def far_side_contacts(
+    mesh: trimesh.Trimesh, X_CO: np.ndarray, rng: np.random.Generator, count: int = 3
+) -> np.ndarray:
+    """`count` surface points (K, 3) in C whose normals face away from the camera."""
+    points_O, faces = trimesh.sample.sample_surface(mesh, 400, seed=int(rng.integers(2**31)))
+    points_C = points_O @ X_CO[:3, :3].T + X_CO[:3, 3]
+    normals_C = mesh.face_normals[faces] @ X_CO[:3, :3].T
+    away = np.einsum("ij,ij->i", normals_C, points_C) > 0.3 * np.linalg.norm(points_C, axis=1)
+    candidates = points_C[away] if away.any() else points_C
+    return candidates[rng.choice(len(candidates), size=count, replace=False)]
+
+
+def surface_samples(mesh: trimesh.Trimesh, count: int = 2000) -> np.ndarray:
+    """Evenly spread surface points of the mesh (deterministic), for ADD-S."""
+    points, _ = trimesh.sample.sample_surface_even(mesh, count, seed=0)
+    return np.asarray(points)
+
+
+def add_s(
+    model: MeshDistanceModel,
+    samples_O: np.ndarray,
+    X_CO_estimate: np.ndarray,
+    X_CO_true: np.ndarray,
+) -> float:
+    """ADD-S (m): mean over model points, placed at the estimated pose, of the distance to
+    the closest point of the surface at the true pose (exact, not to a point sample).
+    Symmetry-aware: zero for any pose that maps the surface onto itself."""
+    X_true_estimate = np.linalg.solve(X_CO_true, X_CO_estimate)
+    moved = samples_O @ X_true_estimate[:3, :3].T + X_true_estimate[:3, 3]
+    return float(model.distances(moved).mean())
