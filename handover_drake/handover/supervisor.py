@@ -1,0 +1,289 @@
+"""The handover supervisor (paper Sec. 3.5 and Fig. 1), a pure state machine.
+
+Stages, on simulation time (no sleeps):
+
+1. FIRST_GRASP: the first hand grasps and stabilizes (Sec. 3.1); we go on
+   once it has held the object by touch for `settle` seconds.
+2. PERCEIVE: acquire and filter the cloud, localize, select the pose (Secs.
+   3.2-3.4). This is one call to the `perceive` service, which returns a
+   plan or a failure with its reason.
+3. APPROACH: both arms move to the selected configuration q_j*, the second
+   hand passing its approach waypoint (Sec. 3.5).
+4. SECOND_GRASP: the second hand grasps; it must hold by touch for
+   `stable_duration` seconds.
+5. RELEASE: only then does the first hand open.
+6. RETRACT: the first arm moves back to its home posture.
+7. CHECK: the second arm carries the object to its home posture. The paper's
+   success criterion is that the object stays in the second hand while the
+   arm moves (Table 3).
+
+Safety: the first hand's command becomes RELEASE in exactly one transition,
+SECOND_GRASP -> RELEASE, which requires the second hand to hold. A failure
+before it (first grasp, perception, second grasp) is retried up to
+`max_attempts` times where a retry makes sense, then ends in ABORTED with
+the object still in the first hand and the reason recorded.
+"""
+
+import dataclasses
+import enum
+from collections.abc import Callable
+
+import numpy as np
+
+from handover_drake.grasp.stabilizer import GraspCommand
+from handover_drake.handover.trajectory import Segment
+
+
+class Stage(enum.IntEnum):
+    FIRST_GRASP = 0
+    PERCEIVE = 1
+    APPROACH = 2
+    SECOND_GRASP = 3
+    RELEASE = 4
+    RETRACT = 5
+    CHECK = 6
+    DONE = 7
+    ABORTED = 8
+
+
+@dataclasses.dataclass
+class SupervisorConfig:
+    """Timing and thresholds of the supervisor (s, N)."""
+
+    first_grasp_timeout: float = 3.0
+    settle: float = 0.5
+    """The first hand holds by touch this long before the robot looks."""
+    approach_duration: float = 2.0
+    """Home to the approach waypoint."""
+    final_duration: float = 1.0
+    """Waypoint to the final pose q_j*."""
+    arrive_settle: float = 0.2
+    second_grasp_timeout: float = 3.0
+    stable_duration: float = 0.3
+    """The second hand holds by touch this long before the first hand opens."""
+    min_hold_force: float = 0.3
+    """Each fingertip presses at least this hard for a hand to hold."""
+    release_duration: float = 1.0
+    retract_duration: float = 1.5
+    check_duration: float = 2.0
+    check_grace: float = 0.1
+    """Touch may flicker this long during the check before the object counts as lost."""
+    max_attempts: int = 3
+
+
+@dataclasses.dataclass(frozen=True)
+class Touch:
+    """What one hand's touch says: its stabilizer engaged, contacts, fingertip forces."""
+
+    stabilized: bool
+    in_contact: tuple[bool, bool, bool]
+    forces: tuple[float, float, float]
+
+    def holds(self, min_force: float) -> bool:
+        return self.stabilized and all(self.in_contact) and min(self.forces) >= min_force
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """Controlled-joint targets (torso, neck, left arm, right arm) of the approach."""
+
+    q_waypoint: np.ndarray
+    q_final: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class PerceptionResult:
+    """The outcome of one acquisition -> filter -> localization -> selection."""
+
+    ok: bool
+    reason: str = ""
+    plan: Plan | None = None
+    record: dict = dataclasses.field(default_factory=dict)
+    """Whatever the pipeline reports (per-stage seconds, estimate, selected candidate)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SupervisorState:
+    stage: Stage
+    stage_start: float
+    attempt: int
+    first_command: GraspCommand
+    second_command: GraspCommand
+    segments: tuple[Segment, ...]
+    hold_since: float | None = None
+    lost_since: float | None = None
+    failure: str = ""
+    perception: PerceptionResult | None = None
+    history: tuple[tuple[float, str], ...] = ()
+
+    @property
+    def finished(self) -> bool:
+        return self.stage in (Stage.DONE, Stage.ABORTED)
+
+
+class Supervisor:
+    """The state machine; `q_home` is the controlled-joint posture at start (20 values).
+
+    `first_arm` and `second_arm` are the index arrays of each arm's 7 joints in
+    the controlled-joint vector.
+    """
+
+    def __init__(
+        self,
+        config: SupervisorConfig,
+        q_home: np.ndarray,
+        first_arm: np.ndarray,
+        second_arm: np.ndarray,
+    ):
+        self.config = config
+        self.q_home = np.asarray(q_home, dtype=float)
+        self.first_arm = np.asarray(first_arm)
+        self.second_arm = np.asarray(second_arm)
+
+    def initial(self, t: float = 0.0) -> SupervisorState:
+        return SupervisorState(
+            stage=Stage.FIRST_GRASP,
+            stage_start=t,
+            attempt=0,
+            first_command=GraspCommand.GRASP,
+            second_command=GraspCommand.RELEASE,
+            segments=(),
+            history=((t, Stage.FIRST_GRASP.name),),
+        )
+
+    def _goto(self, state: SupervisorState, stage: Stage, t: float, **changes) -> SupervisorState:
+        return dataclasses.replace(
+            state,
+            stage=stage,
+            stage_start=t,
+            hold_since=None,
+            lost_since=None,
+            history=state.history + ((t, stage.name),),
+            **changes,
+        )
+
+    def _reference(self, state: SupervisorState) -> np.ndarray:
+        """Where the arms were last sent."""
+        return state.segments[-1].q_end if state.segments else self.q_home
+
+    def _move(self, state: SupervisorState, t: float, q: np.ndarray, duration: float):
+        return state.segments + (Segment(t, t + duration, self._reference(state), q),)
+
+    def _abort(self, state: SupervisorState, t: float, reason: str) -> SupervisorState:
+        """Stop with the object in the first hand; the second hand opens and goes home,
+        backing off through its approach waypoint first when it is at the object."""
+        decided = t
+        segments = state.segments
+        at_object = state.stage in (Stage.APPROACH, Stage.SECOND_GRASP)
+        if at_object and state.perception is not None and state.perception.plan is not None:
+            q = self._reference(state).copy()
+            q[self.second_arm] = state.perception.plan.q_waypoint[self.second_arm]
+            segments = self._move(state, t, q, self.config.final_duration)
+            state = dataclasses.replace(state, segments=segments)
+            t = segments[-1].t_end
+        q = self._reference(state).copy()
+        q[self.second_arm] = self.q_home[self.second_arm]
+        if not np.allclose(q, self._reference(state)):
+            segments = self._move(state, t, q, self.config.approach_duration)
+        return self._goto(
+            state,
+            Stage.ABORTED,
+            decided,
+            failure=reason,
+            second_command=GraspCommand.RELEASE,
+            segments=segments,
+        )
+
+    def _held_long_enough(
+        self, state: SupervisorState, t: float, touch: Touch, duration: float
+    ) -> tuple[SupervisorState, bool]:
+        if not touch.holds(self.config.min_hold_force):
+            return dataclasses.replace(state, hold_since=None), False
+        since = t if state.hold_since is None else state.hold_since
+        return dataclasses.replace(state, hold_since=since), t - since >= duration
+
+    def step(
+        self,
+        state: SupervisorState,
+        t: float,
+        first: Touch,
+        second: Touch,
+        perceive: Callable[[int], PerceptionResult],
+    ) -> SupervisorState:
+        """Advance the state machine at time t."""
+        c = self.config
+        elapsed = t - state.stage_start
+        if state.stage == Stage.FIRST_GRASP:
+            state, ready = self._held_long_enough(state, t, first, c.settle)
+            if ready:
+                return self._goto(state, Stage.PERCEIVE, t)
+            if elapsed > c.first_grasp_timeout:
+                return self._abort(state, t, "first grasp not stable")
+            return state
+        if state.stage == Stage.PERCEIVE:
+            if state.segments and t < state.segments[-1].t_end:
+                return state  # still backing off from a failed second grasp
+            if not first.holds(c.min_hold_force):
+                return self._abort(state, t, "object lost from the first hand")
+            result = perceive(state.attempt)
+            state = dataclasses.replace(state, perception=result, attempt=state.attempt + 1)
+            if not result.ok:
+                if state.attempt >= c.max_attempts:
+                    return self._abort(state, t, result.reason)
+                return state
+            segments = self._move(state, t, result.plan.q_waypoint, c.approach_duration)
+            final = Segment(
+                segments[-1].t_end, segments[-1].t_end + c.final_duration,
+                result.plan.q_waypoint, result.plan.q_final,
+            )
+            return self._goto(state, Stage.APPROACH, t, segments=segments + (final,))
+        if state.stage == Stage.APPROACH:
+            if t >= state.segments[-1].t_end + c.arrive_settle:
+                return self._goto(state, Stage.SECOND_GRASP, t, second_command=GraspCommand.GRASP)
+            return state
+        if state.stage == Stage.SECOND_GRASP:
+            state, ready = self._held_long_enough(state, t, second, c.stable_duration)
+            if ready and first.holds(c.min_hold_force):
+                return self._goto(state, Stage.RELEASE, t, first_command=GraspCommand.RELEASE)
+            if elapsed > c.second_grasp_timeout:
+                if state.attempt >= c.max_attempts:
+                    return self._abort(state, t, "second grasp not stable")
+                back = self._move(
+                    state, t, state.perception.plan.q_waypoint, c.final_duration
+                )
+                return self._goto(
+                    state, Stage.PERCEIVE, t, second_command=GraspCommand.RELEASE, segments=back
+                )
+            return state
+        if state.stage == Stage.RELEASE:
+            if elapsed >= c.release_duration:
+                if not second.holds(c.min_hold_force):
+                    return self._goto(state, Stage.ABORTED, t, failure="dropped at release")
+                q = self._reference(state).copy()
+                q[self.first_arm] = self.q_home[self.first_arm]
+                return self._goto(
+                    state, Stage.RETRACT, t, segments=self._move(state, t, q, c.retract_duration)
+                )
+            return state
+        if state.stage == Stage.RETRACT:
+            if elapsed >= c.retract_duration:
+                q = self._reference(state).copy()
+                q[self.second_arm] = self.q_home[self.second_arm]
+                return self._goto(
+                    state, Stage.CHECK, t, segments=self._move(state, t, q, c.check_duration)
+                )
+            return state
+        if state.stage == Stage.CHECK:
+            if second.holds(c.min_hold_force):
+                state = dataclasses.replace(state, lost_since=None)
+            else:
+                since = t if state.lost_since is None else state.lost_since
+                state = dataclasses.replace(state, lost_since=since)
+                if t - since > c.check_grace:
+                    return self._goto(
+                        state, Stage.ABORTED, t, failure="object fell from the second hand"
+                    )
+            if elapsed >= c.check_duration:
+                return self._goto(state, Stage.DONE, t)
+            return state
+        return state

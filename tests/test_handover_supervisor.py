@@ -1,0 +1,226 @@
+"""The handover supervisor on faked inputs: every path, and the release safety rule."""
+
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from handover_drake.grasp.stabilizer import GraspCommand
+from handover_drake.handover.supervisor import (
+    PerceptionResult,
+    Plan,
+    Stage,
+    Supervisor,
+    SupervisorConfig,
+    SupervisorState,
+    Touch,
+)
+from handover_drake.handover.trajectory import Segment, evaluate
+
+HOLDING = Touch(stabilized=True, in_contact=(True, True, True), forces=(2.0, 1.0, 1.0))
+OPEN = Touch(stabilized=False, in_contact=(False, False, False), forces=(0.0, 0.0, 0.0))
+FIRST_ARM = np.arange(6, 13)
+SECOND_ARM = np.arange(13, 20)
+Q_HOME = np.zeros(20)
+PLAN = Plan(q_waypoint=np.full(20, 0.1), q_final=np.full(20, 0.2))
+DT = 0.01
+
+
+def supervisor(**config) -> Supervisor:
+    return Supervisor(SupervisorConfig(**config), Q_HOME, FIRST_ARM, SECOND_ARM)
+
+
+def succeed(attempt: int) -> PerceptionResult:
+    return PerceptionResult(ok=True, plan=PLAN, record={"attempt": attempt})
+
+
+def run(
+    sup: Supervisor,
+    first: Callable[[float, SupervisorState], Touch],
+    second: Callable[[float, SupervisorState], Touch],
+    perceive: Callable[[int], PerceptionResult] = succeed,
+    until: float = 30.0,
+) -> list[tuple[float, SupervisorState, Touch]]:
+    """Step the supervisor every DT; returns (t, state after the step, second touch) each step."""
+    state = sup.initial()
+    trace = []
+    t = 0.0
+    while t < until and not state.finished:
+        touch_second = second(t, state)
+        state = sup.step(state, t, first(t, state), touch_second, perceive)
+        trace.append((t, state, touch_second))
+        t = round(t + DT, 10)
+    return trace
+
+
+def second_follows_command(t: float, state: SupervisorState) -> Touch:
+    return HOLDING if state.second_command == GraspCommand.GRASP else OPEN
+
+
+def first_follows_command(t: float, state: SupervisorState) -> Touch:
+    return HOLDING if state.first_command == GraspCommand.GRASP else OPEN
+
+
+class TestHappyPath:
+    def test_all_stages_in_order(self) -> None:
+        trace = run(supervisor(), first_follows_command, second_follows_command)
+        final = trace[-1][1]
+        assert final.stage == Stage.DONE
+        assert final.failure == ""
+        assert [name for _, name in final.history] == [
+            "FIRST_GRASP", "PERCEIVE", "APPROACH", "SECOND_GRASP",
+            "RELEASE", "RETRACT", "CHECK", "DONE",
+        ]
+
+    def test_approach_passes_the_waypoint(self) -> None:
+        trace = run(supervisor(), first_follows_command, second_follows_command)
+        segments = trace[-1][1].segments
+        np.testing.assert_array_equal(segments[0].q_end, PLAN.q_waypoint)
+        np.testing.assert_array_equal(segments[1].q_start, PLAN.q_waypoint)
+        np.testing.assert_array_equal(segments[1].q_end, PLAN.q_final)
+        # Retract sends the first arm home, the check carries the second arm home.
+        np.testing.assert_array_equal(segments[2].q_end[FIRST_ARM], Q_HOME[FIRST_ARM])
+        np.testing.assert_array_equal(segments[2].q_end[SECOND_ARM], PLAN.q_final[SECOND_ARM])
+        np.testing.assert_array_equal(segments[3].q_end[FIRST_ARM], Q_HOME[FIRST_ARM])
+        np.testing.assert_array_equal(segments[3].q_end[SECOND_ARM], Q_HOME[SECOND_ARM])
+
+    def test_second_hand_grasps_only_after_arriving(self) -> None:
+        trace = run(supervisor(), first_follows_command, second_follows_command)
+        grasp_time = next(t for t, s, _ in trace if s.second_command == GraspCommand.GRASP)
+        arrival = trace[-1][1].segments[1].t_end
+        assert grasp_time >= arrival
+
+
+class TestFailures:
+    @pytest.mark.parametrize(
+        "reason",
+        [
+            "nearest blob has 100 points, fewer than min_blob_points = 1750",
+            "filtered cloud is empty",
+            "localization likelihood below threshold",
+            "no feasible candidate",
+        ],
+    )
+    def test_perception_failures_are_retried_then_abort(self, reason: str) -> None:
+        calls = []
+
+        def fail(attempt: int) -> PerceptionResult:
+            calls.append(attempt)
+            return PerceptionResult(ok=False, reason=reason)
+
+        trace = run(supervisor(max_attempts=3), first_follows_command, second_follows_command, fail)
+        final = trace[-1][1]
+        assert final.stage == Stage.ABORTED
+        assert final.failure == reason
+        assert calls == [0, 1, 2]
+        assert all(s.first_command == GraspCommand.GRASP for _, s, _ in trace)
+
+    def test_retry_after_a_failure_can_succeed(self) -> None:
+        def flaky(attempt: int) -> PerceptionResult:
+            return succeed(attempt) if attempt == 1 else PerceptionResult(ok=False, reason="x")
+
+        final = run(supervisor(), first_follows_command, second_follows_command, flaky)[-1][1]
+        assert final.stage == Stage.DONE
+        assert final.perception.record == {"attempt": 1}
+
+    def test_first_grasp_never_stable(self) -> None:
+        final = run(supervisor(), lambda t, s: OPEN, second_follows_command)[-1][1]
+        assert final.stage == Stage.ABORTED
+        assert final.failure == "first grasp not stable"
+
+    def test_second_grasp_never_stable(self) -> None:
+        trace = run(supervisor(max_attempts=2), first_follows_command, lambda t, s: OPEN)
+        final = trace[-1][1]
+        assert final.stage == Stage.ABORTED
+        assert final.failure == "second grasp not stable"
+        names = [name for _, name in final.history]
+        assert names.count("SECOND_GRASP") == 2
+        assert all(s.first_command == GraspCommand.GRASP for _, s, _ in trace)
+        assert final.second_command == GraspCommand.RELEASE
+        np.testing.assert_array_equal(final.segments[-1].q_end[SECOND_ARM], Q_HOME[SECOND_ARM])
+
+    def test_object_falls_during_the_check(self) -> None:
+        def second(t: float, state: SupervisorState) -> Touch:
+            if state.stage == Stage.CHECK and t - state.stage_start > 0.5:
+                return OPEN
+            return second_follows_command(t, state)
+
+        final = run(supervisor(), first_follows_command, second)[-1][1]
+        assert final.stage == Stage.ABORTED
+        assert final.failure == "object fell from the second hand"
+
+    def test_object_lost_from_the_first_hand_before_perceiving(self) -> None:
+        def first(t: float, state: SupervisorState) -> Touch:
+            return OPEN if state.stage == Stage.PERCEIVE else HOLDING
+
+        final = run(supervisor(), first, second_follows_command)[-1][1]
+        assert final.failure == "object lost from the first hand"
+
+
+class TestReleaseSafety:
+    def test_flickering_second_hand_never_releases_the_first(self) -> None:
+        def flicker(t: float, state: SupervisorState) -> Touch:
+            if state.second_command != GraspCommand.GRASP:
+                return OPEN
+            return HOLDING if int(t / DT) % 20 < 15 else OPEN  # holds 0.15 s at most
+
+        trace = run(supervisor(stable_duration=0.3), first_follows_command, flicker)
+        assert all(s.first_command == GraspCommand.GRASP for _, s, _ in trace)
+        assert trace[-1][1].failure == "second grasp not stable"
+
+    def test_one_weak_fingertip_is_not_a_hold(self) -> None:
+        weak = Touch(stabilized=True, in_contact=(True, True, True), forces=(2.0, 1.0, 0.1))
+
+        def second(t: float, state: SupervisorState) -> Touch:
+            return weak if state.second_command == GraspCommand.GRASP else OPEN
+
+        trace = run(supervisor(min_hold_force=0.3), first_follows_command, second)
+        assert all(s.first_command == GraspCommand.GRASP for _, s, _ in trace)
+
+    def test_random_touch_never_opens_the_first_hand_unsafely(self) -> None:
+        rng = np.random.default_rng(7)
+        sup = supervisor(stable_duration=0.3)
+        for _ in range(20):
+            switches = np.sort(rng.uniform(0.0, 20.0, size=40))
+
+            def second(t: float, state: SupervisorState, switches=switches) -> Touch:
+                return HOLDING if np.searchsorted(switches, t) % 2 else OPEN
+
+            trace = run(sup, first_follows_command, second, until=20.0)
+            for k, (t, state, _) in enumerate(trace):
+                previous = trace[k - 1][1] if k else sup.initial()
+                opened = (
+                    state.first_command == GraspCommand.RELEASE
+                    and previous.first_command == GraspCommand.GRASP
+                )
+                if opened:
+                    window = [touch for tt, _, touch in trace if t - 0.3 <= tt <= t]
+                    assert all(touch.holds(0.3) for touch in window)
+
+
+class TestTrajectory:
+    def test_minimum_jerk_rest_to_rest(self) -> None:
+        segment = Segment(1.0, 3.0, np.zeros(2), np.array([1.0, -2.0]))
+        q, v = segment.evaluate(1.0)
+        np.testing.assert_array_equal(q, [0.0, 0.0])
+        np.testing.assert_array_equal(v, [0.0, 0.0])
+        q, v = segment.evaluate(2.0)
+        np.testing.assert_allclose(q, [0.5, -1.0])
+        # Peak speed of a minimum-jerk profile: 15/8 of the mean, 1.875 * delta / 2 s.
+        np.testing.assert_allclose(v, [0.9375, -1.875])
+        q, v = segment.evaluate(5.0)
+        np.testing.assert_array_equal(q, [1.0, -2.0])
+        np.testing.assert_array_equal(v, [0.0, 0.0])
+
+    def test_sequence_uses_the_latest_started_segment(self) -> None:
+        segments = (
+            Segment(0.0, 1.0, np.zeros(1), np.ones(1)),
+            Segment(2.0, 3.0, np.ones(1), np.full(1, 3.0)),
+        )
+        assert evaluate(segments, np.full(1, 9.0), -1.0)[0][0] == 9.0
+        assert evaluate(segments, np.zeros(1), 1.5)[0][0] == 1.0
+        assert evaluate(segments, np.zeros(1), 2.5)[0][0] == 2.0
+
+    def test_segment_must_last(self) -> None:
+        with pytest.raises(ValueError, match="segment must last"):
+            Segment(1.0, 1.0, np.zeros(1), np.ones(1))
