@@ -1,0 +1,243 @@
+"""The two-arm kinematic chain and its inverse kinematics (Sec. 3.4, Eq. 9 and 11).
+
+The paper models both arms as one 14-DOF chain: from the first hand H1 back
+through the first arm (wrist to shoulder, traversed in reverse), across the
+fixed shoulder-to-shoulder transform of the torso, and out along the second
+arm to the second hand H2. Here that chain is a MultibodyPlant of the iCub
+body of the station (:func:`handover_drake.station.icub.add_icub`) whose torso
+and neck joints are replaced by welds at fixed angles, so that its 14
+positions are exactly the two arms. Drake's kinematics of the relative pose
+X_H1H2 then *is* the reversed-plus-direct chain of Fig. 8: no DH reversal is
+needed, because frame-to-frame kinematics on a tree is independent of the
+base.
+
+Chain coordinates q (14) are ordered along the chain: the first arm wrist to
+shoulder (reversed iKin order), then the second arm shoulder to wrist.
+
+Eq. 9 for candidate j, with the candidate frame Oj fixed to H1 through the
+estimated object pose (X_H1Oj = X_H1O X_OOj):
+
+    q_j* = argmin_q ||I - R_OjH2(q)||_F^2
+           s.t. ||p_OjH2(q)|| <= epsilon,  q_l <= q <= q_u  (+ iKin cable limits)
+
+The cost is Drake's OrientationCost with weight 4, because
+||I - R||_F^2 = 6 - 2 tr(R) = 4 (1 - cos theta). The position bound is a box
+of half-width epsilon / sqrt(3) on p_OjH2 expressed in Oj (so the norm is at
+most epsilon), and it is checked again by forward kinematics after the
+solve. Ipopt gets no Hessian from Drake: it runs limited-memory BFGS.
+"""
+
+import dataclasses
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.inverse_kinematics import OrientationCost, PositionConstraint
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.solvers import IpoptSolver, MathematicalProgram, SolverOptions
+
+from handover_drake.station.icub import (
+    NECK_JOINTS,
+    SIDES,
+    TORSO_JOINTS,
+    IcubConfig,
+    add_icub,
+    arm_joints,
+    hand_frame,
+)
+
+CHAIN_DOF = 14
+# iKin iCubArm shoulder cable constraints (facts.md, degrees, joints q0..q2 of one arm):
+# 1.71 (q0 - q1) >= -347; -366.57 <= 1.71 (q0 - q1 - q2) <= 112.42; -66.6 <= q1 + q2 <= 213.3.
+CABLE_ROWS = np.array([[1.71, -1.71, 0.0], [1.71, -1.71, -1.71], [0.0, 1.0, 1.0]])
+CABLE_LOWER_DEG = np.array([-347.0, -366.57, -66.6])
+CABLE_UPPER_DEG = np.array([np.inf, 112.42, 213.3])
+
+
+@dataclasses.dataclass
+class IkConfig:
+    """Settings of the Eq. 9 solve (SI units).
+
+    epsilon: bound on the position error ||p_OjH2|| (m); the paper's range is
+    1e-5 to 1e-4. Ipopt settings are the original's (facts.md): tol 1e-8,
+    acceptable_tol 1e-4, max_iter 400, limited-memory Hessian, adaptive mu;
+    constr_viol_tol is tightened so that the bound on the position is met.
+    warm_start: "home" starts every candidate from the current arm posture,
+    "previous" chains each solve from the last converged one.
+    torso: torso pitch, roll, yaw held fixed (rad). cable_limits adds iKin's
+    shoulder cable constraints to the URDF joint limits.
+    """
+
+    epsilon: float = 1e-4
+    tol: float = 1e-8
+    acceptable_tol: float = 1e-4
+    constr_viol_tol: float = 1e-7
+    max_iter: int = 400
+    warm_start: str = "home"
+    torso: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    cable_limits: bool = True
+
+
+@dataclasses.dataclass
+class IkSolution:
+    """One candidate's Eq. 9 result: q in chain order, errors by forward kinematics."""
+
+    q: np.ndarray
+    converged: bool
+    solver_status: str
+    position_error: float
+    orientation_error: float
+    """||I - R_OjH2||_F^2 at q (the Eq. 9 cost)."""
+    reason: str = ""
+
+
+def _weld_joint(plant: MultibodyPlant, name: str, angle: float) -> None:
+    joint = plant.GetJointByName(name)
+    axis = joint.revolute_axis()
+    plant.RemoveJointActuator(plant.GetJointActuatorByName(name))
+    parent, child = joint.frame_on_parent(), joint.frame_on_child()
+    plant.RemoveJoint(joint)
+    plant.WeldFrames(parent, child, RigidTransform(RotationMatrix(AngleAxis(angle, axis))))
+
+
+def orientation_error(R_OjH2: np.ndarray) -> float:
+    """||I - R||_F^2 of Eq. 9."""
+    return float(np.sum((np.eye(3) - R_OjH2) ** 2))
+
+
+class TwoArmChain:
+    """The 14-DOF chain H1 -> first arm (reversed) -> second arm -> H2 on a kinematic plant."""
+
+    def __init__(self, first_hand: str = "left", config: IkConfig | None = None):
+        if first_hand not in SIDES:
+            raise ValueError(f"first_hand must be one of {SIDES}, got {first_hand!r}")
+        self.config = config or IkConfig()
+        self.first_hand = first_hand
+        self.second_hand = SIDES[1 - SIDES.index(first_hand)]
+        plant = MultibodyPlant(time_step=0.0)
+        add_icub(plant, IcubConfig())
+        for name, angle in zip(TORSO_JOINTS, self.config.torso, strict=True):
+            _weld_joint(plant, name, angle)
+        for name in NECK_JOINTS:
+            _weld_joint(plant, name, 0.0)
+        plant.Finalize()
+        self.plant = plant
+        self.context = plant.CreateDefaultContext()
+        names = [*reversed(arm_joints(first_hand)), *arm_joints(self.second_hand)]
+        joints = [plant.GetJointByName(n) for n in names]
+        self.joint_names = names
+        self.plant_index = np.array([j.position_start() for j in joints])
+        self.lower = np.array([j.position_lower_limits()[0] for j in joints])
+        self.upper = np.array([j.position_upper_limits()[0] for j in joints])
+        self.frame_H1 = plant.GetFrameByName(hand_frame(first_hand))
+        self.frame_H2 = plant.GetFrameByName(hand_frame(self.second_hand))
+        self._solver = IpoptSolver()
+        self._options = SolverOptions()
+        for key, value in (
+            ("hessian_approximation", "limited-memory"),
+            ("mu_strategy", "adaptive"),
+            ("tol", self.config.tol),
+            ("acceptable_tol", self.config.acceptable_tol),
+            ("constr_viol_tol", self.config.constr_viol_tol),
+            ("acceptable_constr_viol_tol", self.config.constr_viol_tol),
+            ("max_iter", self.config.max_iter),
+            ("print_level", 0),
+            ("sb", "yes"),
+        ):
+            self._options.SetOption(IpoptSolver.id(), key, value)
+
+    def chain_from_arms(self, q_first: np.ndarray, q_second: np.ndarray) -> np.ndarray:
+        """Chain coordinates from the two arms' joints in iKin order (shoulder to wrist)."""
+        return np.concatenate([np.asarray(q_first)[::-1], np.asarray(q_second)])
+
+    def arms_from_chain(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q_first, q_second), each shoulder to wrist, from chain coordinates."""
+        q = np.asarray(q)
+        return q[:7][::-1].copy(), q[7:].copy()
+
+    def _set(self, q: np.ndarray) -> None:
+        q_plant = np.zeros(self.plant.num_positions())
+        q_plant[self.plant_index] = q
+        self.plant.SetPositions(self.context, q_plant)
+
+    def X_H1H2(self, q: np.ndarray) -> RigidTransform:
+        """Forward kinematics of the chain: the second hand in the first hand's frame."""
+        self._set(q)
+        return self.plant.CalcRelativeTransform(self.context, self.frame_H1, self.frame_H2)
+
+    def X_WH(self, q: np.ndarray) -> tuple[RigidTransform, RigidTransform]:
+        """(X_WH1, X_WH2) at chain coordinates q."""
+        self._set(q)
+        world = self.plant.world_frame()
+        return (
+            self.plant.CalcRelativeTransform(self.context, world, self.frame_H1),
+            self.plant.CalcRelativeTransform(self.context, world, self.frame_H2),
+        )
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """J (6 x 14): spatial velocity of H2 (at its origin) in H1, expressed in H1."""
+        self._set(q)
+        J = self.plant.CalcJacobianSpatialVelocity(
+            self.context, JacobianWrtVariable.kQDot, self.frame_H2, np.zeros(3),
+            self.frame_H1, self.frame_H1,
+        )
+        return J[:, self.plant_index]
+
+    def manipulability(self, q: np.ndarray) -> float:
+        """Eq. 11: m = sqrt(det(J J^T)) of the two-arm chain."""
+        J = self.jacobian(q)
+        return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+
+    def _program(self, X_H1Oj: RigidTransform) -> tuple[MathematicalProgram, np.ndarray]:
+        prog = MathematicalProgram()
+        q = prog.NewContinuousVariables(CHAIN_DOF, "q")
+        nq = self.plant.num_positions()
+        # The plant's positions are a permutation of the chain's: constraints act on q_plant.
+        q_plant = np.empty(nq, dtype=object)
+        q_plant[self.plant_index] = q
+        prog.AddBoundingBoxConstraint(self.lower, self.upper, q)
+        half = 0.99 * self.config.epsilon / np.sqrt(3.0)
+        prog.AddConstraint(
+            PositionConstraint(
+                self.plant, self.frame_H1, X_H1Oj, -np.full(3, half), np.full(3, half),
+                self.frame_H2, np.zeros(3), self.context,
+            ),
+            q_plant,
+        )
+        prog.AddCost(
+            OrientationCost(
+                self.plant, self.frame_H1, X_H1Oj.rotation(), self.frame_H2,
+                RotationMatrix(), 4.0, self.context,
+            ),
+            q_plant,
+        )
+        if self.config.cable_limits:
+            for arm in (q[:7][::-1], q[7:]):
+                prog.AddLinearConstraint(
+                    CABLE_ROWS, np.deg2rad(CABLE_LOWER_DEG), np.deg2rad(CABLE_UPPER_DEG), arm[:3]
+                )
+        return prog, q
+
+    def solve(self, X_H1Oj: RigidTransform, q_start: np.ndarray) -> IkSolution:
+        """Eq. 9 for one candidate frame Oj given in H1, from chain coordinates q_start."""
+        prog, q = self._program(X_H1Oj)
+        q0 = np.clip(q_start, self.lower, self.upper)
+        result = self._solver.Solve(prog, q0, self._options)
+        q_sol = result.GetSolution(q)
+        status = result.get_solution_result().name
+        X_OjH2 = X_H1Oj.inverse() @ self.X_H1H2(q_sol)
+        position_error = float(np.linalg.norm(X_OjH2.translation()))
+        solution = IkSolution(
+            q=q_sol, converged=bool(result.is_success()), solver_status=status,
+            position_error=position_error,
+            orientation_error=orientation_error(X_OjH2.rotation().matrix()),
+        )
+        if not solution.converged:
+            solution.reason = f"Ipopt did not converge ({status})"
+        elif position_error > self.config.epsilon * (1.0 + 1e-6):
+            solution.converged = False
+            solution.reason = (
+                f"position error {position_error:.2e} m above epsilon {self.config.epsilon:.0e}"
+            )
+        return solution

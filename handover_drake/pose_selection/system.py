@@ -1,0 +1,273 @@
+"""Pose selection end to end (Sec. 3.4) and its LeafSystem.
+
+:class:`PoseSelectionEngine` runs, for an estimated in-hand object pose
+X_H1O and the current arm postures:
+1. the candidate frames X_H1Oj = X_H1O X_OOj (X_OOj = the candidate X_OH2);
+2. finger avoidance on the final and approach poses (:mod:`.avoidance`);
+3. Eq. 9 by Ipopt for every candidate that is not rejected (:mod:`.ik`);
+4. the distance (Eq. 10) and manipulability (Eq. 11) rankings (:mod:`.ranking`).
+Failures are values: a candidate is infeasible with a reason, and
+`selected` is -1 when none is feasible.
+
+:class:`PoseSelector` wraps it with ports
+- input  ``X_H1O``     (AbstractValue RigidTransform): object pose in the first hand;
+- input  ``q_arms``    (vector 14): first arm then second arm, each shoulder to wrist;
+- output ``selected``  (vector 1): index j* (-1 when none is feasible);
+- output ``q_first``   (vector 7), ``q_second`` (vector 7): q_j* per arm, shoulder
+  to wrist (the current arms when none is feasible);
+- output ``X_H1H2``    (AbstractValue RigidTransform): the selected final pose of H2 in H1;
+- output ``X_H1H2_approach`` (AbstractValue RigidTransform): its approach waypoint;
+- output ``selection`` (AbstractValue PoseSelection): the full ranking.
+The selection is cached on the two inputs, so it is computed once per estimate.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from handover_drake.objects import ObjectModel
+from handover_drake.pose_selection.avoidance import (
+    AvoidanceConfig,
+    approach_path,
+    hand_boxes,
+    hands_collide,
+)
+from handover_drake.pose_selection.candidates import (
+    CandidateSet,
+    approach_pose,
+    load_candidates,
+)
+from handover_drake.pose_selection.ik import IkConfig, TwoArmChain, orientation_error
+from handover_drake.pose_selection.ranking import rank_candidates
+from handover_drake.station.hands import HandConfig
+from handover_drake.station.placement import touching_angles
+
+
+@dataclasses.dataclass
+class PoseSelectionConfig:
+    """Knobs of the pose selection.
+
+    solve_rejected: also solve Eq. 9 for candidates the avoidance rejected
+    (they stay infeasible; only their q and errors become informative).
+    first_distal: distal angle of the first hand's fingers (rad), the
+    scenario's distal_angle default; their proximal angles are those that
+    touch the object at the estimated pose.
+    """
+
+    ik: IkConfig = dataclasses.field(default_factory=IkConfig)
+    avoidance: AvoidanceConfig = dataclasses.field(default_factory=AvoidanceConfig)
+    hand: HandConfig = dataclasses.field(default_factory=HandConfig)
+    solve_rejected: bool = False
+    first_distal: float = 0.3
+
+
+@dataclasses.dataclass
+class CandidateResult:
+    """One candidate after selection; q in chain order (first arm reversed, second arm)."""
+
+    index: int
+    name: str
+    feasible: bool
+    reason: str
+    solved: bool
+    position_error: float
+    orientation_error: float
+    distance: float
+    manipulability: float
+    score: float
+    q: np.ndarray
+    X_H1Oj: RigidTransform
+    X_H1Oj_approach: RigidTransform
+
+
+@dataclasses.dataclass
+class PoseSelection:
+    """The outcome: selected index (-1: none), ranking best first, timing (s)."""
+
+    selected: int
+    order: list[int]
+    seconds: float
+    candidates: list[CandidateResult]
+    q_first: np.ndarray
+    q_second: np.ndarray
+
+    def to_json_dict(self) -> dict:
+        return {
+            "selected": self.selected,
+            "seconds": self.seconds,
+            "order": [int(j) for j in self.order],
+            "candidates": [
+                {
+                    "index": c.index,
+                    "name": c.name,
+                    "feasible": c.feasible,
+                    "reason": c.reason,
+                    "solved": c.solved,
+                    "position_error": c.position_error,
+                    "orientation_error": c.orientation_error,
+                    "distance": c.distance,
+                    "manipulability": c.manipulability,
+                    "score": c.score,
+                    "q": [float(v) for v in c.q],
+                }
+                for c in self.candidates
+            ],
+        }
+
+
+class PoseSelectionEngine:
+    """Candidates, chain and avoidance boxes of one object and first hand, reused per call."""
+
+    def __init__(
+        self,
+        model: ObjectModel,
+        first_hand: str = "left",
+        config: PoseSelectionConfig | None = None,
+        candidates: CandidateSet | None = None,
+    ):
+        self.config = config or PoseSelectionConfig()
+        self.model = model
+        self.chain = TwoArmChain(first_hand, self.config.ik)
+        self.first_hand, self.second_hand = first_hand, self.chain.second_hand
+        self.candidates = candidates or load_candidates(model, self.second_hand)
+        X_OOj = self.candidates.poses()
+        X_OOj_approach = np.array([
+            approach_pose(RigidTransform(X), self.second_hand, self.candidates.config)
+            .GetAsMatrix4() for X in X_OOj
+        ])
+        self._X_OOj, self._X_OOj_approach = X_OOj, X_OOj_approach
+        avoid = self.config.avoidance
+        self._boxes_H2 = hand_boxes(
+            self.config.hand, self.second_hand, np.full(3, avoid.second_proximal),
+            np.full(3, avoid.second_distal), avoid.margin,
+        )
+
+    def first_hand_boxes(self, X_H1O: RigidTransform, proximal: np.ndarray | None = None):
+        """Boxes of the first hand, its fingers at `proximal` or touching the object at X_H1O."""
+        distal = np.full(3, self.config.first_distal)
+        if proximal is None:
+            try:
+                proximal = touching_angles(
+                    self.model, self.config.hand, self.first_hand, X_H1O, self.config.first_distal
+                )
+            except ValueError:  # a finger cannot reach: envelope it straight up
+                proximal = np.zeros(3)
+        return hand_boxes(
+            self.config.hand, self.first_hand, proximal, distal, self.config.avoidance.margin
+        )
+
+    def select(
+        self,
+        X_H1O: RigidTransform,
+        q_first: np.ndarray,
+        q_second: np.ndarray,
+        first_proximal: np.ndarray | None = None,
+    ) -> PoseSelection:
+        """Rank all candidates for the object at X_H1O, arms at q_first, q_second (iKin order)."""
+        start = time.perf_counter()
+        X_H1O_m = X_H1O.GetAsMatrix4()
+        X_H1Oj = X_H1O_m @ self._X_OOj
+        X_H1Oj_approach = X_H1O_m @ self._X_OOj_approach
+        distance = np.linalg.norm(X_H1Oj[:, :3, 3], axis=1)  # Eq. 10
+        path = approach_path(X_H1Oj, X_H1Oj_approach, self.config.avoidance.approach_steps)
+        boxes_H1 = self.first_hand_boxes(X_H1O, first_proximal)
+        collide = hands_collide(boxes_H1, self._boxes_H2, path).any(axis=1)
+        q_home = self.chain.chain_from_arms(q_first, q_second)
+        q_start = q_home
+        results = []
+        for j, candidate in enumerate(self.candidates.candidates):
+            X_target = RigidTransform(X_H1Oj[j])
+            solved = not collide[j] or self.config.solve_rejected
+            if solved:
+                ik = self.chain.solve(X_target, q_start)
+                q, feasible, reason = ik.q, ik.converged, ik.reason
+                position_error, rotation_error = ik.position_error, ik.orientation_error
+                if feasible and self.config.ik.warm_start == "previous":
+                    q_start = ik.q
+            else:
+                q, feasible, reason = q_home, False, ""
+                X_OjH2 = X_target.inverse() @ self.chain.X_H1H2(q)
+                position_error = float(np.linalg.norm(X_OjH2.translation()))
+                rotation_error = orientation_error(X_OjH2.rotation().matrix())
+            if collide[j]:
+                feasible = False
+                reason = "; ".join(
+                    r for r in ("hands collide on approach or at the final pose", reason) if r
+                )
+            results.append(CandidateResult(
+                index=j, name=candidate.name, feasible=feasible, reason=reason, solved=solved,
+                position_error=position_error, orientation_error=rotation_error,
+                distance=float(distance[j]), manipulability=self.chain.manipulability(q),
+                score=-1.0, q=q, X_H1Oj=X_target,
+                X_H1Oj_approach=RigidTransform(X_H1Oj_approach[j]),
+            ))
+        ranking = rank_candidates(
+            distance, [r.manipulability for r in results], [r.feasible for r in results]
+        )
+        for r, score in zip(results, ranking.score, strict=True):
+            r.score = float(score)
+        q_best = results[ranking.selected].q if ranking.selected >= 0 else q_home
+        q_first_best, q_second_best = self.chain.arms_from_chain(q_best)
+        return PoseSelection(
+            selected=ranking.selected, order=[int(j) for j in ranking.order],
+            seconds=time.perf_counter() - start, candidates=results,
+            q_first=q_first_best, q_second=q_second_best,
+        )
+
+
+class PoseSelector(LeafSystem):
+    """LeafSystem around :class:`PoseSelectionEngine` (ports in the module docstring)."""
+
+    def __init__(self, engine: PoseSelectionEngine):
+        super().__init__()
+        self._engine = engine
+        self._X_H1O = self.DeclareAbstractInputPort("X_H1O", AbstractValue.Make(RigidTransform()))
+        self._q_arms = self.DeclareVectorInputPort("q_arms", 14)
+        self._cache = self.DeclareCacheEntry(
+            "selection",
+            AbstractValue.Make(PoseSelection(-1, [], 0.0, [], np.zeros(7), np.zeros(7))),
+            self._calc_selection,
+            prerequisites_of_calc={
+                self.input_port_ticket(self._X_H1O.get_index()),
+                self.input_port_ticket(self._q_arms.get_index()),
+            },
+        )
+        self.DeclareVectorOutputPort("selected", 1, self._calc_selected)
+        self.DeclareVectorOutputPort("q_first", 7, lambda c, o: o.SetFromVector(
+            self._selection(c).q_first))
+        self.DeclareVectorOutputPort("q_second", 7, lambda c, o: o.SetFromVector(
+            self._selection(c).q_second))
+        self.DeclareAbstractOutputPort(
+            "X_H1H2", lambda: AbstractValue.Make(RigidTransform()),
+            lambda c, o: o.set_value(self._selected_pose(c, approach=False)),
+        )
+        self.DeclareAbstractOutputPort(
+            "X_H1H2_approach", lambda: AbstractValue.Make(RigidTransform()),
+            lambda c, o: o.set_value(self._selected_pose(c, approach=True)),
+        )
+        self.DeclareAbstractOutputPort(
+            "selection", lambda: AbstractValue.Make(
+                PoseSelection(-1, [], 0.0, [], np.zeros(7), np.zeros(7))),
+            lambda c, o: o.set_value(self._selection(c)),
+        )
+
+    def _calc_selection(self, context: Context, value: AbstractValue) -> None:
+        q = self._q_arms.Eval(context)
+        value.set_value(self._engine.select(self._X_H1O.Eval(context), q[:7], q[7:]))
+
+    def _selection(self, context: Context) -> PoseSelection:
+        return self._cache.Eval(context)
+
+    def _calc_selected(self, context: Context, output: BasicVector) -> None:
+        output.SetAtIndex(0, self._selection(context).selected)
+
+    def _selected_pose(self, context: Context, approach: bool) -> RigidTransform:
+        selection = self._selection(context)
+        if selection.selected < 0:
+            return RigidTransform()
+        best = selection.candidates[selection.selected]
+        return best.X_H1Oj_approach if approach else best.X_H1Oj

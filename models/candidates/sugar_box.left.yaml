@@ -1,0 +1,63 @@
+# Second-hand (left) pose candidates X_OH2 for sugar_box: xyz (m), rpy (rad) of H2 in the object frame O.
+# Written by scripts/generate_candidates.py; do not edit by hand.
+object: sugar_box
+second_hand: left
+config:
+  wrist_turn: 0.3490658503988659
+  offset_x: 0.01
+  offset_z: 0.015
+  approach_x: 0.08
+  approach_z: 0.04
+  max_pinch: 0.08
+positions:
+- name: side
+  n_O: [0.0, 1.0, 0.0]
+  f_O: [1.0, 0.0, 0.0]
+  shift_O: [0.0, 0.0, 0.05]
+  orientations: 1
+- name: top
+  n_O: [0.0, 0.0, -1.0]
+  f_O: [1.0, 0.0, 0.0]
+  shift_O: [0.0, 0.0, 0.0]
+  orientations: 2
+candidates:
+- name: side+f/0
+  base: 0
+  symmetry: 0
+  xyz: [0.016425594613228903, -0.07436699430259278, 0.05]
+  rpy: [1.5707963267948966, -0.0, 0.34906585039886584]
+- name: side+f/1
+  base: 0
+  symmetry: 1
+  xyz: [-0.016425594613228903, 0.07436699430259278, 0.05]
+  rpy: [1.5707963267948966, -0.0, -2.7925268031909276]
+- name: side+f/2
+  base: 0
+  symmetry: 2
+  xyz: [0.016425594613228903, 0.07436699430259278, -0.05]
+  rpy: [-1.5707963267948966, -0.0, -0.34906585039886584]
+- name: side+f/3
+  base: 0
+  symmetry: 3
+  xyz: [-0.016425594613228903, -0.07436699430259278, -0.05]
+  rpy: [-1.5707963267948966, -0.0, 2.7925268031909276]
+- name: top+f/0
+  base: 4
+  symmetry: 0
+  xyz: [0.031132460776232655, 0.0, 0.11477377699638683]
+  rpy: [0.0, 0.3490658503988659, 0.0]
+- name: top+f/1
+  base: 4
+  symmetry: 1
+  xyz: [-0.031132460776232655, 0.0, 0.11477377699638683]
+  rpy: [0.0, 0.3490658503988659, 3.141592653589793]
+- name: top+f/2
+  base: 4
+  symmetry: 2
+  xyz: [0.031132460776232655, 0.0, -0.11477377699638683]
+  rpy: [3.141592653589793, -0.3490658503988659, 0.0]
+- name: top+f/3
+  base: 4
+  symmetry: 3
+  xyz: [-0.031132460776232655, 0.0, -0.11477377699638683]
+  rpy: [-3.141592653589793, -0.3490658503988659, 3.141592653589793]

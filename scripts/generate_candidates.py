@@ -1,0 +1,73 @@
+"""Write models/candidates/<object>.<hand>.yaml: the second-hand pose candidates.
+
+Positions per object (Sec. 4). The first hand holds the object by its
+middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
+- boxes (sugar, chocolate pudding; 4-element box group): the -y_O side,
+  shifted along the long axis z_O and pinched across x_O, one orientation
+  (the group adds the other at the mirrored position), and the top face
+  pinched across x_O with both orientations: 4 + 4 = 8 candidates;
+- mustard bottle (half turn about z only): the shifted side with two
+  orientations (4), the top and the bottom (the half turn maps top +f onto
+  top -f; 2 + 2): 8;
+- little cup (8 samples about z): the side, pinched across the height z_O
+  (62 mm) above and below the first hand's fingers, two orientations: 16;
+- chips can (12 samples about z with flip): the side shifted along z_O,
+  pinched across the diameter (75 mm), one orientation (the flip adds the
+  other): 24.
+
+Usage: .venv/bin/python scripts/generate_candidates.py [OBJECT ...]
+"""
+
+import sys
+
+from handover_drake.objects import load_object
+from handover_drake.pose_selection.candidates import (
+    Position,
+    candidate_path,
+    load_candidates,
+    make_candidates,
+    save_candidates,
+)
+from handover_drake.station.icub import SIDES
+
+TOP = Position("top", n_O=[0.0, 0.0, -1.0], f_O=[1.0, 0.0, 0.0])
+BOTTOM = Position("bottom", n_O=[0.0, 0.0, 1.0], f_O=[1.0, 0.0, 0.0])
+
+
+def side(shift_z: float, orientations: int, f_O: tuple = (1.0, 0.0, 0.0)) -> Position:
+    return Position("side", [0.0, 1.0, 0.0], list(f_O), [0.0, 0.0, shift_z], orientations)
+
+
+POSITIONS = {
+    "sugar_box": [side(0.05, 1), TOP],
+    "chocolate_pudding_box": [side(0.02, 1), TOP],
+    "mustard_bottle": [side(0.05, 2), TOP, BOTTOM],
+    "little_cup": [side(0.0, 2, f_O=(0.0, 0.0, 1.0))],
+    "chips_can": [side(0.07, 1)],
+}
+EXPECTED = {
+    "sugar_box": 8,
+    "chocolate_pudding_box": 8,
+    "mustard_bottle": 8,
+    "little_cup": 16,
+    "chips_can": 24,
+}
+
+
+def main(names: list[str]) -> int:
+    for name in names or list(POSITIONS):
+        model = load_object(name)
+        for side in SIDES:
+            candidates = make_candidates(model, side, POSITIONS[name])
+            count = len(candidates.candidates)
+            if count != EXPECTED[name]:
+                raise SystemExit(f"{name}: {count} candidates, expected {EXPECTED[name]}")
+            path = candidate_path(name, side)
+            save_candidates(candidates, path)
+            load_candidates(model, side, path)
+            print(f"{path}: {count} candidates")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
