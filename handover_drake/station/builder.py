@@ -192,6 +192,8 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
 
     if meshcat is not None:
         MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+        # Look at the hands from the robot's front right (the robot faces -x).
+        meshcat.SetCameraPose(camera_in_world=[-0.9, 0.5, 0.45], target_in_world=[-0.25, 0, 0.1])
     diagram = builder.Build()
     diagram.set_name("station")
     station = Station(
