@@ -17,6 +17,7 @@ from handover_drake.perception.filters import (
     neighbourhood_mean,
     saturation,
     saturation_hand_filter,
+    voxel_neighbourhood_mean,
 )
 from handover_drake.perception.hand_shapes import (
     HandShapes,
@@ -107,6 +108,32 @@ class TestNeighbourhoodMean:
         assert counts.shape == (0,) and means.shape == (0,)
 
 
+class TestVoxelNeighbourhoodMean:
+    def test_one_point_per_voxel_is_the_exact_search(self):
+        rng = np.random.default_rng(seed=1)
+        points = rng.uniform(0.0, 0.1, size=(300, 3))
+        values = rng.uniform(0.0, 100.0, size=300)
+        exact = neighbourhood_mean(points=points, values=values, r=0.02)
+        voxel = voxel_neighbourhood_mean(points=points, values=values, r=0.02, voxel_size=1e-6)
+        np.testing.assert_array_equal(voxel[0], exact[0])
+        np.testing.assert_allclose(voxel[1], exact[1])
+
+    def test_a_voxel_counts_all_its_points_at_their_centroid(self):
+        # Voxels of 1 cm: 3 points, centroid x = 0.006 (values 0, 3, 6); 1 point at x = 0.026.
+        points = np.array([[0.004, 0, 0], [0.005, 0, 0], [0.006, 0, 0], [0.025, 0, 0]]) + 0.001
+        values = np.array([0.0, 3.0, 6.0, 10.0])
+        counts, means = voxel_neighbourhood_mean(points, values, r=0.0199, voxel_size=0.01)
+        np.testing.assert_array_equal(counts, [3, 3, 3, 1])
+        np.testing.assert_allclose(means, [3.0, 3.0, 3.0, 10.0])
+        counts, means = voxel_neighbourhood_mean(points, values, r=0.021, voxel_size=0.01)
+        np.testing.assert_array_equal(counts, [4, 4, 4, 4])
+        np.testing.assert_allclose(means, [4.75] * 4)
+
+    def test_empty_cloud(self):
+        counts, means = voxel_neighbourhood_mean(np.zeros((0, 3)), np.zeros(0), 0.1, 0.004)
+        assert counts.shape == (0,) and means.shape == (0,)
+
+
 class TestSaturationHandFilter:
     config = SaturationFilterConfig(r=0.032, min_neighbours=20, mu=25.0)
 
@@ -116,6 +143,14 @@ class TestSaturationHandFilter:
 
     def test_defaults(self):
         assert SaturationFilterConfig() == self.config
+        assert self.config.voxel_size == 0.004
+
+    def test_voxel_grid_agrees_with_the_exact_search_on_the_scene(self):
+        s = scene()
+        exact = SaturationFilterConfig(voxel_size=0.0)
+        keep_exact = saturation_hand_filter(points=s.points, colors=s.colors, config=exact)
+        keep = saturation_hand_filter(points=s.points, colors=s.colors, config=self.config)
+        assert (keep == keep_exact).mean() > 0.99
 
     def test_threshold_is_strict(self):
         # Half the points at S = 20, half at S = 30: every neighbourhood mean is exactly 25.

@@ -95,6 +95,16 @@ class TestAcquire:
         np.testing.assert_array_equal(result.colors, scene().colors)
         assert result.counts == {"valid": len(points) - 4, "blob": len(scene().points)}
 
+    def test_indices_are_the_camera_rows(self):
+        # Two invalid rows ahead of the cloud: every point keeps its row in the input.
+        points, colors = self.camera_cloud(extra=np.zeros((0, 3)))
+        points = np.concatenate([np.full((2, 3), np.nan), points])
+        colors = np.concatenate([np.zeros((2, 3), np.uint8), colors])
+        result = acquire(points, colors, X_WC=X_WC, X_WH1=X_WC @ X_CH1, config=self.config)
+        np.testing.assert_array_equal(result.indices, 2 + np.arange(len(scene().points)))
+        kept = result.subset(np.arange(len(result)) % 3 == 0)
+        np.testing.assert_array_equal(kept.indices, result.indices[::3])
+
     def test_small_nearest_blob_is_refused_with_the_reason(self):
         near = grid((0.0, 0.0, 0.2), 10, 0.003)
         points, colors = self.camera_cloud(extra=near)

@@ -2,13 +2,14 @@
 
 import numpy as np
 import pytest
-from pydrake.geometry import Box, Capsule, Cylinder, Ellipsoid, Sphere
+from pydrake.geometry import Box, Capsule, Cylinder, Ellipsoid, Mesh, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
-from pydrake.multibody.tree import RevoluteJoint, SpatialInertia
+from pydrake.multibody.tree import RevoluteJoint, SpatialInertia, default_model_instance
 from pydrake.systems.framework import DiagramBuilder
 
 from handover_drake.perception.plant_shapes import hand_shapes_from_plant
+from handover_drake.perception.systems import HandShapesFromState
 
 
 def two_link_hand(extra_shape=None):
@@ -100,3 +101,44 @@ class TestHandShapesFromPlant:
                 bodies=[plant.GetBodyByName("finger")],
                 frame=plant.world_frame(),
             )
+
+
+class TestMeshAsBox:
+    def test_mesh_becomes_the_box_of_its_scaled_hull(self, tmp_path):
+        obj = tmp_path / "wedge.obj"
+        obj.write_text(
+            "v 0 0 0\nv 0.02 0 0\nv 0 0.04 0\nv 0 0 0.06\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+        )
+        plant, context, inspector = two_link_hand(extra_shape=Mesh(str(obj), 2.0))
+        finger = plant.GetBodyByName("finger")
+        shapes = hand_shapes_from_plant(
+            plant=plant,
+            plant_context=context,
+            inspector=inspector,
+            bodies=[finger],
+            frame=finger.body_frame(),
+        )
+        np.testing.assert_allclose(shapes.box_half_extents, [[0.02, 0.04, 0.06]])
+        np.testing.assert_allclose(shapes.box_poses[0][:3, 3], [0.02, 0.04, 0.06], atol=1e-12)
+
+
+class TestHandShapesFromState:
+    def test_shapes_follow_the_state_input(self):
+        plant, _, inspector = two_link_hand()
+        palm, finger = plant.GetBodyByName("palm"), plant.GetBodyByName("finger")
+        system = HandShapesFromState(
+            plant=plant,
+            inspector=inspector,
+            instances=[default_model_instance()],
+            parts=[([palm], "visual"), ([finger], "collision")],
+            frame=palm.body_frame(),
+        )
+        assert system.get_input_port(0).get_name() == "DefaultModelInstance.state"
+        context = system.CreateDefaultContext()
+        system.get_input_port(0).FixValue(context, [-np.pi / 2, 0.0])  # knuckle [q; v]
+        shapes = system.GetOutputPort("hand_shapes").Eval(context)
+        assert shapes.frame == "H1" and len(shapes.box_poses) == 1
+        np.testing.assert_allclose(shapes.sphere_centers, [[0.0, 0.0, 0.1]], atol=1e-12)
+        system.get_input_port(0).FixValue(context, [0.0, 0.0])
+        shapes = system.GetOutputPort("hand_shapes").Eval(context)
+        np.testing.assert_allclose(shapes.sphere_centers, [[0.1, 0.0, 0.0]], atol=1e-12)
