@@ -5,5 +5,7 @@ in the first hand's frame H1), :mod:`.filters` (coarse box, Eq. 2 saturation,
 kinematic), :mod:`.cloud_filter` chaining them. :mod:`.hand_shapes` describes
 the hand's geometry, :mod:`.plant_shapes` reads it from a MultibodyPlant and
 :mod:`.synthetic` makes test scenes with known answers; :mod:`.systems` wraps
-the cores as Drake LeafSystems.
+the cores as Drake LeafSystems. :mod:`.scores` rates a filtered cloud with the
+simulator's label image and :mod:`.station_cloud` runs the systems on the
+station (used by ``handover cloud`` and scripts/bench_filters.py).
 """
