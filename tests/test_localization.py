@@ -1,0 +1,189 @@
+"""The MUPF core: Euler angles, down-sampling, the distance model, pose recovery."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from handover_drake.localization import (
+    MemoryUnscentedParticleFilter,
+    MeshDistanceModel,
+    downsample,
+    split_finite,
+)
+from handover_drake.localization.euler import (
+    euler_zyz_to_matrix,
+    matrix_to_euler_zyz,
+    random_rotations,
+)
+from handover_drake.localization.views import add_s, far_side_contacts, random_pose, render_view
+from handover_drake.objects import load_object, registered_objects
+
+
+def pose_errors(obj, X_est: np.ndarray, X_true: np.ndarray) -> tuple[float, float]:
+    """(position error m, rotation error deg) of X_est against X_true up to the object's
+    symmetry: the finite group, or for a solid of revolution the direction of its axis."""
+    R = X_true[:3, :3].T @ X_est[:3, :3]
+    position = float(np.linalg.norm(X_est[:3, 3] - X_true[:3, 3]))
+    symmetry = obj.spec.symmetry
+    if symmetry.continuous:
+        axis = np.eye(3)[{"x": 0, "y": 1, "z": 2}[symmetry.axis]]
+        cosine = axis @ R @ axis
+        cosine = abs(cosine) if symmetry.flip else cosine
+        return position, float(np.degrees(np.arccos(np.clip(cosine, -1, 1))))
+    traces = np.einsum("kij,ij->k", obj.symmetry_rotations(), R)
+    return position, float(np.degrees(np.arccos(np.clip((traces.max() - 1) / 2, -1, 1))))
+
+
+class TestEuler:
+    def test_round_trip(self):
+        rotations = random_rotations(500, np.random.default_rng(0))
+        back = euler_zyz_to_matrix(matrix_to_euler_zyz(rotations))
+        np.testing.assert_allclose(back, rotations, atol=1e-9)
+
+    def test_gimbal_lock(self):
+        for theta in (0.0, np.pi):
+            rotation = euler_zyz_to_matrix(np.array([0.7, theta, -0.2]))
+            angles = matrix_to_euler_zyz(rotation)
+            assert angles[2] == 0.0
+            np.testing.assert_allclose(euler_zyz_to_matrix(angles), rotation, atol=1e-12)
+
+    def test_random_rotations_are_rotations(self):
+        rotations = random_rotations(100, np.random.default_rng(1))
+        identity = np.broadcast_to(np.eye(3), rotations.shape)
+        np.testing.assert_allclose(rotations @ rotations.transpose(0, 2, 1), identity, atol=1e-12)
+        np.testing.assert_allclose(np.linalg.det(rotations), 1.0)
+
+
+class TestDownsample:
+    def test_picks_distinct_input_points(self):
+        points = np.random.default_rng(0).uniform(size=(500, 3))
+        chosen = downsample(points, 100, np.random.default_rng(1))
+        assert chosen.shape == (100, 3)
+        assert len(np.unique(chosen, axis=0)) == 100
+        assert np.isin(chosen, points).all()
+
+    def test_fewer_points_than_requested_uses_all(self):
+        points = np.random.default_rng(0).uniform(size=(12, 3))
+        chosen = downsample(points, 100, np.random.default_rng(1))
+        assert sorted(map(tuple, chosen)) == sorted(map(tuple, points))
+
+    def test_seeded(self):
+        points = np.random.default_rng(0).uniform(size=(300, 3))
+        a = downsample(points, 50, np.random.default_rng(7))
+        b = downsample(points, 50, np.random.default_rng(7))
+        np.testing.assert_array_equal(a, b)
+
+
+class TestSplitFinite:
+    def test_drops_and_counts(self):
+        points = np.ones((6, 3))
+        points[1, 0] = np.nan
+        points[4, 2] = np.inf
+        finite, dropped = split_finite(points)
+        assert dropped == 2
+        np.testing.assert_array_equal(finite, np.ones((4, 3)))
+
+
+class TestDistanceModel:
+    def test_box_distances_and_closest_points(self):
+        model = MeshDistanceModel(trimesh.creation.box(extents=(0.2, 0.1, 0.05)))
+        points = np.array([[0.0, 0.0, 0.125], [0.3, 0.0, 0.0], [0.0, 0.0, 0.0]])
+        np.testing.assert_allclose(model.distances(points), [0.1, 0.2, 0.025], atol=1e-6)
+        np.testing.assert_allclose(
+            model.closest_points(points[:2]), [[0, 0, 0.025], [0.1, 0, 0]], atol=1e-6
+        )
+        assert model.diameter == pytest.approx(np.linalg.norm([0.2, 0.1, 0.05]))
+
+    def test_decimates_large_meshes(self):
+        model = MeshDistanceModel(trimesh.creation.icosphere(subdivisions=4), max_faces=300)
+        assert len(model.faces) <= 300
+        assert model.distances(np.array([[0.0, 0.0, 2.0]]))[0] == pytest.approx(1.0, abs=0.02)
+
+
+@pytest.fixture(scope="module")
+def filters():
+    return {
+        name: MemoryUnscentedParticleFilter(MeshDistanceModel(load_object(name).mesh))
+        for name in registered_objects()
+    }
+
+
+class TestRecovery:
+    @pytest.mark.parametrize("name", registered_objects())
+    def test_clean_views_up_to_symmetry(self, name, filters):
+        obj = load_object(name)
+        for k in range(2):
+            rng = np.random.default_rng(k)
+            X_true = random_pose(rng)
+            cloud = render_view(obj.mesh, X_true, rng, noise=0.0)
+            estimate = filters[name].localize(cloud, np.random.default_rng(10 + k))
+            position, angle = pose_errors(obj, estimate.X_CO, X_true)
+            assert position < 0.003, (name, k, position)
+            assert angle < 3.0, (name, k, angle)
+            assert estimate.mean_distance < 0.001
+            assert estimate.num_measurements == 100
+
+    def test_same_seed_same_result(self, filters):
+        obj = load_object("mustard_bottle")
+        rng = np.random.default_rng(3)
+        cloud = render_view(obj.mesh, random_pose(rng), rng)
+        a = filters["mustard_bottle"].localize(cloud, np.random.default_rng(5))
+        b = filters["mustard_bottle"].localize(cloud, np.random.default_rng(5))
+        np.testing.assert_array_equal(a.X_CO, b.X_CO)
+        assert a.log_likelihood == b.log_likelihood
+
+    def test_few_points(self, filters):
+        obj = load_object("sugar_box")
+        rng = np.random.default_rng(4)
+        X_true = random_pose(rng)
+        cloud = render_view(obj.mesh, X_true, rng)[::40][:30]
+        estimate = filters["sugar_box"].localize(cloud, np.random.default_rng(0))
+        assert estimate.num_measurements == 30
+        assert estimate.mean_distance < 0.005
+
+    def test_add_s_is_zero_up_to_symmetry(self):
+        obj = load_object("sugar_box")
+        model = MeshDistanceModel(obj.mesh)
+        samples = obj.mesh.sample(500, seed=0)
+        X_true = random_pose(np.random.default_rng(0))
+        X_turned = X_true.copy()
+        X_turned[:3, :3] = X_true[:3, :3] @ obj.symmetry_rotations()[1]
+        assert add_s(model, samples, X_turned, X_true) < 1e-6
+        X_moved = X_true.copy()
+        X_moved[:3, 3] += X_true[:3, 0] * 0.01
+        assert add_s(model, samples, X_moved, X_true) > 0.002
+
+
+def single_face_pose() -> np.ndarray:
+    """The sugar box with its large face (normal -x) square to the camera: one face visible."""
+    X_CO = np.eye(4)
+    X_CO[:3, :3] = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]
+    X_CO[:3, 3] = [0.0, 0.0, 0.5]
+    return X_CO
+
+
+class TestTactileFusion:
+    def test_contacts_count_as_measurements(self, filters):
+        obj = load_object("sugar_box")
+        rng = np.random.default_rng(0)
+        X_true = single_face_pose()
+        cloud = render_view(obj.mesh, X_true, rng)
+        normals = obj.mesh.face_normals @ X_true[:3, :3].T
+        assert np.sum(normals[:, 2] < -0.1) == 2  # the two triangles of one face
+        contacts = far_side_contacts(obj.mesh, X_true, rng)
+        estimate = filters["sugar_box"].localize(cloud, np.random.default_rng(1), contacts)
+        assert estimate.num_measurements == 103
+        position, angle = pose_errors(obj, estimate.X_CO, X_true)
+        assert position < 0.005
+        assert angle < 5.0
+
+    def test_proximity_likelihood(self, filters):
+        mupf = filters["sugar_box"]
+        state = np.zeros(6)
+        point = np.array([[0.019 + 0.001, 0.0, 0.0]])  # 1 mm off the +x face
+        value = mupf.log_likelihood(state, point, np.array([1e-6]))
+        assert value == pytest.approx(-0.5 * (1.0 + np.log(2 * np.pi * 1e-6)), rel=1e-4)
+        far = point + [0.009, 0.0, 0.0]  # 10 mm off: a sharp contact noise punishes it more
+        assert mupf.log_likelihood(state, far, np.array([1e-6])) < mupf.log_likelihood(
+            state, far, np.array([1e-4])
+        )
