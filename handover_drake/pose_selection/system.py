@@ -27,7 +27,7 @@ import time
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
 
 from handover_drake.objects import ObjectModel
 from handover_drake.pose_selection.avoidance import (
@@ -227,10 +227,12 @@ class PoseSelector(LeafSystem):
         self._engine = engine
         self._X_H1O = self.DeclareAbstractInputPort("X_H1O", AbstractValue.Make(RigidTransform()))
         self._q_arms = self.DeclareVectorInputPort("q_arms", 14)
+        empty = PoseSelection(-1, [], 0.0, [], np.zeros(7), np.zeros(7))
         self._cache = self.DeclareCacheEntry(
-            "selection",
-            AbstractValue.Make(PoseSelection(-1, [], 0.0, [], np.zeros(7), np.zeros(7))),
-            self._calc_selection,
+            description="selection",
+            value_producer=ValueProducer(
+                allocate=AbstractValue.Make(empty).Clone, calc=self._calc_selection
+            ),
             prerequisites_of_calc={
                 self.input_port_ticket(self._X_H1O.get_index()),
                 self.input_port_ticket(self._q_arms.get_index()),
@@ -250,8 +252,7 @@ class PoseSelector(LeafSystem):
             lambda c, o: o.set_value(self._selected_pose(c, approach=True)),
         )
         self.DeclareAbstractOutputPort(
-            "selection", lambda: AbstractValue.Make(
-                PoseSelection(-1, [], 0.0, [], np.zeros(7), np.zeros(7))),
+            "selection", lambda: AbstractValue.Make(empty),
             lambda c, o: o.set_value(self._selection(c)),
         )
 

@@ -1,0 +1,161 @@
+"""Pose selection: candidates, Eq. 9 chain IK, Eq. 10-11 ranking, avoidance, system, CLI."""
+
+import json
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import DiagramBuilder
+
+from handover_drake.cli import main
+from handover_drake.objects import load_object
+from handover_drake.pose_selection.avoidance import Boxes, boxes_overlap, hand_boxes, hands_collide
+from handover_drake.pose_selection.candidates import load_candidates
+from handover_drake.pose_selection.ranking import rank_candidates
+from handover_drake.pose_selection.system import PoseSelectionEngine, PoseSelector
+from handover_drake.station.builder import HOME_ARM
+from handover_drake.station.hands import HandConfig
+from handover_drake.station.placement import object_pose_in_hand
+
+OBJECTS = ("sugar_box", "chocolate_pudding_box", "mustard_bottle", "little_cup", "chips_can")
+
+
+@pytest.fixture(scope="module")
+def sugar():
+    model = load_object("sugar_box")
+    engine = PoseSelectionEngine(model, first_hand="left")
+    X_H1O = object_pose_in_hand(model, HandConfig(), "left", "lateral")
+    selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+    return engine, X_H1O, selection
+
+
+class TestCandidates:
+    @pytest.mark.parametrize("name", OBJECTS)
+    def test_counts_and_symmetry_closure(self, name):
+        model = load_object(name)
+        expected = {"little_cup": 16, "chips_can": 24}.get(name, 8)
+        for side in ("left", "right"):
+            candidates = load_candidates(model, second_hand=side)
+            poses = candidates.poses()
+            assert len(poses) == expected
+            for c, pose in zip(candidates.candidates, poses, strict=True):
+                T = np.eye(4)
+                T[:3, :3] = model.symmetry_rotations()[c.symmetry]
+                np.testing.assert_allclose(T @ poses[c.base], pose, atol=1e-9)
+            for R in model.symmetry_rotations():
+                T = np.eye(4)
+                T[:3, :3] = R
+                images = T @ poses
+                gaps = np.abs(images[:, None] - poses[None]).max(axis=(-2, -1))
+                assert np.all(gaps.min(axis=1) < 1e-9)
+
+
+class TestChainIk:
+    def test_feasible_solutions_close_the_chain(self, sugar):
+        engine, _, selection = sugar
+        feasible = [c for c in selection.candidates if c.feasible]
+        assert len(feasible) >= 1
+        for c in feasible:
+            X_OjH2 = c.X_H1Oj.inverse() @ engine.chain.X_H1H2(c.q)
+            assert np.linalg.norm(X_OjH2.translation()) <= engine.config.ik.epsilon
+            assert np.all(c.q >= engine.chain.lower)
+            assert np.all(c.q <= engine.chain.upper)
+
+    def test_manipulability_matches_finite_differences(self, sugar):
+        engine, _, selection = sugar
+        chain = engine.chain
+        q = selection.candidates[selection.selected].q
+        h = 1e-6
+        X0 = chain.X_H1H2(q)
+        columns = []
+        for i in range(14):
+            dq = np.zeros(14)
+            dq[i] = h
+            X1 = chain.X_H1H2(q + dq)
+            skew = (X1.rotation().matrix() @ X0.rotation().matrix().T - np.eye(3)) / h
+            omega = 0.5 * np.array([skew[2, 1] - skew[1, 2], skew[0, 2] - skew[2, 0],
+                                    skew[1, 0] - skew[0, 1]])
+            columns.append(np.concatenate([omega, (X1.translation() - X0.translation()) / h]))
+        J = np.column_stack(columns)
+        m_fd = np.sqrt(np.linalg.det(J @ J.T))
+        assert chain.manipulability(q) == pytest.approx(m_fd, rel=1e-4)
+
+    def test_unreachable_pose_is_infeasible_not_raised(self, sugar):
+        engine, _, _ = sugar
+        q0 = engine.chain.chain_from_arms(HOME_ARM["first"], HOME_ARM["second"])
+        far = RigidTransform(RotationMatrix(), [0.0, 0.0, -2.0])
+        solution = engine.chain.solve(far, q0)
+        assert solution.converged is False
+        assert solution.reason != ""
+
+
+class TestRanking:
+    def test_rank_sum_with_distance_priority(self):
+        ranking = rank_candidates(
+            distance=[0.10, 0.20, 0.20, 0.30], manipulability=[0.5, 0.1, 0.3, 0.2],
+            feasible=[True, True, True, False],
+        )
+        np.testing.assert_array_equal(ranking.score, [2.0, 1.0, 2.0, -1.0])
+        assert ranking.selected == 2
+        np.testing.assert_array_equal(ranking.order, [2, 0, 1, 3])
+
+    def test_none_feasible(self):
+        ranking = rank_candidates(distance=[0.1], manipulability=[0.2], feasible=[False])
+        assert ranking.selected == -1
+
+
+class TestAvoidance:
+    def test_separating_axis_on_unit_boxes(self):
+        eye = np.eye(3)[None]
+        a = Boxes(np.zeros((1, 3)), eye, np.full((1, 3), 0.5))
+        turned = RotationMatrix.MakeZRotation(np.pi / 4).matrix()[None]
+        near = Boxes(np.array([[1.2, 0.0, 0.0]]), turned, np.full((1, 3), 0.5))
+        far = Boxes(np.array([[1.3, 0.0, 0.0]]), turned, np.full((1, 3), 0.5))
+        assert bool(boxes_overlap(a, near)[0]) is True  # 0.5 + 0.707 > 1.2
+        assert bool(boxes_overlap(a, far)[0]) is False
+
+    def test_second_hand_on_the_first_hand_is_rejected(self, sugar):
+        engine, X_H1O, selection = sugar
+        boxes_H1 = engine.first_hand_boxes(X_H1O)
+        boxes_H2 = hand_boxes(HandConfig(), "right", np.zeros(3), np.zeros(3), margin=0.005)
+        X_on_palm = RigidTransform([0.0, 0.0, 0.02]).GetAsMatrix4()[None]
+        X_far = RigidTransform([0.0, 0.0, 0.5]).GetAsMatrix4()[None]
+        assert bool(hands_collide(boxes_H1, boxes_H2, X_on_palm)[0]) is True
+        assert bool(hands_collide(boxes_H1, boxes_H2, X_far)[0]) is False
+        rejected = [c for c in selection.candidates if "collide" in c.reason]
+        assert len(rejected) >= 1
+        assert all(c.feasible is False for c in rejected)
+
+
+class TestPoseSelector:
+    def test_ports(self, sugar):
+        engine, X_H1O, selection = sugar
+        builder = DiagramBuilder()
+        system = builder.AddSystem(PoseSelector(engine))
+        context = system.CreateDefaultContext()
+        system.get_input_port(0).FixValue(context, X_H1O)
+        system.GetInputPort("q_arms").FixValue(
+            context, np.concatenate([HOME_ARM["first"], HOME_ARM["second"]])
+        )
+        assert system.GetOutputPort("selected").Eval(context)[0] == selection.selected
+        np.testing.assert_allclose(
+            system.GetOutputPort("q_second").Eval(context), selection.q_second, atol=1e-6
+        )
+        best = system.GetOutputPort("selection").Eval(context)
+        assert len(best.candidates) == 8
+
+
+class TestCli:
+    def test_json(self, capsys):
+        assert main(["select-pose", "--object", "sugar_box", "--json", "--seed", "1"]) == 0
+        data = json.loads(capsys.readouterr().out)
+        assert set(data) >= {"selected", "seconds", "candidates"}
+        assert len(data["candidates"]) == 8
+        assert all(len(c["q"]) == 14 for c in data["candidates"])
+
+    def test_bad_inputs_exit_2(self, tmp_path, capsys):
+        assert main(["select-pose", "--object", "teapot"]) == 2
+        bad = tmp_path / "pose.json"
+        bad.write_text("{not json")
+        assert main(["select-pose", "--object", "sugar_box", "--object-pose", str(bad)]) == 2
+        assert len(capsys.readouterr().err.strip().splitlines()) == 2
