@@ -224,7 +224,8 @@ class TwoArmChain:
         prog, q = self._program(X_H1Oj)
         q0 = np.clip(q_start, self.lower, self.upper)
         result = self._solver.Solve(prog, q0, self._options)
-        q_sol = np.clip(result.GetSolution(q), self.lower, self.upper)  # Ipopt relaxes bounds by 1e-8
+        # Ipopt relaxes the bounds by 1e-8: report q inside them.
+        q_sol = np.clip(result.GetSolution(q), self.lower, self.upper)
         status = result.get_solution_result().name
         X_OjH2 = X_H1Oj.inverse() @ self.X_H1H2(q_sol)
         position_error = float(np.linalg.norm(X_OjH2.translation()))
