@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
-from sklearn.mixture import GaussianMixture
 
 from handover_drake.errors import UserInputError
 
@@ -67,6 +66,8 @@ class GraspGMM:
         Columns are standardized for the fit and the components mapped back,
         so the parameters are in SI units.
         """
+        from sklearn.mixture import GaussianMixture  # heavy; only fitting needs it
+
         data = np.asarray(demonstrations, dtype=float)
         if data.ndim != 2 or data.shape[1] <= INPUTS or data.shape[0] < 2 * n_components:
             raise UserInputError(

@@ -1,0 +1,436 @@
+"""The hold experiment: grasp the object with the first hand and move the arm (Sec. 3.1, 4).
+
+The station's first hand runs the GraspStabilizer of Fig. 2 on its three
+fingertip sensors (TactileSensor, hand frame), the second hand stays open,
+and the first arm follows a standard motion:
+
+- "handover": a smooth joint move of shoulder pitch and elbow that carries the
+  hand about 21 cm in 2 s (the motion of the facts' prototype), then rest;
+- "shake": the wrist pitch oscillating +-0.3 rad at 1 Hz for 3 s, with
+  half-cycle ramps.
+
+The object starts where the station puts it, the first hand's proximal joints
+APPROACH_GAP short of touching it (the approach then closes them until
+contact, Sec. 3.1), the object held up by a support (a force
+cancelling its weight at its centre of mass, the hand of the person giving
+it) while the fingers close; the support lets go SUPPORT_HOLD seconds after
+the approach ends (Fig. 2: all fingertips in contact). The arm rests for
+`settle` seconds, so the grasp reaches its steady state; the object's
+displacement in the hand frame H is measured from then to the end. With
+stabilization off the hand only closes until contact (the baseline of Table 1).
+"""
+
+import copy
+import dataclasses
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
+from pydrake.multibody.tree import BodyIndex, ModelInstanceIndex
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Context, DiagramBuilder
+from pydrake.systems.primitives import (
+    AffineSystem,
+    ConstantVectorSource,
+    MatrixGain,
+    TrajectorySource,
+    VectorLogSink,
+)
+from pydrake.trajectories import PiecewisePolynomial
+
+from handover_drake.grasp.controllers import FINGERS, grip_strength
+from handover_drake.grasp.gmm import GraspGMM
+from handover_drake.grasp.stabilizer import GraspCommand, GraspMode, GraspStabilizerConfig
+from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
+from handover_drake.objects import MODELS_DIR, ObjectModel
+from handover_drake.scenario import Scenario
+from handover_drake.station.builder import OPEN_PROXIMAL, Station, build_station
+from handover_drake.station.hands import finger_base, fingertip_body, joint_names, model_name
+from handover_drake.station.icub import controlled_joints, prefix
+from handover_drake.station.placement import object_pose_in_hand, touching_angles
+
+MOTIONS = ("handover", "shake")
+DEFAULT_GMM = MODELS_DIR / "grasp" / "grasp_gmm.yaml"
+HANDOVER_DELTA = {"shoulder_pitch": 0.4, "elbow": -0.5}
+"""Joint offsets of the handover move [rad]: the hand travels about 21 cm."""
+HANDOVER_DURATION = 2.0
+SHAKE_JOINT, SHAKE_AMPLITUDE, SHAKE_FREQUENCY, SHAKE_CYCLES = "wrist_pitch", 0.3, 1.0, 3
+REST = 0.5
+"""Rest after the motion before the final measurement [s]."""
+GRIP_SAFETY, MIN_GRIP = 2.0, 0.5
+"""Automatic grip strength: GRIP_SAFETY times the static minimum m g / (2 mu), at least MIN_GRIP
+[N] (facts: about 2x held box and can)."""
+FELL_DISTANCE = 0.05
+"""The object fell if it ends this far [m] from where it was in the hand, or out of contact."""
+STILL_SPEED, STILL_RATE = 0.005, math.radians(5.0)
+"""A held object moves slower than these in the hand over the last 0.2 s [m/s, rad/s]."""
+SAMPLE = 0.01
+SUPPORT_HOLD = 0.2
+APPROACH_GAP = 0.1
+"""The first hand's proximal joints start this much [rad] more open than touching."""
+"""Time the support stays after the approach, so the force loops build the grip [s]."""
+OPEN_HAND_EFFORT, OPEN_HAND_STIFFNESS = -0.2, 2.0
+
+
+@dataclasses.dataclass
+class HoldResult:
+    """What `handover hold` reports. status: held, unstable (still moving or a fingertip off
+    the object at the end), fell, or failed (the contact solver threw)."""
+
+    object: str
+    first_hand: str
+    motion: str
+    stabilization: bool
+    status: str
+    displacement_mm: float
+    """Translation of the object in the hand frame H from the settled grasp to the end."""
+    rotation_deg: float
+    fell: bool
+    grip_strength_target: float
+    """g of Eq. 1 [N] (the stabilizer's target)."""
+    final_grip_strength: float
+    """Eq. 1 on the measured fingertip forces at the end [N]."""
+    duration: float
+    wall_seconds: float
+    error: str | None = None
+    plot: str | None = None
+    series: dict[str, list] = dataclasses.field(default_factory=dict)
+    """Sampled every 10 ms: t [s], grip_strength [N], forces and force_setpoints [N]
+    (thumb, index, middle), alpha_o and alpha_target [rad], displacement_mm."""
+
+    def as_dict(self, series: bool = True) -> dict:
+        d = dataclasses.asdict(self)
+        if not series:
+            d.pop("series")
+        return d
+
+
+def automatic_grip_strength(model: ObjectModel) -> float:
+    """GRIP_SAFETY m g / (2 mu): twice the force at which two opposed pads just hold the weight."""
+    return max(MIN_GRIP, GRIP_SAFETY * model.spec.mass * 9.81 / (2.0 * model.spec.friction))
+
+
+def stabilizer_config(scenario: Scenario, model: ObjectModel) -> GraspStabilizerConfig:
+    """scenario.grasp_controller with the station hand's geometry (points A, B of Fig. 3 in the
+    palm frame), the on/off switch and the grip strength filled in."""
+    side, hand = scenario.first_hand, scenario.hand
+    config = copy.deepcopy(scenario.grasp_controller)
+    config.stabilization = scenario.stabilization
+    config.effort_limit = hand.effort_limit
+    config.open_proximal = [OPEN_PROXIMAL] * 3
+    config.open_non_proximal = [scenario.distal_angle] * 3
+    config.thumb_base = finger_base(hand, side, "thumb").tolist()
+    config.middle_base = finger_base(hand, side, "middle").tolist()
+    if config.object_position.grip_strength <= 0.0:
+        config.object_position.grip_strength = automatic_grip_strength(model)
+    return config
+
+
+def motion_trajectory(station: Station, motion: str, settle: float) -> PiecewisePolynomial:
+    """Positions of the controlled joints (icub.controlled_joints order) over time."""
+    if motion not in MOTIONS:
+        raise ValueError(f"motion must be one of {MOTIONS}, got {motion!r}")
+    names = controlled_joints()
+    q_home = station.home_desired_state[: len(names)]
+    side = station.scenario.first_hand
+    if motion == "handover":
+        delta = np.zeros(len(names))
+        for suffix, value in HANDOVER_DELTA.items():
+            delta[names.index(f"{prefix(side)}_{suffix}")] = value
+        times = [0.0, settle, settle + HANDOVER_DURATION, settle + HANDOVER_DURATION + REST]
+        knots = np.column_stack([q_home, q_home, q_home + delta, q_home + delta])
+        zero = np.zeros((len(names), 1))
+        pieces = [PiecewisePolynomial.FirstOrderHold(times[:2], knots[:, :2]),
+                  PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+                      times[1:3], knots[:, 1:3], zero, zero),
+                  PiecewisePolynomial.FirstOrderHold(times[2:], knots[:, 2:])]
+        trajectory = pieces[0]
+        for piece in pieces[1:]:
+            trajectory.ConcatenateInTime(piece)
+        return trajectory
+    joint = names.index(f"{prefix(side)}_{SHAKE_JOINT}")
+    period = 1.0 / SHAKE_FREQUENCY
+    t = np.arange(0.0, SHAKE_CYCLES * period + 1e-9, 0.01)
+    # The amplitude ramps up over the first half cycle and down over the last.
+    ramp = np.clip(np.minimum(t, t[-1] - t) / (0.5 * period), 0.0, 1.0)
+    envelope = ramp * ramp * (3.0 - 2.0 * ramp)
+    offset = SHAKE_AMPLITUDE * envelope * np.sin(2.0 * np.pi * SHAKE_FREQUENCY * t)
+    times = np.concatenate([[0.0], settle + t, [settle + t[-1] + REST]])
+    knots = np.repeat(q_home[:, None], times.size, axis=1)
+    knots[joint, 1:-1] += offset
+    return PiecewisePolynomial.CubicShapePreserving(times, knots, zero_end_point_derivatives=True)
+
+
+def proximal_selector(plant: MultibodyPlant, hand: ModelInstanceIndex, side: str) -> np.ndarray:
+    """S (3 x 12) with S x = proximal angles (thumb, index, middle) of the hand state x = [q; v].
+
+    The hand's positions are in the plant's tree order (each finger's proximal then distal
+    joint), so the proximal angles are found by name.
+    """
+    names = plant.GetStateNames(hand, add_model_instance_prefix=False)
+    S = np.zeros((3, len(names)))
+    for k, joint in enumerate(joint_names(side, "proximal")):
+        S[k, names.index(f"{joint}_q")] = 1.0
+    return S
+
+
+def _open_hand(selector: np.ndarray) -> AffineSystem:
+    """tau = OPEN_HAND_EFFORT + k (OPEN_PROXIMAL - q) on the proximal joints of the free hand."""
+    return AffineSystem(D=-OPEN_HAND_STIFFNESS * selector,
+                        y0=np.full(3, OPEN_HAND_EFFORT + OPEN_HAND_STIFFNESS * OPEN_PROXIMAL))
+
+
+def _set_hand_positions(station: Station, context: Context) -> None:
+    """First hand APPROACH_GAP short of touching the object, second hand open; distal joints at
+    the scenario's angle."""
+    plant, scenario = station.plant, station.scenario
+    X_HO = object_pose_in_hand(station.object_model, scenario.hand, scenario.first_hand,
+                               scenario.grasp)
+    touching = touching_angles(station.object_model, scenario.hand, scenario.first_hand, X_HO,
+                               scenario.distal_angle)
+    for side in station.hands:
+        proximal = (touching - APPROACH_GAP if side == scenario.first_hand
+                    else np.full(3, OPEN_PROXIMAL))
+        for name, angle in zip(joint_names(side, "proximal"), proximal, strict=True):
+            plant.GetJointByName(name).set_angle(context, float(angle))
+        for name in joint_names(side, "distal"):
+            plant.GetJointByName(name).set_angle(context, scenario.distal_angle)
+
+
+@dataclasses.dataclass
+class HoldSetup:
+    """The built hold diagram and the handles to read it."""
+
+    station: Station
+    simulator: Simulator
+    tactile: TactileSensor
+    stabilizer: GraspStabilizer
+    logs: dict[str, VectorLogSink]
+    config: GraspStabilizerConfig
+
+    def station_context(self) -> Context:
+        return self.station.diagram.GetMyContextFromRoot(self.simulator.get_context())
+
+    def X_HO(self) -> RigidTransform:
+        """The object in the first hand's frame now."""
+        diagram, context = self.station.diagram, self.station_context()
+        name = model_name(self.station.scenario.first_hand)
+        X_WH = diagram.GetOutputPort(f"{name}.X_WH").Eval(context)
+        return X_WH.inverse() @ diagram.GetOutputPort("object.X_WO").Eval(context)
+
+    def in_contact(self) -> np.ndarray:
+        context = self.tactile.GetMyContextFromRoot(self.simulator.get_context())
+        return self.tactile.GetOutputPort("in_contact").Eval(context) > 0.5
+
+    def set_support(self, on: bool) -> None:
+        """Apply (or remove) the force cancelling the object's weight at its centre of mass."""
+        plant, station = self.station.plant, self.station
+        body = plant.get_body(BodyIndex(station.object_body_index))
+        support = ExternallyAppliedSpatialForce()
+        support.body_index = body.index()
+        support.p_BoBq_B = station.object_model.center_of_mass
+        weight = body.default_mass() * plant.gravity_field().gravity_vector()
+        support.F_Bq_W = SpatialForce(np.zeros(3), -weight if on else np.zeros(3))
+        context = plant.GetMyMutableContextFromRoot(self.simulator.get_mutable_context())
+        plant.get_applied_spatial_force_input_port().FixValue(context, [support])
+
+    def mode(self) -> GraspMode:
+        context = self.stabilizer.GetMyContextFromRoot(self.simulator.get_context())
+        return GraspMode(int(self.stabilizer.GetOutputPort("mode").Eval(context)[0]))
+
+
+def build_hold(
+    scenario: Scenario, motion: str, gmm: GraspGMM | None = None, settle: float = 1.0
+) -> HoldSetup:
+    """The station with the first hand's TactileSensor and GraspStabilizer, the open second hand
+    and the arm trajectory, in a Simulator at time 0."""
+    station = build_station(scenario)
+    plant, side = station.plant, scenario.first_hand
+    config = stabilizer_config(scenario, station.object_model)
+    builder = DiagramBuilder()
+    st = builder.AddSystem(station.diagram)
+    arm = builder.AddSystem(TrajectorySource(motion_trajectory(station, motion, settle), 1))
+    builder.Connect(arm.get_output_port(), st.GetInputPort("icub.desired_state"))
+    hand = station.hands[side]
+    tips = [plant.GetBodyByName(fingertip_body(side, f), hand).index() for f in FINGERS]
+    palm = plant.GetBodyByName(f"{prefix(side)}_palm", hand).index()
+    tactile = builder.AddSystem(TactileSensor(plant, tips, reference_body=palm))
+    builder.Connect(st.GetOutputPort("contact_results"), tactile.GetInputPort("contact_results"))
+    builder.Connect(st.GetOutputPort("body_poses"), tactile.GetInputPort("body_poses"))
+    stabilizer = builder.AddSystem(GraspStabilizer(config, gmm))
+    command = builder.AddSystem(ConstantVectorSource([float(GraspCommand.GRASP)]))
+    builder.Connect(command.get_output_port(), stabilizer.GetInputPort("command"))
+    for name in ("force_magnitudes", "contact_points", "in_contact"):
+        builder.Connect(tactile.GetOutputPort(name), stabilizer.GetInputPort(name))
+    proximal = builder.AddSystem(MatrixGain(proximal_selector(plant, hand, side)))
+    name = model_name(side)
+    builder.Connect(st.GetOutputPort(f"{name}.state"), proximal.get_input_port())
+    builder.Connect(proximal.get_output_port(), stabilizer.GetInputPort("proximal_positions"))
+    builder.Connect(stabilizer.GetOutputPort("finger_effort"),
+                    st.GetInputPort(f"{name}.finger_effort"))
+    builder.Connect(stabilizer.GetOutputPort("distal_targets"),
+                    st.GetInputPort(f"{name}.distal_targets"))
+    other = model_name(scenario.second_hand)
+    opener = builder.AddSystem(_open_hand(
+        proximal_selector(plant, station.hands[scenario.second_hand], scenario.second_hand)))
+    builder.Connect(st.GetOutputPort(f"{other}.state"), opener.get_input_port())
+    builder.Connect(opener.get_output_port(), st.GetInputPort(f"{other}.finger_effort"))
+    distal = builder.AddSystem(ConstantVectorSource(np.full(3, scenario.distal_angle)))
+    builder.Connect(distal.get_output_port(), st.GetInputPort(f"{other}.distal_targets"))
+    logs = {}
+    for key, system, port in (("forces", tactile, "force_magnitudes"),
+                              ("force_setpoints", stabilizer, "force_setpoints"),
+                              ("object_position", stabilizer, "object_position")):
+        output = system.GetOutputPort(port)
+        logs[key] = builder.AddSystem(VectorLogSink(output.size(), SAMPLE))
+        builder.Connect(output, logs[key].get_input_port())
+    simulator = Simulator(builder.Build())
+    _set_hand_positions(station, plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()))
+    simulator.Initialize()
+    return HoldSetup(station, simulator, tactile, stabilizer, logs, config)
+
+
+def _motion_end(motion: str, settle: float) -> float:
+    length = HANDOVER_DURATION if motion == "handover" else SHAKE_CYCLES / SHAKE_FREQUENCY
+    return settle + length + REST
+
+
+def hold_object(
+    scenario: Scenario,
+    motion: str = "handover",
+    gmm: GraspGMM | None = None,
+    settle: float = 1.0,
+    plot: Path | None = None,
+) -> HoldResult:
+    """Grasp, settle, move through `motion`; report the object's motion in the hand.
+
+    A contact-solver failure (SAP "failed to converge" on a marginal grasp) ends
+    the trial with status "failed"; it is never reported as a hold.
+    """
+    if motion not in MOTIONS:
+        raise ValueError(f"motion must be one of {MOTIONS}, got {motion!r}")
+    setup = build_hold(scenario, motion, gmm, settle)
+    end = _motion_end(motion, settle)
+    times, X_HOs, error = [], [], None
+    start = time.perf_counter()
+    setup.set_support(True)
+    try:
+        t, release = 0.0, math.inf
+        while t < end - 1e-9:
+            t = min(end, t + (0.05 if release < t else SAMPLE))
+            setup.simulator.AdvanceTo(t)
+            if release == math.inf and setup.mode() != GraspMode.APPROACH:
+                release = t + SUPPORT_HOLD
+            if t >= release:
+                setup.set_support(False)
+            if t >= settle - 1e-9:
+                times.append(t)
+                X_HOs.append(setup.X_HO())
+    except RuntimeError as exception:
+        error = str(exception).splitlines()[0]
+    wall = time.perf_counter() - start
+    return _result(setup, motion, times, X_HOs, error, wall, plot)
+
+
+def _result(setup: HoldSetup, motion, times, X_HOs, error, wall, plot) -> HoldResult:
+    scenario = setup.station.scenario
+    displacement, rotation = [0.0], [0.0]
+    if X_HOs:
+        X0 = X_HOs[0]
+        displacement = [1000 * float(np.linalg.norm(X.translation() - X0.translation()))
+                        for X in X_HOs]
+        rotation = [math.degrees((X0.inverse() @ X).rotation().ToAngleAxis().angle())
+                    for X in X_HOs]
+    in_contact = setup.in_contact()
+    fell = displacement[-1] > 1000 * FELL_DISTANCE or not np.any(in_contact)
+    moving = False
+    if len(X_HOs) >= 5:
+        a, b, dt = X_HOs[-5], X_HOs[-1], times[-1] - times[-5]
+        speed = np.linalg.norm(b.translation() - a.translation()) / dt
+        rate = (a.inverse() @ b).rotation().ToAngleAxis().angle() / dt
+        moving = speed > STILL_SPEED or rate > STILL_RATE
+    if error is not None:
+        status = "failed"
+    elif fell:
+        status = "fell"
+    elif moving or not np.all(in_contact) or (
+            scenario.stabilization and setup.mode() != GraspMode.STABILIZE):
+        status = "unstable"
+    else:
+        status = "held"
+    series = _series(setup)
+    series["displacement_t"] = [round(t, 3) for t in times]
+    series["displacement_mm"] = displacement
+    result = HoldResult(
+        object=setup.station.object_model.name,
+        first_hand=scenario.first_hand,
+        motion=motion,
+        stabilization=scenario.stabilization,
+        status=status,
+        displacement_mm=displacement[-1],
+        rotation_deg=rotation[-1],
+        fell=fell,
+        grip_strength_target=setup.config.object_position.grip_strength,
+        final_grip_strength=series["grip_strength"][-1] if series["grip_strength"] else 0.0,
+        duration=setup.simulator.get_context().get_time(),
+        wall_seconds=wall,
+        error=error,
+        series=series,
+    )
+    if plot is not None:
+        plot_hold(result, plot)
+        result.plot = str(plot)
+    return result
+
+
+def _series(setup: HoldSetup) -> dict[str, list]:
+    root = setup.simulator.get_context()
+    data = {k: log.FindLog(root) for k, log in setup.logs.items()}
+    forces = data["forces"].data()
+    return {
+        "t": data["forces"].sample_times().round(3).tolist(),
+        "grip_strength": [grip_strength(f) for f in forces.T],
+        "forces": forces.T.tolist(),
+        "force_setpoints": data["force_setpoints"].data().T.tolist(),
+        "alpha_o": data["object_position"].data()[0].tolist(),
+        "alpha_target": data["object_position"].data()[1].tolist(),
+    }
+
+
+def plot_hold(result: HoldResult, path: Path) -> None:
+    """PNG: fingertip forces and set-points, grip strength (Eq. 1), alpha_o (Fig. 3), slip."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = result.series
+    t = np.asarray(s["t"])
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    forces, setpoints = np.asarray(s["forces"]), np.asarray(s["force_setpoints"])
+    for k, finger in enumerate(FINGERS):
+        line, = axes[0].plot(t, forces[:, k], label=finger)
+        if result.stabilization:
+            axes[0].plot(t, setpoints[:, k], "--", color=line.get_color())
+    axes[0].plot(t, s["grip_strength"], "k", label="grip strength g (Eq. 1)")
+    axes[0].axhline(result.grip_strength_target, color="k", ls=":", lw=0.8)
+    axes[0].set_ylabel("force [N]")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[1].plot(t, np.degrees(s["alpha_o"]), label="alpha_o")
+    axes[1].plot(t, np.degrees(s["alpha_target"]), "--", label="target")
+    axes[1].set_ylabel("alpha_o [deg]")
+    axes[1].legend(loc="upper right", fontsize=8)
+    axes[2].plot(s["displacement_t"], s["displacement_mm"])
+    axes[2].set_ylabel("displacement in hand [mm]")
+    axes[2].set_xlabel("t [s]")
+    state = "on" if result.stabilization else "off"
+    fig.suptitle(f"{result.object}, {result.motion}, stabilization {state}: {result.status}, "
+                 f"{result.displacement_mm:.1f} mm / {result.rotation_deg:.1f} deg")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,57 @@
+"""The hold experiment on the station: the sugar box through the handover motion."""
+
+import unittest
+
+import numpy as np
+
+from handover_drake.grasp.hold import hold_object, proximal_selector, stabilizer_config
+from handover_drake.scenario import load_scenario
+from handover_drake.station.builder import build_station
+from handover_drake.station.hands import joint_names
+
+
+class TestProximalSelector(unittest.TestCase):
+    def test_picks_the_proximal_joints_by_name(self):
+        station = build_station(load_scenario())
+        plant, hand = station.plant, station.hands["left"]
+        context = plant.CreateDefaultContext()
+        for k, name in enumerate(joint_names("left", "proximal")):
+            plant.GetJointByName(name).set_angle(context, 0.1 * (k + 1))
+        for name in joint_names("left", "distal"):
+            plant.GetJointByName(name).set_angle(context, -0.5)
+        x = plant.GetPositionsAndVelocities(context, hand)
+        np.testing.assert_allclose(proximal_selector(plant, hand, "left") @ x, [0.1, 0.2, 0.3])
+
+
+class TestStabilizerConfig(unittest.TestCase):
+    def test_switch_and_automatic_grip_strength(self):
+        scenario = load_scenario(stabilization=False)
+        station = build_station(scenario)
+        config = stabilizer_config(scenario, station.object_model)
+        self.assertFalse(config.stabilization)
+        # 2 x 0.514 kg x 9.81 m/s^2 / (2 x 0.8)
+        self.assertAlmostEqual(config.object_position.grip_strength, 0.514 * 9.81 / 0.8)
+        self.assertEqual(config.open_non_proximal, [scenario.distal_angle] * 3)
+
+
+class TestSugarBoxHandover(unittest.TestCase):
+    """Stabilization keeps the box within a few millimetres; the baseline lets it go."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.on = hold_object(load_scenario(stabilization=True), "handover")
+        cls.off = hold_object(load_scenario(stabilization=False), "handover")
+
+    def test_stabilized_box_is_held(self):
+        self.assertEqual(self.on.status, "held")
+        self.assertIsNone(self.on.error)
+        self.assertLess(self.on.displacement_mm, 3.0)
+        self.assertLess(self.on.rotation_deg, 3.0)
+
+    def test_grip_strength_tracks_its_target(self):
+        self.assertAlmostEqual(self.on.final_grip_strength, self.on.grip_strength_target,
+                               delta=0.3)
+
+    def test_baseline_moves_measurably_more(self):
+        self.assertNotEqual(self.off.status, "held")
+        self.assertGreater(self.off.displacement_mm, 3.0 * self.on.displacement_mm + 5.0)
