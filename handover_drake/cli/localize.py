@@ -91,13 +91,13 @@ def run(args: argparse.Namespace) -> int:
         raise UserInputError(f"--particles must be at least 1, got {args.particles}")
     mesh = load_mesh(args.mesh)
     points, dropped = split_finite(load_points(args.cloud, "cloud"))
-    if dropped:
-        print(f"handover localize: dropped {dropped} non-finite cloud points", file=sys.stderr)
     if len(points) < MIN_POINTS:
         raise UserInputError(
             f"{args.cloud}: {len(points)} finite points ({dropped} NaN/inf dropped); "
             f"need at least {MIN_POINTS}"
         )
+    if dropped:
+        print(f"handover localize: dropped {dropped} non-finite cloud points", file=sys.stderr)
     contacts = None
     if args.contacts is not None:
         contacts, dropped_contacts = split_finite(load_points(args.contacts, "contacts"))

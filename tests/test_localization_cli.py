@@ -1,0 +1,135 @@
+"""`handover localize`: output, file formats, bad inputs (one-line error, exit code 2)."""
+
+import json
+
+import numpy as np
+import open3d as o3d
+import pytest
+
+from handover_drake.cli import main
+from handover_drake.localization.views import random_pose, render_view
+from handover_drake.objects import load_object
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("localize")
+    obj = load_object("sugar_box")
+    rng = np.random.default_rng(2)
+    X_CO = random_pose(rng)
+    cloud = render_view(obj.mesh, X_CO, rng)
+    for suffix in ("obj", "ply", "stl", "off"):
+        obj.mesh.export(folder / f"box.{suffix}")
+    np.save(folder / "cloud.npy", cloud)
+    with_nan = cloud.copy()
+    with_nan[[3, 7, 11]] = [np.nan, np.inf, -np.inf]
+    np.save(folder / "nan.npy", with_nan)
+    o3d.io.write_point_cloud(
+        str(folder / "cloud.pcd"), o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud))
+    )
+    (folder / "text.obj").write_text("this is not a mesh\n")
+    return folder, obj, X_CO
+
+
+def localize(capsys, *args: str) -> tuple[int, str, str]:
+    code = main(["localize", *args])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+class TestJsonOutput:
+    def test_pose_seconds_likelihood(self, capsys, files):
+        folder, obj, X_CO = files
+        code, out, _ = localize(
+            capsys,
+            "--mesh",
+            str(folder / "box.obj"),
+            "--cloud",
+            str(folder / "cloud.npy"),
+            "--json",
+        )
+        assert code == 0
+        result = json.loads(out)
+        pose = np.array(result["pose"])
+        assert pose.shape == (4, 4)
+        np.testing.assert_array_equal(pose[3], [0, 0, 0, 1])
+        assert result["seconds"] > 0
+        assert np.isfinite(result["log_likelihood"])
+        assert result["dropped_points"] == 0
+        np.testing.assert_allclose(pose[:3, 3], X_CO[:3, 3], atol=0.003)
+        R = X_CO[:3, :3].T @ pose[:3, :3]
+        traces = np.einsum("kij,ij->k", obj.symmetry_rotations(), R)
+        assert traces.max() > 1 + 2 * np.cos(np.radians(3))
+
+    def test_seed_reproducible_and_particles(self, capsys, files):
+        folder = files[0]
+        args = ["--mesh", str(folder / "box.stl"), "--cloud", str(folder / "cloud.pcd"), "--json"]
+        runs = [json.loads(localize(capsys, *args, "--seed", "4", "--particles", "40")[1])]
+        runs.append(json.loads(localize(capsys, *args, "--seed", "4", "--particles", "40")[1]))
+        assert runs[0]["pose"] == runs[1]["pose"]
+        assert runs[0]["particles"] == 40 and runs[0]["seed"] == 4
+
+    def test_nan_points_dropped_and_counted(self, capsys, files):
+        folder = files[0]
+        code, out, err = localize(
+            capsys, "--mesh", str(folder / "box.off"), "--cloud", str(folder / "nan.npy"), "--json"
+        )
+        assert code == 0
+        assert json.loads(out)["dropped_points"] == 3
+        assert "dropped 3 non-finite cloud points" in err
+
+    def test_text_output(self, capsys, files):
+        folder = files[0]
+        code, out, _ = localize(
+            capsys, "--mesh", str(folder / "box.ply"), "--cloud", str(folder / "cloud.npy")
+        )
+        assert code == 0
+        assert out.startswith("X_CO (mesh frame in cloud frame):")
+
+
+class TestBadInput:
+    def check(self, capsys, args: list[str], message: str) -> None:
+        code, out, err = localize(capsys, *args)
+        assert code == 2
+        assert out == ""
+        assert err.count("\n") == 1
+        assert err.startswith("handover localize: error: ")
+        assert message in err
+
+    def test_missing_mesh(self, capsys, files):
+        folder = files[0]
+        args = ["--mesh", str(folder / "nope.obj"), "--cloud", str(folder / "cloud.npy")]
+        self.check(capsys, args, "does not exist")
+
+    def test_missing_cloud(self, capsys, files):
+        folder = files[0]
+        args = ["--mesh", str(folder / "box.obj"), "--cloud", str(folder / "nope.npy")]
+        self.check(capsys, args, "does not exist")
+
+    @pytest.mark.parametrize("mesh", ["cloud.npy", "text.obj"])
+    def test_not_a_mesh(self, capsys, files, mesh):
+        folder = files[0]
+        args = ["--mesh", str(folder / mesh), "--cloud", str(folder / "cloud.npy")]
+        self.check(capsys, args, "not a")
+
+    def test_too_few_finite_points(self, capsys, files, tmp_path):
+        points = np.full((15, 3), np.nan)
+        points[:9] = np.random.default_rng(0).uniform(size=(9, 3))
+        np.save(tmp_path / "few.npy", points)
+        args = ["--mesh", str(files[0] / "box.obj"), "--cloud", str(tmp_path / "few.npy")]
+        self.check(capsys, args, "9 finite points (6 NaN/inf dropped); need at least 10")
+
+    def test_wrong_shape(self, capsys, files, tmp_path):
+        np.save(tmp_path / "flat.npy", np.zeros((20, 2)))
+        args = ["--mesh", str(files[0] / "box.obj"), "--cloud", str(tmp_path / "flat.npy")]
+        self.check(capsys, args, "N x 3")
+
+    def test_unknown_cloud_format(self, capsys, files, tmp_path):
+        (tmp_path / "cloud.txt").write_text("1 2 3\n")
+        args = ["--mesh", str(files[0] / "box.obj"), "--cloud", str(tmp_path / "cloud.txt")]
+        self.check(capsys, args, "give .npy, .ply or .pcd")
+
+    def test_bad_particles(self, capsys, files):
+        folder = files[0]
+        args = ["--mesh", str(folder / "box.obj"), "--cloud", str(folder / "cloud.npy")]
+        self.check(capsys, [*args, "--particles", "0"], "--particles must be at least 1")
