@@ -28,10 +28,7 @@ from handover_drake.perception.systems import (
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import Station, build_station
 from handover_drake.station.hands import model_name
-from handover_drake.station.icub import hand_frame, prefix
-
-ARM_LINKS = ("forearm", "wrist_1")
-"""iCub links next to the hand frame that the camera sees inside the coarse box."""
+from handover_drake.station.icub import forearm_links, hand_frame
 
 KEPT_RGBA = Rgba(0.0, 0.0, 1.0, 1.0)
 
@@ -41,7 +38,7 @@ def hand_parts(station: Station, side: str) -> list[tuple[list, str]]:
     forearm and wrist links (meshes, as their bounding boxes), all visual."""
     plant = station.plant
     hand = [plant.get_body(i) for i in plant.GetBodyIndices(station.hands[side])]
-    arm = [plant.GetBodyByName(f"{prefix(side)}_{link}", station.icub) for link in ARM_LINKS]
+    arm = [plant.GetBodyByName(link, station.icub) for link in forearm_links(side)]
     return [(hand + arm, "visual")]
 
 
@@ -61,7 +58,7 @@ def add_perception(
     builder.Connect(diagram.GetOutputPort("camera.X_WC"), acquisition.GetInputPort("X_WC"))
     hand = model_name(first_hand)
     builder.Connect(diagram.GetOutputPort(f"{hand}.X_WH"), acquisition.GetInputPort("X_WH1"))
-    inspector = station.diagram.GetSubsystemByName("scene_graph").model_inspector()
+    inspector = station.scene_graph.model_inspector()
     shapes = builder.AddSystem(
         HandShapesFromState(
             plant,

@@ -61,6 +61,7 @@ class Station:
 
     diagram: Diagram
     plant: MultibodyPlant
+    scene_graph: SceneGraph
     scenario: Scenario
     object_model: ObjectModel
     icub: ModelInstanceIndex
@@ -199,6 +200,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     station = Station(
         diagram=diagram,
         plant=plant,
+        scene_graph=scene_graph,
         scenario=scenario,
         object_model=object_model,
         icub=icub,

@@ -12,6 +12,9 @@ Its URDF is rewritten once into the cache (keyed on the icub-models version):
   and handover_drake.station.hands mounts articulated fingers instead;
 - mesh collisions are replaced by the mesh's bounding box on the arm links
   (upper arm, forearm) and the chest; the rest of the body has none;
+- the forearm and wrist are grey, like the real iCub's covers next to the
+  hand (so that the camera sees low-saturation robot parts around the hand,
+  the assumption of the paper's colour filter, Sec. 3.2);
 - the Gazebo plugins are removed.
 """
 
@@ -43,6 +46,10 @@ ARM_JOINT_SUFFIXES = (
     "wrist_yaw",
 )
 BOX_COLLISION_SUFFIXES = ("upper_arm", "forearm")
+GREY_SUFFIXES = ("forearm", "wrist_1")
+GREY = "0.6 0.6 0.62 1"
+REWRITE_VERSION = 2
+"""Bump when the rewrite below changes, so that cached URDFs are rebuilt."""
 
 
 def prefix(side: str) -> str:
@@ -60,6 +67,11 @@ def arm_joints(side: str) -> list[str]:
 def hand_frame(side: str) -> str:
     """The iKin hand frame of a side: the paper's hand reference frame (Fig. 13b)."""
     return f"{prefix(side)}_hand_dh_frame"
+
+
+def forearm_links(side: str) -> list[str]:
+    """The iCub links next to the hand that the head camera sees around it."""
+    return [f"{prefix(side)}_{suffix}" for suffix in GREY_SUFFIXES]
 
 
 def controlled_joints() -> list[str]:
@@ -110,7 +122,9 @@ def _box_collision(link: ET.Element, visual: ET.Element, obj: Path) -> None:
 
 def icub_urdf() -> Path:
     """The rewritten URDF in the cache (built on first use)."""
-    out_dir = cache_dir(f"icub-models-{version('icub-models')}", ICUB_MODEL)
+    out_dir = cache_dir(
+        f"icub-models-{version('icub-models')}", f"{ICUB_MODEL}-rewrite{REWRITE_VERSION}"
+    )
     urdf = out_dir / "model.urdf"
     if urdf.is_file():
         return urdf
@@ -134,6 +148,8 @@ def icub_urdf() -> Path:
             if name.endswith("_hand"):
                 link.remove(visual)
                 continue
+            if name.endswith(GREY_SUFFIXES):
+                visual.find("material/color").set("rgba", GREY)
             mesh = visual.find("geometry/mesh")
             obj = _obj_for(mesh.get("filename"), out_dir / "meshes")
             mesh.set("filename", str(obj))
