@@ -184,10 +184,18 @@ def _open_hand(selector: np.ndarray) -> AffineSystem:
                         y0=np.full(3, OPEN_HAND_EFFORT + OPEN_HAND_STIFFNESS * OPEN_PROXIMAL))
 
 
-def _set_hand_positions(station: Station, context: Context) -> None:
-    """First hand APPROACH_GAP short of touching the object, second hand open; distal joints at
-    the scenario's angle."""
+def _set_start(station: Station, context: Context, jitter: float) -> None:
+    """First hand APPROACH_GAP short of touching the object, second hand open, distal joints at
+    the scenario's angle; the object shifted by a uniform draw in [-jitter, jitter] [m] along
+    each hand axis, seeded by scenario.seed."""
     plant, scenario = station.plant, station.scenario
+    if jitter > 0.0:
+        body = plant.get_body(BodyIndex(station.object_body_index))
+        X_WO = plant.GetFreeBodyPose(context, body)
+        X_WH = plant.GetBodyByName(f"{prefix(scenario.first_hand)}_palm").EvalPoseInWorld(context)
+        shift = np.random.default_rng(scenario.seed).uniform(-jitter, jitter, 3)
+        plant.SetFreeBodyPose(context, body, RigidTransform(
+            X_WO.rotation(), X_WO.translation() + X_WH.rotation() @ shift))
     X_HO = object_pose_in_hand(station.object_model, scenario.hand, scenario.first_hand,
                                scenario.grasp)
     touching = touching_angles(station.object_model, scenario.hand, scenario.first_hand, X_HO,
@@ -244,10 +252,14 @@ class HoldSetup:
 
 
 def build_hold(
-    scenario: Scenario, motion: str, gmm: GraspGMM | None = None, settle: float = 1.0
+    scenario: Scenario,
+    motion: str,
+    gmm: GraspGMM | None = None,
+    settle: float = 1.0,
+    jitter: float = 0.0,
 ) -> HoldSetup:
     """The station with the first hand's TactileSensor and GraspStabilizer, the open second hand
-    and the arm trajectory, in a Simulator at time 0."""
+    and the arm trajectory, in a Simulator at time 0 (object start shifted by up to `jitter`)."""
     station = build_station(scenario)
     plant, side = station.plant, scenario.first_hand
     config = stabilizer_config(scenario, station.object_model)
@@ -289,7 +301,7 @@ def build_hold(
         logs[key] = builder.AddSystem(VectorLogSink(output.size(), SAMPLE))
         builder.Connect(output, logs[key].get_input_port())
     simulator = Simulator(builder.Build())
-    _set_hand_positions(station, plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()))
+    _set_start(station, plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), jitter)
     simulator.Initialize()
     return HoldSetup(station, simulator, tactile, stabilizer, logs, config)
 
@@ -299,27 +311,18 @@ def _motion_end(motion: str, settle: float) -> float:
     return settle + length + REST
 
 
-def hold_object(
-    scenario: Scenario,
-    motion: str = "handover",
-    gmm: GraspGMM | None = None,
-    settle: float = 1.0,
-    plot: Path | None = None,
-) -> HoldResult:
-    """Grasp, settle, move through `motion`; report the object's motion in the hand.
+def run_trial(
+    setup: HoldSetup, end: float, settle: float
+) -> tuple[list[float], list[RigidTransform], str | None]:
+    """Advance to `end` with the support on until SUPPORT_HOLD after the approach.
 
-    A contact-solver failure (SAP "failed to converge" on a marginal grasp) ends
-    the trial with status "failed"; it is never reported as a hold.
+    Returns the times from `settle` on (every 50 ms), the object's poses in the hand at them,
+    and the first line of a contact-solver error (None if the simulation ran through).
     """
-    if motion not in MOTIONS:
-        raise ValueError(f"motion must be one of {MOTIONS}, got {motion!r}")
-    setup = build_hold(scenario, motion, gmm, settle)
-    end = _motion_end(motion, settle)
     times, X_HOs, error = [], [], None
-    start = time.perf_counter()
     setup.set_support(True)
     try:
-        t, release = 0.0, math.inf
+        t, release = setup.simulator.get_context().get_time(), math.inf
         while t < end - 1e-9:
             t = min(end, t + (0.05 if release < t else SAMPLE))
             setup.simulator.AdvanceTo(t)
@@ -332,6 +335,27 @@ def hold_object(
                 X_HOs.append(setup.X_HO())
     except RuntimeError as exception:
         error = str(exception).splitlines()[0]
+    return times, X_HOs, error
+
+
+def hold_object(
+    scenario: Scenario,
+    motion: str = "handover",
+    gmm: GraspGMM | None = None,
+    settle: float = 1.0,
+    plot: Path | None = None,
+    jitter: float = 0.0,
+) -> HoldResult:
+    """Grasp, settle, move through `motion`; report the object's motion in the hand.
+
+    A contact-solver failure (SAP "failed to converge" on a marginal grasp) ends
+    the trial with status "failed"; it is never reported as a hold.
+    """
+    if motion not in MOTIONS:
+        raise ValueError(f"motion must be one of {MOTIONS}, got {motion!r}")
+    setup = build_hold(scenario, motion, gmm, settle, jitter)
+    start = time.perf_counter()
+    times, X_HOs, error = run_trial(setup, _motion_end(motion, settle), settle)
     wall = time.perf_counter() - start
     return _result(setup, motion, times, X_HOs, error, wall, plot)
 
