@@ -42,45 +42,53 @@ def hand_parts(station: Station, side: str) -> list[tuple[list, str]]:
     return [(hand + arm, "visual")]
 
 
+@dataclasses.dataclass(frozen=True)
+class PerceptionSystems:
+    """The perception systems wired to a station in a builder."""
+
+    acquisition: PointCloudAcquisition
+    hand_shapes: HandShapesFromState
+    cloud_filter: CloudFilter
+
+
 def add_perception(
-    builder: DiagramBuilder, station: Station, config: PerceptionConfig, first_hand: str
-) -> None:
-    """Add `station.diagram` and the acquisition, hand shapes and filter systems to
-    `builder`; exports "perception.cloud", "perception.hand_shapes",
-    "perception.filtered_cloud" and the station's outputs under their names."""
-    diagram = builder.AddSystem(station.diagram)
+    builder: DiagramBuilder,
+    station_system: Diagram,
+    station: Station,
+    config: PerceptionConfig,
+    first_hand: str,
+) -> PerceptionSystems:
+    """Add the acquisition, hand shapes and filter systems to `builder`, fed by the
+    station's outputs (`station_system` is `station.diagram` added to `builder`)."""
     plant = station.plant
     acquisition = builder.AddSystem(PointCloudAcquisition(config.acquisition))
     acquisition.set_name("perception.acquisition")
     builder.Connect(
-        diagram.GetOutputPort("camera.point_cloud"), acquisition.GetInputPort("point_cloud")
+        station_system.GetOutputPort("camera.point_cloud"),
+        acquisition.GetInputPort("point_cloud"),
     )
-    builder.Connect(diagram.GetOutputPort("camera.X_WC"), acquisition.GetInputPort("X_WC"))
+    builder.Connect(station_system.GetOutputPort("camera.X_WC"), acquisition.GetInputPort("X_WC"))
     hand = model_name(first_hand)
-    builder.Connect(diagram.GetOutputPort(f"{hand}.X_WH"), acquisition.GetInputPort("X_WH1"))
-    inspector = station.scene_graph.model_inspector()
+    builder.Connect(
+        station_system.GetOutputPort(f"{hand}.X_WH"), acquisition.GetInputPort("X_WH1")
+    )
     shapes = builder.AddSystem(
         HandShapesFromState(
             plant,
-            inspector,
+            station.scene_graph.model_inspector(),
             [station.icub, station.hands[first_hand]],
             hand_parts(station, first_hand),
             plant.GetFrameByName(hand_frame(first_hand), station.icub),
         )
     )
     shapes.set_name("perception.hand_shapes")
-    builder.Connect(diagram.GetOutputPort("icub.state"), shapes.get_input_port(0))
-    builder.Connect(diagram.GetOutputPort(f"{hand}.state"), shapes.get_input_port(1))
+    builder.Connect(station_system.GetOutputPort("icub.state"), shapes.get_input_port(0))
+    builder.Connect(station_system.GetOutputPort(f"{hand}.state"), shapes.get_input_port(1))
     cloud_filter = builder.AddSystem(CloudFilter(config.cloud_filter, first_hand))
     cloud_filter.set_name("perception.cloud_filter")
     builder.Connect(acquisition.GetOutputPort("cloud"), cloud_filter.GetInputPort("cloud"))
     builder.Connect(shapes.GetOutputPort("hand_shapes"), cloud_filter.GetInputPort("hand_shapes"))
-    builder.ExportOutput(acquisition.GetOutputPort("cloud"), "perception.cloud")
-    builder.ExportOutput(shapes.GetOutputPort("hand_shapes"), "perception.hand_shapes")
-    builder.ExportOutput(cloud_filter.GetOutputPort("filtered_cloud"), "perception.filtered_cloud")
-    for i in range(station.diagram.num_output_ports()):
-        port = diagram.get_output_port(i)
-        builder.ExportOutput(port, port.get_name())
+    return PerceptionSystems(acquisition, shapes, cloud_filter)
 
 
 @dataclasses.dataclass
@@ -138,7 +146,18 @@ def build_cloud_diagram(
     """The station with the perception systems of the scenario's config."""
     station = build_station(scenario, meshcat=meshcat)
     builder = DiagramBuilder()
-    add_perception(builder, station, scenario.perception, scenario.first_hand)
+    station_system = builder.AddSystem(station.diagram)
+    systems = add_perception(
+        builder, station_system, station, scenario.perception, scenario.first_hand
+    )
+    builder.ExportOutput(systems.acquisition.GetOutputPort("cloud"), "perception.cloud")
+    builder.ExportOutput(systems.hand_shapes.GetOutputPort("hand_shapes"), "perception.hand_shapes")
+    builder.ExportOutput(
+        systems.cloud_filter.GetOutputPort("filtered_cloud"), "perception.filtered_cloud"
+    )
+    for i in range(station.diagram.num_output_ports()):
+        port = station_system.get_output_port(i)
+        builder.ExportOutput(port, port.get_name())
     diagram = builder.Build()
     diagram.set_name("station_with_perception")
     return diagram, station
