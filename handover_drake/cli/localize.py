@@ -31,7 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--contacts", type=Path, help="optional fingertip contact points, .npy (K x 3)"
     )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--particles", type=int, help="number of particles N (default 100)")
+    parser.add_argument("--particles", type=int, help="number of particles N (default 80)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(func=run)
 

@@ -39,6 +39,14 @@ class MeshDistanceModel:
         closest = self._scene.compute_closest_points(o3d.core.Tensor(query))["points"].numpy()
         return closest.astype(np.float64).reshape(p_O.shape)
 
+    def closest_points_and_normals(self, p_O: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Closest surface points (..., 3) to p_O (..., 3) and the unit normals of their faces."""
+        query = np.ascontiguousarray(p_O.reshape(-1, 3), dtype=np.float32)
+        answer = self._scene.compute_closest_points(o3d.core.Tensor(query))
+        closest = answer["points"].numpy().astype(np.float64).reshape(p_O.shape)
+        normals = answer["primitive_normals"].numpy().astype(np.float64).reshape(p_O.shape)
+        return closest, normals
+
     def distances(self, p_O: np.ndarray) -> np.ndarray:
         """Unsigned distances (...) of the points p_O (..., 3) to the surface: min_i d_i (Eq. 7)."""
         query = np.ascontiguousarray(p_O.reshape(-1, 3), dtype=np.float32)

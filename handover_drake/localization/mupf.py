@@ -70,15 +70,15 @@ class MupfConfig:
     :meth:`paper` gives the original's values (reference facts, "MUPF").
     """
 
-    num_particles: int = 100
+    num_particles: int = 80
     """N. The paper uses 1200; a search region centred on the cloud and the refinement need
     fewer, and the cost is linear in N."""
     num_measurements: int = 100
     """L, the cloud is down-sampled to L points (farthest-point sampling)."""
-    memory: int | None = 30
+    memory: int | None = 15
     """m, the window of recent measurements in the weights; None: all so far (the paper's
     m = L). The cost of the weights is N m L distance queries; with farthest-point ordered
-    measurements the 30 most recent still cover the whole visible surface."""
+    measurements the 15 most recent still cover the whole visible surface."""
     process_noise: tuple[float, ...] = (1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4)
     """diag Q of the artificial noise of Eq. 5 (m^2, rad^2)."""
     measurement_noise: float = 2.5e-5
@@ -102,8 +102,8 @@ class MupfConfig:
     refine_candidates: int = 1
     """Ours: number of best distinct particles refined by ICP (each from 24 orientations)
     after the filter; 0 disables the refinement."""
-    refine_iterations: int = 20
-    """Ours: ICP iterations per refined particle."""
+    refine_iterations: int = 10
+    """Ours: Gauss-Newton iterations per refined start."""
 
     @classmethod
     def paper(cls) -> "MupfConfig":
@@ -189,19 +189,47 @@ def _state_delta(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return delta
 
 
-def _kabsch(source: np.ndarray, target: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Batched weighted rigid fits: 4x4 T (K, 4, 4) minimizing sum w |T source - target|^2."""
+def _gauss_newton_step(
+    transforms: np.ndarray,
+    closest_C: np.ndarray,
+    normals_C: np.ndarray,
+    points: np.ndarray,
+    weights: np.ndarray,
+    damping: float = 1e-3,
+) -> np.ndarray:
+    """One damped Gauss-Newton step on the weighted squared distances for a batch of poses.
+
+    With closest model points c of the measurements y and the directions n from c to y
+    (both in C; the face normal for a point on the surface), the distances n . (y - c) are
+    linearized in a small motion of the object (a rotation w about the centroid mu of the
+    closest points, a translation v) and the 6x6 normal equations solved. Levenberg-Marquardt
+    damping (relative to the mean diagonal of each block) keeps the step small along motions
+    a view leaves free: a solid of revolution spinning about its axis, a face sliding on
+    itself.
+    """
     w = weights / weights.sum()
-    mu_s = np.einsum("m,kmi->ki", w, source)
-    mu_t = np.einsum("m,kmi->ki", w, target)
-    cov = np.einsum("m,kmi,kmj->kij", w, target - mu_t[:, None], source - mu_s[:, None])
-    u, _, vt = np.linalg.svd(cov)
-    d = np.sign(np.linalg.det(u @ vt))
-    u[:, :, 2] *= d[:, None]
-    transform = np.tile(np.eye(4), (len(source), 1, 1))
-    transform[:, :3, :3] = u @ vt
-    transform[:, :3, 3] = mu_t - np.einsum("kij,kj->ki", transform[:, :3, :3], mu_s)
-    return transform
+    centre = np.einsum("m,kmi->ki", w, closest_C)
+    lever = closest_C - centre[:, None]
+    residual = np.einsum("kmi,kmi->km", normals_C, points - closest_C)
+    jacobian = np.concatenate([np.cross(lever, normals_C), normals_C], axis=-1)
+    weighted = jacobian * w[None, :, None]
+    hessian = np.swapaxes(weighted, 1, 2) @ jacobian
+    diagonal = np.diagonal(hessian, axis1=1, axis2=2)
+    blocks = np.repeat(diagonal.reshape(-1, 2, 3).mean(-1), 3, axis=1)
+    hessian = hessian + (damping * blocks + 1e-12)[..., None] * np.eye(6)
+    step = np.linalg.solve(hessian, np.einsum("kmj,km->kj", weighted, residual)[..., None])[..., 0]
+    omega, velocity = step[:, :3], step[:, 3:]
+    angle = np.linalg.norm(omega, axis=1, keepdims=True)
+    axis = omega / np.maximum(angle, 1e-12)
+    skew = np.zeros((len(step), 3, 3))
+    skew[:, [2, 0, 1], [1, 2, 0]] = axis
+    skew[:, [1, 2, 0], [2, 0, 1]] = -axis
+    sin, cos = np.sin(angle)[..., None], np.cos(angle)[..., None]
+    rotation = np.eye(3) + sin * skew + (1 - cos) * skew @ skew
+    delta = np.tile(np.eye(4), (len(step), 1, 1))
+    delta[:, :3, :3] = rotation
+    delta[:, :3, 3] = centre + velocity - np.einsum("kij,kj->ki", rotation, centre)
+    return delta @ transforms
 
 
 class MemoryUnscentedParticleFilter:
@@ -349,8 +377,8 @@ class MemoryUnscentedParticleFilter:
         return log_memory + np.logaddexp.reduce(log_kernel + previous_log_weights, axis=1)
 
     def _refine(self, ranked: np.ndarray, points: np.ndarray, variances: np.ndarray) -> np.ndarray:
-        """Ours: ICP (exact closest points, weighted rigid fit) started from the best distinct
-        particles, each also turned by the 24 rotations that permute the object's axes (the
+        """Ours: Gauss-Newton ICP on the exact distances (Eq. 7) from the best
+        distinct particles, each also turned by the 24 rotations that permute the object's axes (the
         discrete modes a partial view leaves open: a bottle upside down, a box with two
         similar sides swapped); the most likely state (Eqs. 6-7) afterwards. Without
         refinement, the MAP particle (Eq. 8)."""
@@ -365,12 +393,20 @@ class MemoryUnscentedParticleFilter:
         transforms[:, :3, :3] = np.einsum(
             "kij,ajl->kail", starts[:, :3, :3], AXIS_PERMUTATIONS
         ).reshape(-1, 3, 3)
-        weights = 1.0 / variances
         for _ in range(c.refine_iterations):
             rotation, position = transforms[:, :3, :3], transforms[:, :3, 3]
             p_O = (points[None] - position[:, None]) @ rotation
-            closest_O = self.model.closest_points(p_O)
-            transforms = _kabsch(closest_O, np.broadcast_to(points, closest_O.shape), weights)
+            closest_O, normals_O = self.model.closest_points_and_normals(p_O)
+            closest_C = closest_O @ np.swapaxes(rotation, 1, 2) + position[:, None]
+            offset = points[None] - closest_C
+            distance = np.linalg.norm(offset, axis=-1, keepdims=True)
+            face_normals_C = normals_O @ np.swapaxes(rotation, 1, 2)
+            normals_C = np.where(
+                distance > 1e-7, offset / np.maximum(distance, 1e-7), face_normals_C
+            )
+            transforms = _gauss_newton_step(
+                transforms, closest_C, normals_C, points[None], 1.0 / variances
+            )
         states = np.concatenate(
             [transforms[:, :3, 3], matrix_to_euler_zyz(transforms[:, :3, :3])], axis=1
         )
