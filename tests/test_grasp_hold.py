@@ -55,3 +55,16 @@ class TestSugarBoxHandover(unittest.TestCase):
     def test_baseline_moves_measurably_more(self):
         self.assertNotEqual(self.off.status, "held")
         self.assertGreater(self.off.displacement_mm, 3.0 * self.on.displacement_mm + 5.0)
+
+
+class TestSavedGraspModel(unittest.TestCase):
+    def test_loads_and_predicts_for_the_stabilizer(self):
+        from handover_drake.grasp.gmm import GraspGMM
+        from handover_drake.grasp.hold import DEFAULT_GMM
+
+        gmm = GraspGMM.load(DEFAULT_GMM)
+        self.assertEqual(gmm.n_outputs, 4)
+        rows = np.loadtxt(DEFAULT_GMM.with_suffix(".demonstrations.csv"), delimiter=",")
+        alpha, distal = gmm.predict(rows[0, :3])
+        self.assertTrue(rows[:, 3].min() - 0.1 <= alpha <= rows[:, 3].max() + 0.1)
+        self.assertEqual(distal.shape, (3,))
