@@ -4,10 +4,10 @@ import unittest
 
 import numpy as np
 
-from handover_drake.grasp.hold import hold_object, proximal_selector, stabilizer_config
+from handover_drake.grasp.hold import hold_object, stabilizer_config
 from handover_drake.scenario import load_scenario
 from handover_drake.station.builder import build_station
-from handover_drake.station.hands import joint_names
+from handover_drake.station.hands import joint_names, proximal_selector
 
 
 class TestProximalSelector(unittest.TestCase):

@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
-from pydrake.multibody.tree import BodyIndex, ModelInstanceIndex
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import (
@@ -49,7 +49,13 @@ from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
 from handover_drake.objects import MODELS_DIR, ObjectModel
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station, build_station
-from handover_drake.station.hands import finger_base, fingertip_body, joint_names, model_name
+from handover_drake.station.hands import (
+    finger_base,
+    fingertip_body,
+    joint_names,
+    model_name,
+    proximal_selector,
+)
 from handover_drake.station.icub import controlled_joints, prefix
 from handover_drake.station.placement import object_pose_in_hand, touching_angles
 
@@ -163,19 +169,6 @@ def motion_trajectory(station: Station, motion: str, settle: float) -> Piecewise
     knots = np.repeat(q_home[:, None], times.size, axis=1)
     knots[joint, 1:-1] += offset
     return PiecewisePolynomial.CubicShapePreserving(times, knots, zero_end_point_derivatives=True)
-
-
-def proximal_selector(plant: MultibodyPlant, hand: ModelInstanceIndex, side: str) -> np.ndarray:
-    """S (3 x 12) with S x = proximal angles (thumb, index, middle) of the hand state x = [q; v].
-
-    The hand's positions are in the plant's tree order (each finger's proximal then distal
-    joint), so the proximal angles are found by name.
-    """
-    names = plant.GetStateNames(hand, add_model_instance_prefix=False)
-    S = np.zeros((3, len(names)))
-    for k, joint in enumerate(joint_names(side, "proximal")):
-        S[k, names.index(f"{joint}_q")] = 1.0
-    return S
 
 
 def _open_hand(selector: np.ndarray) -> AffineSystem:

@@ -43,7 +43,7 @@ from handover_drake.objects import ObjectModel, load_object, object_sdf
 from handover_drake.scenario import Scenario
 from handover_drake.station.camera import X_head_camera, add_camera, camera_info, gaze_neck_angles
 from handover_drake.station.frames import FramePose
-from handover_drake.station.hands import add_hand, hand_desired_state, model_name
+from handover_drake.station.hands import add_hand, hand_desired_state, joint_names, model_name
 from handover_drake.station.icub import SIDES, add_icub, arm_joints, controlled_joints, hand_frame
 from handover_drake.station.noise import DepthNoise
 from handover_drake.station.placement import object_pose_in_hand, touching_angles
@@ -102,15 +102,20 @@ def _set_home(station: Station) -> None:
     gaze_neck_angles(plant, context, (X_WH @ X_HO).translation(), scenario.camera)
     icub_q = plant.GetPositions(context, station.icub)
     plant.SetDefaultPositions(station.icub, icub_q)
-    distal = np.full(3, scenario.distal_angle)
-    for side, hand in station.hands.items():
+    for side in station.hands:
         if side == scenario.first_hand:
             proximal = touching_angles(
                 station.object_model, scenario.hand, side, X_HO, scenario.distal_angle
             )
         else:
             proximal = np.full(3, OPEN_PROXIMAL)
-        plant.SetDefaultPositions(hand, np.concatenate([proximal, distal]))
+        angles = zip(
+            joint_names(side, "proximal") + joint_names(side, "distal"),
+            [*proximal, *np.full(3, scenario.distal_angle)],
+            strict=True,
+        )
+        for name, angle in angles:
+            plant.GetJointByName(name).set_default_angle(float(angle))
     body = plant.GetBodyByName(station.object_model.name, station.object_instance)
     plant.SetDefaultFloatingBaseBodyPose(body, X_WH @ X_HO)
     q_controlled = [plant.GetJointByName(n).get_angle(context) for n in controlled_joints()]

@@ -228,6 +228,19 @@ def add_hand(
     return instance
 
 
+def proximal_selector(plant: MultibodyPlant, hand: ModelInstanceIndex, side: str) -> np.ndarray:
+    """S (3 x 12) with S x = proximal angles (thumb, index, middle) of the hand state x = [q; v].
+
+    The hand's positions are in the plant's tree order (each finger's proximal
+    then distal joint), not in actuator order, so the angles are found by name.
+    """
+    names = plant.GetStateNames(hand, add_model_instance_prefix=False)
+    S = np.zeros((3, len(names)))
+    for k, joint in enumerate(joint_names(side, "proximal")):
+        S[k, names.index(f"{joint}_q")] = 1.0
+    return S
+
+
 def hand_desired_state(distal_targets: np.ndarray) -> np.ndarray:
     """Desired state for a hand's PD port: proximal entries are unused (effort-driven)."""
     q = np.concatenate([np.zeros(3), distal_targets])

@@ -21,7 +21,7 @@ from pydrake.systems.primitives import AffineSystem, ConstantVectorSource
 
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station, build_station
-from handover_drake.station.hands import FINGERS, fingertip_body, model_name
+from handover_drake.station.hands import FINGERS, fingertip_body, model_name, proximal_selector
 
 CENTRING_STIFFNESS = 2.0
 """N m/rad, facts.md."""
@@ -59,15 +59,14 @@ def squeeze_effort(station: Station) -> float:
 def _squeeze(station: Station, side: str) -> AffineSystem:
     """tau = squeeze + k (q_touch - q) on the proximal joints, from the hand state."""
     plant = station.plant
-    hand = station.hands[side]
-    q_touch = plant.GetDefaultPositions(hand)[:3]
+    selector = proximal_selector(plant, station.hands[side], side)
+    q_default = plant.GetDefaultPositions(station.hands[side])
+    q_touch = selector @ np.concatenate([q_default, np.zeros_like(q_default)])
     if side != station.scenario.first_hand:
         q_touch = np.full(3, OPEN_PROXIMAL)
     squeeze = squeeze_effort(station) if side == station.scenario.first_hand else -0.2
-    D = np.zeros((3, 12))
-    D[:, :3] = -CENTRING_STIFFNESS * np.eye(3)
     y0 = squeeze + CENTRING_STIFFNESS * q_touch
-    return AffineSystem(D=D, y0=y0)
+    return AffineSystem(D=-CENTRING_STIFFNESS * selector, y0=y0)
 
 
 def _X_HO(station: Station, context: Context) -> RigidTransform:
