@@ -4,7 +4,8 @@ import unittest
 
 import numpy as np
 
-from handover_drake.grasp.hold import hold_object, stabilizer_config
+from handover_drake.grasp.hold import hold_object
+from handover_drake.grasp.wiring import stabilizer_config
 from handover_drake.scenario import load_scenario
 from handover_drake.station.builder import build_station
 from handover_drake.station.hands import joint_names, proximal_selector
@@ -27,7 +28,7 @@ class TestStabilizerConfig(unittest.TestCase):
     def test_switch_and_automatic_grip_strength(self):
         scenario = load_scenario(stabilization=False)
         station = build_station(scenario)
-        config = stabilizer_config(scenario, station.object_model)
+        config = stabilizer_config(scenario, station.object_model, scenario.first_hand)
         self.assertFalse(config.stabilization)
         # 2 x 0.514 kg x 9.81 m/s^2 / (2 x 0.8)
         self.assertAlmostEqual(config.object_position.grip_strength, 0.514 * 9.81 / 0.8)

@@ -21,7 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--grasp-model", type=Path,
                         help="GMM of stable grasps (YAML); default models/grasp/grasp_gmm.yaml "
                              "if present, else alpha_o is held at its first value")
-    parser.add_argument("--plot", type=Path, default=Path("hold.png"),
+    parser.add_argument("--plot", type=Path, default=Path("out/hold.png"),
                         help="PNG of forces, grip strength and alpha_o (default: hold.png)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.set_defaults(func=run)

@@ -20,7 +20,6 @@ displacement in the hand frame H is measured from then to the end. With
 stabilization off the hand only closes until contact (the baseline of Table 1).
 """
 
-import copy
 import dataclasses
 import math
 import time
@@ -28,15 +27,12 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
-from pydrake.multibody.math import SpatialForce
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import (
     AffineSystem,
     ConstantVectorSource,
-    MatrixGain,
     TrajectorySource,
     VectorLogSink,
 )
@@ -46,12 +42,11 @@ from handover_drake.grasp.controllers import FINGERS, grip_strength
 from handover_drake.grasp.gmm import GraspGMM
 from handover_drake.grasp.stabilizer import GraspCommand, GraspMode, GraspStabilizerConfig
 from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
-from handover_drake.objects import MODELS_DIR, ObjectModel
+from handover_drake.grasp.wiring import WeightSupport, add_hand_controller
+from handover_drake.objects import MODELS_DIR
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station, build_station
 from handover_drake.station.hands import (
-    finger_base,
-    fingertip_body,
     joint_names,
     model_name,
     proximal_selector,
@@ -67,9 +62,6 @@ HANDOVER_DURATION = 2.0
 SHAKE_JOINT, SHAKE_AMPLITUDE, SHAKE_FREQUENCY, SHAKE_CYCLES = "wrist_pitch", 0.3, 1.0, 3
 REST = 0.5
 """Rest after the motion before the final measurement [s]."""
-GRIP_SAFETY, MIN_GRIP = 2.0, 0.5
-"""Automatic grip strength: GRIP_SAFETY times the static minimum m g / (2 mu), at least MIN_GRIP
-[N] (facts: about 2x held box and can)."""
 FELL_DISTANCE = 0.05
 """The object fell if it ends this far [m] from where it was in the hand, or out of contact."""
 STILL_SPEED, STILL_RATE = 0.005, math.radians(5.0)
@@ -113,27 +105,6 @@ class HoldResult:
         if not series:
             d.pop("series")
         return d
-
-
-def automatic_grip_strength(model: ObjectModel) -> float:
-    """GRIP_SAFETY m g / (2 mu): twice the force at which two opposed pads just hold the weight."""
-    return max(MIN_GRIP, GRIP_SAFETY * model.spec.mass * 9.81 / (2.0 * model.spec.friction))
-
-
-def stabilizer_config(scenario: Scenario, model: ObjectModel) -> GraspStabilizerConfig:
-    """scenario.grasp_controller with the station hand's geometry (points A, B of Fig. 3 in the
-    palm frame), the on/off switch and the grip strength filled in."""
-    side, hand = scenario.first_hand, scenario.hand
-    config = copy.deepcopy(scenario.grasp_controller)
-    config.stabilization = scenario.stabilization
-    config.effort_limit = hand.effort_limit
-    config.open_proximal = [OPEN_PROXIMAL] * 3
-    config.open_non_proximal = [scenario.distal_angle] * 3
-    config.thumb_base = finger_base(hand, side, "thumb").tolist()
-    config.middle_base = finger_base(hand, side, "middle").tolist()
-    if config.object_position.grip_strength <= 0.0:
-        config.object_position.grip_strength = automatic_grip_strength(model)
-    return config
 
 
 def motion_trajectory(station: Station, motion: str, settle: float) -> PiecewisePolynomial:
@@ -227,18 +198,6 @@ class HoldSetup:
         context = self.tactile.GetMyContextFromRoot(self.simulator.get_context())
         return self.tactile.GetOutputPort("in_contact").Eval(context) > 0.5
 
-    def set_support(self, on: bool) -> None:
-        """Apply (or remove) the force cancelling the object's weight at its centre of mass."""
-        plant, station = self.station.plant, self.station
-        body = plant.get_body(BodyIndex(station.object_body_index))
-        support = ExternallyAppliedSpatialForce()
-        support.body_index = body.index()
-        support.p_BoBq_B = station.object_model.center_of_mass
-        weight = body.default_mass() * plant.gravity_field().gravity_vector()
-        support.F_Bq_W = SpatialForce(np.zeros(3), -weight if on else np.zeros(3))
-        context = plant.GetMyMutableContextFromRoot(self.simulator.get_mutable_context())
-        plant.get_applied_spatial_force_input_port().FixValue(context, [support])
-
     def mode(self) -> GraspMode:
         context = self.stabilizer.GetMyContextFromRoot(self.simulator.get_context())
         return GraspMode(int(self.stabilizer.GetOutputPort("mode").Eval(context)[0]))
@@ -255,30 +214,18 @@ def build_hold(
     and the arm trajectory, in a Simulator at time 0 (object start shifted by up to `jitter`)."""
     station = build_station(scenario)
     plant, side = station.plant, scenario.first_hand
-    config = stabilizer_config(scenario, station.object_model)
     builder = DiagramBuilder()
     st = builder.AddSystem(station.diagram)
     arm = builder.AddSystem(TrajectorySource(motion_trajectory(station, motion, settle), 1))
     builder.Connect(arm.get_output_port(), st.GetInputPort("icub.desired_state"))
-    hand = station.hands[side]
-    tips = [plant.GetBodyByName(fingertip_body(side, f), hand).index() for f in FINGERS]
-    palm = plant.GetBodyByName(f"{prefix(side)}_palm", hand).index()
-    tactile = builder.AddSystem(TactileSensor(plant, tips, reference_body=palm))
-    builder.Connect(st.GetOutputPort("contact_results"), tactile.GetInputPort("contact_results"))
-    builder.Connect(st.GetOutputPort("body_poses"), tactile.GetInputPort("body_poses"))
-    stabilizer = builder.AddSystem(GraspStabilizer(config, gmm))
+    controller = add_hand_controller(builder, st, station, side, gmm)
+    tactile, stabilizer = controller.tactile, controller.stabilizer
     command = builder.AddSystem(ConstantVectorSource([float(GraspCommand.GRASP)]))
     builder.Connect(command.get_output_port(), stabilizer.GetInputPort("command"))
-    for name in ("force_magnitudes", "contact_points", "in_contact"):
-        builder.Connect(tactile.GetOutputPort(name), stabilizer.GetInputPort(name))
-    proximal = builder.AddSystem(MatrixGain(proximal_selector(plant, hand, side)))
-    name = model_name(side)
-    builder.Connect(st.GetOutputPort(f"{name}.state"), proximal.get_input_port())
-    builder.Connect(proximal.get_output_port(), stabilizer.GetInputPort("proximal_positions"))
-    builder.Connect(stabilizer.GetOutputPort("finger_effort"),
-                    st.GetInputPort(f"{name}.finger_effort"))
-    builder.Connect(stabilizer.GetOutputPort("distal_targets"),
-                    st.GetInputPort(f"{name}.distal_targets"))
+    support = builder.AddSystem(WeightSupport(
+        plant, station.object_body_index, station.object_model.center_of_mass, SUPPORT_HOLD))
+    builder.Connect(stabilizer.GetOutputPort("mode"), support.get_input_port())
+    builder.Connect(support.get_output_port(), st.GetInputPort("applied_spatial_force"))
     other = model_name(scenario.second_hand)
     opener = builder.AddSystem(_open_hand(
         proximal_selector(plant, station.hands[scenario.second_hand], scenario.second_hand)))
@@ -296,7 +243,7 @@ def build_hold(
     simulator = Simulator(builder.Build())
     _set_start(station, plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), jitter)
     simulator.Initialize()
-    return HoldSetup(station, simulator, tactile, stabilizer, logs, config)
+    return HoldSetup(station, simulator, tactile, stabilizer, logs, controller.config)
 
 
 def _motion_end(motion: str, settle: float) -> float:
@@ -307,22 +254,17 @@ def _motion_end(motion: str, settle: float) -> float:
 def run_trial(
     setup: HoldSetup, end: float, settle: float
 ) -> tuple[list[float], list[RigidTransform], str | None]:
-    """Advance to `end` with the support on until SUPPORT_HOLD after the approach.
+    """Advance to `end`; the support lets go SUPPORT_HOLD after the approach by itself.
 
     Returns the times from `settle` on (every 50 ms), the object's poses in the hand at them,
     and the first line of a contact-solver error (None if the simulation ran through).
     """
     times, X_HOs, error = [], [], None
-    setup.set_support(True)
     try:
-        t, release = setup.simulator.get_context().get_time(), math.inf
+        t = setup.simulator.get_context().get_time()
         while t < end - 1e-9:
-            t = min(end, t + (0.05 if release < t else SAMPLE))
+            t = min(end, t + (0.05 if t >= settle else SAMPLE))
             setup.simulator.AdvanceTo(t)
-            if release == math.inf and setup.mode() != GraspMode.APPROACH:
-                release = t + SUPPORT_HOLD
-            if t >= release:
-                setup.set_support(False)
             if t >= settle - 1e-9:
                 times.append(t)
                 X_HOs.append(setup.X_HO())

@@ -9,6 +9,7 @@ inputs
   (40 values, :func:`handover_drake.station.icub.controlled_joints` order)
 - ``<side>_hand.finger_effort``: proximal joint efforts thumb, index, middle (N m)
 - ``<side>_hand.distal_targets``: distal joint angles thumb, index, middle (rad)
+- ``applied_spatial_force``: external forces on bodies (optional; e.g. the giver's support)
 
 outputs
 - ``icub.state``, ``<side>_hand.state``, ``object.state``: plant states
@@ -139,6 +140,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     plant.Finalize()
 
     builder.ExportInput(plant.get_desired_state_input_port(icub), "icub.desired_state")
+    builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
     for side, hand in hands.items():
         name = model_name(side)
         effort = builder.AddSystem(MatrixGain(np.vstack([np.eye(3), np.zeros((3, 3))])))

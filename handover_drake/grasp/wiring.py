@@ -1,0 +1,149 @@
+"""The grasp systems of one hand wired to the station, and the giver's support.
+
+:func:`add_hand_controller` puts a hand's TactileSensor (fingertip forces in
+the palm frame) and GraspStabilizer (Fig. 2) in a builder next to the station
+and connects them to that hand's ports; the stabilizer's "command" input is
+left for the caller (a constant, or the handover supervisor).
+
+:class:`WeightSupport` is the person who gives the robot the object: it holds
+the object's weight at its centre of mass until the first hand has closed on
+it (the approach of Sec. 3.1 has ended) and `hold` seconds more.
+"""
+
+import copy
+import dataclasses
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
+from pydrake.multibody.tree import BodyIndex
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem, State
+from pydrake.systems.primitives import MatrixGain
+
+from handover_drake.grasp.controllers import FINGERS
+from handover_drake.grasp.gmm import GraspGMM
+from handover_drake.grasp.stabilizer import GraspMode, GraspStabilizerConfig
+from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
+from handover_drake.objects import ObjectModel
+from handover_drake.scenario import Scenario
+from handover_drake.station.builder import OPEN_PROXIMAL, Station
+from handover_drake.station.hands import finger_base, fingertip_body, model_name, proximal_selector
+from handover_drake.station.icub import prefix
+
+GRIP_SAFETY, MIN_GRIP = 2.0, 0.5
+"""Automatic grip strength: GRIP_SAFETY times the static minimum m g / (2 mu), at least MIN_GRIP
+[N] (facts: about 2x held box and can)."""
+
+
+def automatic_grip_strength(model: ObjectModel) -> float:
+    """GRIP_SAFETY m g / (2 mu): twice the force at which two opposed pads just hold the weight."""
+    return max(MIN_GRIP, GRIP_SAFETY * model.spec.mass * 9.81 / (2.0 * model.spec.friction))
+
+
+def stabilizer_config(scenario: Scenario, model: ObjectModel, side: str) -> GraspStabilizerConfig:
+    """scenario.grasp_controller for the hand `side`: its geometry (points A, B of Fig. 3 in the
+    palm frame), the on/off switch and the grip strength filled in."""
+    hand = scenario.hand
+    config = copy.deepcopy(scenario.grasp_controller)
+    config.stabilization = scenario.stabilization
+    config.effort_limit = hand.effort_limit
+    config.open_proximal = [OPEN_PROXIMAL] * 3
+    config.open_non_proximal = [scenario.distal_angle] * 3
+    config.thumb_base = finger_base(hand, side, "thumb").tolist()
+    config.middle_base = finger_base(hand, side, "middle").tolist()
+    if config.object_position.grip_strength <= 0.0:
+        config.object_position.grip_strength = automatic_grip_strength(model)
+    return config
+
+
+@dataclasses.dataclass(frozen=True)
+class HandController:
+    """One hand's grasp systems in a builder."""
+
+    side: str
+    tactile: TactileSensor
+    stabilizer: GraspStabilizer
+    config: GraspStabilizerConfig
+
+
+def add_hand_controller(
+    builder: DiagramBuilder,
+    station_system: Diagram,
+    station: Station,
+    side: str,
+    gmm: GraspGMM | None = None,
+) -> HandController:
+    """Tactile sensor and grasp stabilizer of hand `side`, driving its finger ports."""
+    plant, scenario = station.plant, station.scenario
+    config = stabilizer_config(scenario, station.object_model, side)
+    hand = station.hands[side]
+    name = model_name(side)
+    tips = [plant.GetBodyByName(fingertip_body(side, f), hand).index() for f in FINGERS]
+    palm = plant.GetBodyByName(f"{prefix(side)}_palm", hand).index()
+    tactile = builder.AddSystem(TactileSensor(plant, tips, reference_body=palm))
+    tactile.set_name(f"{name}.tactile")
+    builder.Connect(
+        station_system.GetOutputPort("contact_results"), tactile.GetInputPort("contact_results")
+    )
+    builder.Connect(station_system.GetOutputPort("body_poses"), tactile.GetInputPort("body_poses"))
+    stabilizer = builder.AddSystem(GraspStabilizer(config, gmm))
+    stabilizer.set_name(f"{name}.stabilizer")
+    for port in ("force_magnitudes", "contact_points", "in_contact"):
+        builder.Connect(tactile.GetOutputPort(port), stabilizer.GetInputPort(port))
+    proximal = builder.AddSystem(MatrixGain(proximal_selector(plant, hand, side)))
+    proximal.set_name(f"{name}.proximal_positions")
+    builder.Connect(station_system.GetOutputPort(f"{name}.state"), proximal.get_input_port())
+    builder.Connect(proximal.get_output_port(), stabilizer.GetInputPort("proximal_positions"))
+    builder.Connect(
+        stabilizer.GetOutputPort("finger_effort"),
+        station_system.GetInputPort(f"{name}.finger_effort"),
+    )
+    builder.Connect(
+        stabilizer.GetOutputPort("distal_targets"),
+        station_system.GetInputPort(f"{name}.distal_targets"),
+    )
+    return HandController(side, tactile, stabilizer, config)
+
+
+class WeightSupport(LeafSystem):
+    """A force cancelling the object's weight at its centre of mass, until released.
+
+    Input "mode" (1): the first hand's GraspMode. The support lets go `hold`
+    seconds after that mode first leaves OPEN and APPROACH. Output
+    "spatial_forces": the list for the plant's applied_spatial_force input.
+    """
+
+    def __init__(self, plant: MultibodyPlant, body_index: int, p_BoBcm_B: np.ndarray,
+                 hold: float, period: float = 0.01):
+        super().__init__()
+        body = plant.get_body(BodyIndex(body_index))
+        self._force = ExternallyAppliedSpatialForce()
+        self._force.body_index = body.index()
+        self._force.p_BoBq_B = np.asarray(p_BoBcm_B, dtype=float)
+        weight = body.default_mass() * plant.gravity_field().gravity_vector()
+        self._force.F_Bq_W = SpatialForce(np.zeros(3), -weight)
+        self._hold = hold
+        self.DeclareVectorInputPort("mode", 1)
+        self._release = self.DeclareDiscreteState([np.inf])
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+        self.DeclareAbstractOutputPort(
+            "spatial_forces",
+            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+            self._calc,
+        )
+
+    def release_time(self, context: Context) -> float:
+        return float(context.get_discrete_state(self._release).GetAtIndex(0))
+
+    def _update(self, context: Context, state: State) -> None:
+        mode = int(round(self.get_input_port().Eval(context)[0]))
+        closed = mode not in (int(GraspMode.OPEN), int(GraspMode.APPROACH))
+        if closed and self.release_time(context) == np.inf:
+            state.get_mutable_discrete_state(self._release).SetAtIndex(
+                0, context.get_time() + self._hold
+            )
+
+    def _calc(self, context: Context, output: AbstractValue) -> None:
+        supporting = context.get_time() < self.release_time(context)
+        output.set_value([self._force] if supporting else [])
