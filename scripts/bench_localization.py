@@ -2,7 +2,8 @@
 
 For each object and run: a random pose 0.5 m ahead of a camera, a ray-cast partial view
 with 1.5 mm noise (handover_drake.localization.views), then on the same cloud
-- MUPF: our defaults (L = 100 points), with and without our final refinement;
+- MUPF: our defaults (L = 100 points), with and without our final refinement, and
+  (first --paper-runs runs) the paper's parameters (MupfConfig.paper());
 - Open3D: voxel down-sampling, FPFH features, RANSAC on feature matches, point-to-plane ICP
   (model features computed once per object, outside the timing).
 ADD-S is the mean distance of the model's surface samples at the estimated pose to the
@@ -100,12 +101,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=20, help="random poses per object")
     parser.add_argument("--face-runs", type=int, default=10, help="single-face views per object")
+    parser.add_argument(
+        "--paper-runs", type=int, default=3, help="runs per object with the paper's parameters"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("out/bench_localization.md"))
     args = parser.parse_args()
     o3d.utility.random.seed(args.seed)
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
-    methods = ["MUPF (ours)", "MUPF, no refinement", "Open3D RANSAC+ICP"]
+    methods = ["MUPF (ours)", "MUPF, no refinement", "MUPF, paper parameters", "Open3D RANSAC+ICP"]
     rows, totals = [], {m: {"t": [], "e": [], "d": []} for m in methods}
     face_rows, face_totals = [], {"vision": ([], []), "vision + contacts": ([], [])}
     for name in registered_objects():
@@ -116,11 +120,13 @@ def main() -> None:
         plain = MemoryUnscentedParticleFilter(
             model, dataclasses.replace(MupfConfig(), refine_candidates=0)
         )
+        paper = MemoryUnscentedParticleFilter(model, MupfConfig.paper())
         baseline = Open3DBaseline(obj.mesh)
         estimators = {
             methods[0]: lambda c, s, f=ours: f.localize(c, np.random.default_rng(s)).X_CO,
             methods[1]: lambda c, s, f=plain: f.localize(c, np.random.default_rng(s)).X_CO,
-            methods[2]: lambda c, s, b=baseline: b.localize(c),
+            methods[2]: lambda c, s, f=paper: f.localize(c, np.random.default_rng(s)).X_CO,
+            methods[3]: lambda c, s, b=baseline: b.localize(c),
         }
         stats = {m: {"t": [], "c": [], "e": []} for m in methods}
         for run in range(args.runs):
@@ -128,6 +134,8 @@ def main() -> None:
             X_true = random_pose(rng)
             cloud = render_view(obj.mesh, X_true, rng)
             for method, estimate in estimators.items():
+                if method == methods[2] and run >= args.paper_runs:
+                    continue
                 start, cpu = time.perf_counter(), time.process_time()
                 X_est = estimate(cloud, run)
                 stats[method]["t"].append(time.perf_counter() - start)
@@ -138,8 +146,11 @@ def main() -> None:
             totals[method]["t"] += s["t"]
             totals[method]["e"] += s["e"]
             totals[method]["d"] += list(np.asarray(s["e"]) / obj.diameter)
+            if not s["t"]:
+                continue
             rows.append(
-                f"| {name} | {method} | {np.median(s['t']):.3f} | {np.median(s['c']):.3f} | "
+                f"| {name} | {method} | {len(s['t'])} | {np.median(s['t']):.3f} | "
+                f"{np.median(s['c']):.3f} | "
                 f"{1000 * np.median(s['e']):.2f} | {1000 * np.max(s['e']):.1f} | "
                 f"{rate(s['e'], 0.1 * obj.diameter)} | {rate(s['e'], 0.005)} |"
             )
@@ -163,8 +174,11 @@ def main() -> None:
         print(f"{name} done", flush=True)
     for method in methods:
         t = totals[method]
+        if not t["t"]:
+            continue
         rows.append(
-            f"| **all** | {method} | {np.median(t['t']):.3f} | | {1000 * np.median(t['e']):.2f} "
+            f"| **all** | {method} | {len(t['t'])} | {np.median(t['t']):.3f} | | "
+            f"{1000 * np.median(t['e']):.2f} "
             f"| {1000 * np.max(t['e']):.1f} | {rate(t['d'], 0.1)} | {rate(t['e'], 0.005)} |"
         )
     for label, (values, relative) in face_totals.items():
@@ -177,9 +191,9 @@ def main() -> None:
             f"Random poses, ray-cast partial views, 1.5 mm noise, L = 100; {args.runs} runs per "
             f"object, seed {args.seed}.",
             "",
-            "| object | method | median s (wall) | median s (CPU) | median ADD-S mm | "
+            "| object | method | runs | median s (wall) | median s (CPU) | median ADD-S mm | "
             "max ADD-S mm | ADD-S < 10 % diam. | ADD-S < 5 mm |",
-            "|---|---|---|---|---|---|---|---|",
+            "|---|---|---|---|---|---|---|---|---|",
             *rows,
             "",
             f"Single-face views (an object axis square to the camera), {args.face_runs} runs per "

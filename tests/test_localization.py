@@ -141,6 +141,10 @@ class TestRecovery:
         assert estimate.num_measurements == 30
         assert estimate.mean_distance < 0.005
 
+    def test_empty_cloud_raises(self, filters):
+        with pytest.raises(ValueError, match="at least one cloud point"):
+            filters["sugar_box"].localize(np.zeros((0, 3)), np.random.default_rng(0))
+
     def test_add_s_is_zero_up_to_symmetry(self):
         obj = load_object("sugar_box")
         model = MeshDistanceModel(obj.mesh)

@@ -28,10 +28,15 @@ Angles are never averaged: sigma-point deviations are the generated offsets,
 state differences are wrapped, so the naive Euler averaging of the original
 does not arise.
 
-Ours, beyond the paper (both can be switched off in :class:`MupfConfig`):
-the search region is centred on the centroid of the cloud (not the hand), and
-the best few particles are refined by point-to-surface ICP on the same
-measurements, keeping the most likely.
+Tactile contacts (the paper's future work) are measurements like cloud points
+with their own noise; they are processed first and stay in every memory window.
+
+Ours, beyond the paper (see :class:`MupfConfig`): the search region is centred
+on the centroid of the cloud (not the hand); and the MAP particle, turned by
+each of the 24 rotations that permute the object's axes, is refined by damped
+Gauss-Newton on the exact distances (the same measurements and likelihood),
+keeping the most likely result. Without it (refine_candidates = 0) the output
+is the MAP particle of Eq. 8.
 """
 
 import dataclasses
@@ -288,9 +293,11 @@ class MemoryUnscentedParticleFilter:
         """Estimate X_CO from finite cloud points (N >= 1, 3) and optional contacts (K, 3).
 
         The cloud is down-sampled to L points; contacts, when given, are processed first
-        with their own noise and stay in the memory window's weights like any measurement.
+        with their own noise and stay in every memory window.
         """
         c = self.config
+        if len(points_C) == 0:
+            raise ValueError("the MUPF needs at least one cloud point")
         cloud = downsample(np.asarray(points_C, dtype=np.float64), c.num_measurements, rng)
         contacts = np.zeros((0, 3)) if contacts_C is None else np.asarray(contacts_C, float)
         measurements = np.vstack([contacts, cloud])
@@ -308,7 +315,8 @@ class MemoryUnscentedParticleFilter:
             noise = rng.standard_normal((c.num_particles, STATE_DIM))
             proposed = corrected + (corrected_root @ noise[..., None])[..., 0]
             proposed[:, 3:] = wrap_angle(proposed[:, 3:])
-            window = slice(0 if c.memory is None else max(0, t + 1 - c.memory), t + 1)
+            recent = 0 if c.memory is None else max(0, t + 1 - c.memory)
+            window = np.r_[0 : min(recent, len(contacts)), recent : t + 1]
             new_memory = self.log_likelihood(proposed, measurements[window], variances[window])
             log_prior = _log_gaussian(_state_delta(proposed, states), prior_root)
             log_proposal = _log_gaussian(_state_delta(proposed, corrected), corrected_root)
