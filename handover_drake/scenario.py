@@ -14,8 +14,10 @@ from pydrake.common.yaml import yaml_load_typed
 from handover_drake.errors import UserInputError
 from handover_drake.grasp.controllers import ObjectPositionPIDConfig
 from handover_drake.grasp.stabilizer import GraspStabilizerConfig
+from handover_drake.handover.supervisor import PerceptionGate, SupervisorConfig
 from handover_drake.objects import MODELS_DIR, load_object, registered_objects
 from handover_drake.perception.config import PerceptionConfig
+from handover_drake.pose_selection.system import PoseSelectionConfig
 from handover_drake.station.camera import CameraConfig
 from handover_drake.station.hands import HandConfig
 from handover_drake.station.icub import SIDES, IcubConfig
@@ -70,6 +72,9 @@ class Scenario:
     hand: HandConfig = dataclasses.field(default_factory=HandConfig)
     camera: CameraConfig = dataclasses.field(default_factory=CameraConfig)
     perception: PerceptionConfig = dataclasses.field(default_factory=PerceptionConfig)
+    pose_selection: PoseSelectionConfig = dataclasses.field(default_factory=PoseSelectionConfig)
+    supervisor: SupervisorConfig = dataclasses.field(default_factory=SupervisorConfig)
+    perception_gate: PerceptionGate = dataclasses.field(default_factory=PerceptionGate)
     """Point cloud acquisition and filtering (Sec. 3.2); cloud_filter.method: color|kinematic."""
 
     @property

@@ -27,7 +27,6 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
-from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import (
@@ -42,17 +41,15 @@ from handover_drake.grasp.controllers import FINGERS, grip_strength
 from handover_drake.grasp.gmm import GraspGMM
 from handover_drake.grasp.stabilizer import GraspCommand, GraspMode, GraspStabilizerConfig
 from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
-from handover_drake.grasp.wiring import WeightSupport, add_hand_controller
+from handover_drake.grasp.wiring import WeightSupport, add_hand_controller, set_grasp_start
 from handover_drake.objects import MODELS_DIR
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station, build_station
 from handover_drake.station.hands import (
-    joint_names,
     model_name,
     proximal_selector,
 )
 from handover_drake.station.icub import controlled_joints, prefix
-from handover_drake.station.placement import object_pose_in_hand, touching_angles
 
 MOTIONS = ("handover", "shake")
 DEFAULT_GMM = MODELS_DIR / "grasp" / "grasp_gmm.yaml"
@@ -68,8 +65,6 @@ STILL_SPEED, STILL_RATE = 0.005, math.radians(5.0)
 """A held object moves slower than these in the hand over the last 0.2 s [m/s, rad/s]."""
 SAMPLE = 0.01
 SUPPORT_HOLD = 0.2
-APPROACH_GAP = 0.1
-"""The first hand's proximal joints start this much [rad] more open than touching."""
 """Time the support stays after the approach, so the force loops build the grip [s]."""
 OPEN_HAND_EFFORT, OPEN_HAND_STIFFNESS = -0.2, 2.0
 
@@ -148,31 +143,6 @@ def _open_hand(selector: np.ndarray) -> AffineSystem:
                         y0=np.full(3, OPEN_HAND_EFFORT + OPEN_HAND_STIFFNESS * OPEN_PROXIMAL))
 
 
-def _set_start(station: Station, context: Context, jitter: float) -> None:
-    """First hand APPROACH_GAP short of touching the object, second hand open, distal joints at
-    the scenario's angle; the object shifted by a uniform draw in [-jitter, jitter] [m] along
-    each hand axis, seeded by scenario.seed."""
-    plant, scenario = station.plant, station.scenario
-    if jitter > 0.0:
-        body = plant.get_body(BodyIndex(station.object_body_index))
-        X_WO = plant.GetFreeBodyPose(context, body)
-        X_WH = plant.GetBodyByName(f"{prefix(scenario.first_hand)}_palm").EvalPoseInWorld(context)
-        shift = np.random.default_rng(scenario.seed).uniform(-jitter, jitter, 3)
-        plant.SetFreeBodyPose(context, body, RigidTransform(
-            X_WO.rotation(), X_WO.translation() + X_WH.rotation() @ shift))
-    X_HO = object_pose_in_hand(station.object_model, scenario.hand, scenario.first_hand,
-                               scenario.grasp)
-    touching = touching_angles(station.object_model, scenario.hand, scenario.first_hand, X_HO,
-                               scenario.distal_angle)
-    for side in station.hands:
-        proximal = (touching - APPROACH_GAP if side == scenario.first_hand
-                    else np.full(3, OPEN_PROXIMAL))
-        for name, angle in zip(joint_names(side, "proximal"), proximal, strict=True):
-            plant.GetJointByName(name).set_angle(context, float(angle))
-        for name in joint_names(side, "distal"):
-            plant.GetJointByName(name).set_angle(context, scenario.distal_angle)
-
-
 @dataclasses.dataclass
 class HoldSetup:
     """The built hold diagram and the handles to read it."""
@@ -241,7 +211,9 @@ def build_hold(
         logs[key] = builder.AddSystem(VectorLogSink(output.size(), SAMPLE))
         builder.Connect(output, logs[key].get_input_port())
     simulator = Simulator(builder.Build())
-    _set_start(station, plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), jitter)
+    set_grasp_start(
+        station, plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), jitter
+    )
     simulator.Initialize()
     return HoldSetup(station, simulator, tactile, stabilizer, logs, controller.config)
 

@@ -15,6 +15,7 @@ import dataclasses
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
@@ -28,9 +29,18 @@ from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
 from handover_drake.objects import ObjectModel
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station
-from handover_drake.station.hands import finger_base, fingertip_body, model_name, proximal_selector
+from handover_drake.station.hands import (
+    finger_base,
+    fingertip_body,
+    joint_names,
+    model_name,
+    proximal_selector,
+)
 from handover_drake.station.icub import prefix
+from handover_drake.station.placement import object_pose_in_hand, touching_angles
 
+APPROACH_GAP = 0.1
+"""The first hand's proximal joints start this much [rad] more open than touching."""
 GRIP_SAFETY, MIN_GRIP = 2.0, 0.5
 """Automatic grip strength: GRIP_SAFETY times the static minimum m g / (2 mu), at least MIN_GRIP
 [N] (facts: about 2x held box and can)."""
@@ -147,3 +157,28 @@ class WeightSupport(LeafSystem):
     def _calc(self, context: Context, output: AbstractValue) -> None:
         supporting = context.get_time() < self.release_time(context)
         output.set_value([self._force] if supporting else [])
+
+
+def set_grasp_start(station: Station, context: Context, jitter: float) -> None:
+    """First hand APPROACH_GAP short of touching the object, second hand open, distal joints at
+    the scenario's angle; the object shifted by a uniform draw in [-jitter, jitter] [m] along
+    each hand axis, seeded by scenario.seed."""
+    plant, scenario = station.plant, station.scenario
+    if jitter > 0.0:
+        body = plant.get_body(BodyIndex(station.object_body_index))
+        X_WO = plant.GetFreeBodyPose(context, body)
+        X_WH = plant.GetBodyByName(f"{prefix(scenario.first_hand)}_palm").EvalPoseInWorld(context)
+        shift = np.random.default_rng(scenario.seed).uniform(-jitter, jitter, 3)
+        plant.SetFreeBodyPose(context, body, RigidTransform(
+            X_WO.rotation(), X_WO.translation() + X_WH.rotation() @ shift))
+    X_HO = object_pose_in_hand(station.object_model, scenario.hand, scenario.first_hand,
+                               scenario.grasp)
+    touching = touching_angles(station.object_model, scenario.hand, scenario.first_hand, X_HO,
+                               scenario.distal_angle)
+    for side in station.hands:
+        proximal = (touching - APPROACH_GAP if side == scenario.first_hand
+                    else np.full(3, OPEN_PROXIMAL))
+        for name, angle in zip(joint_names(side, "proximal"), proximal, strict=True):
+            plant.GetJointByName(name).set_angle(context, float(angle))
+        for name in joint_names(side, "distal"):
+            plant.GetJointByName(name).set_angle(context, scenario.distal_angle)

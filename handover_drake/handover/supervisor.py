@@ -71,6 +71,15 @@ class SupervisorConfig:
     max_attempts: int = 3
 
 
+@dataclasses.dataclass
+class PerceptionGate:
+    """Thresholds that turn perception outputs into failures (Sec. 4, Table 4)."""
+
+    max_mean_distance: float = 0.006
+    """A localization whose points lie farther than this from the posed model on
+    average (m) is rejected as unlikely (the original's fit residual: 2.7-6.9 mm)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class Touch:
     """What one hand's touch says: its stabilizer engaged, contacts, fingertip forces."""

@@ -28,6 +28,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
 
 from handover_drake.station.icub import hand_frame, prefix
+from handover_drake.station.selectors import state_selector
 
 FINGERS = ("thumb", "index", "middle")
 PALM_GREY = [0.55, 0.55, 0.57, 1.0]
@@ -229,16 +230,9 @@ def add_hand(
 
 
 def proximal_selector(plant: MultibodyPlant, hand: ModelInstanceIndex, side: str) -> np.ndarray:
-    """S (3 x 12) with S x = proximal angles (thumb, index, middle) of the hand state x = [q; v].
-
-    The hand's positions are in the plant's tree order (each finger's proximal
-    then distal joint), not in actuator order, so the angles are found by name.
-    """
-    names = plant.GetStateNames(hand, add_model_instance_prefix=False)
-    S = np.zeros((3, len(names)))
-    for k, joint in enumerate(joint_names(side, "proximal")):
-        S[k, names.index(f"{joint}_q")] = 1.0
-    return S
+    """S (3 x 12) with S x = proximal angles (thumb, index, middle) of the hand state x = [q; v]
+    (the positions are in tree order, each finger's proximal then distal joint)."""
+    return state_selector(plant, hand, joint_names(side, "proximal"))
 
 
 def hand_desired_state(distal_targets: np.ndarray) -> np.ndarray:

@@ -1,0 +1,275 @@
+"""The whole handover pipeline (paper Fig. 1) as one Diagram, and one run of it.
+
+Station (plant, camera), per hand a TactileSensor and GraspStabilizer
+(Sec. 3.1), the giver's support of the first grasp, the perception systems
+(Sec. 3.2), the InHandLocalizer (Sec. 3.3), the PoseSelector (Sec. 3.4) and
+the HandoverSupervisor (Sec. 3.5) that drives the arms and both hands.
+"""
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import Meshcat
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain
+
+from handover_drake.grasp.gmm import GraspGMM
+from handover_drake.grasp.wiring import (
+    HandController,
+    WeightSupport,
+    add_hand_controller,
+    set_grasp_start,
+)
+from handover_drake.handover.supervisor import Stage, Supervisor, SupervisorState
+from handover_drake.handover.system import HandoverSupervisor
+from handover_drake.localization.model import MeshDistanceModel
+from handover_drake.localization.system import InHandLocalizer
+from handover_drake.localization.views import add_s, surface_samples
+from handover_drake.perception.results import CloudResult
+from handover_drake.perception.station_cloud import add_perception
+from handover_drake.pose_selection.system import PoseSelectionEngine, PoseSelector
+from handover_drake.scenario import Scenario
+from handover_drake.station.builder import Station, build_station
+from handover_drake.station.hands import model_name
+from handover_drake.station.icub import arm_joints, controlled_joints
+from handover_drake.station.selectors import state_selector
+
+SUPPORT_HOLD = 0.2
+"""The giver lets go this long after the first hand has closed (s)."""
+HELD_DISTANCE = 0.15
+"""At the end the object's centre is within this distance of the second hand (m)."""
+
+
+class CloudPoints(LeafSystem):
+    """The xyz of a CloudResult, as the (N, 3) array the localizer takes (empty if not ok)."""
+
+    def __init__(self):
+        super().__init__()
+        self.DeclareAbstractInputPort("cloud", AbstractValue.Make(CloudResult()))
+        self.DeclareAbstractOutputPort(
+            "points", lambda: AbstractValue.Make(np.zeros((0, 3))), self._calc
+        )
+
+    def _calc(self, context: Context, output: AbstractValue) -> None:
+        cloud = self.get_input_port().Eval(context)
+        output.set_value(cloud.points if cloud.ok else np.zeros((0, 3)))
+
+
+@dataclasses.dataclass
+class HandoverSetup:
+    """The built pipeline and the handles to run and read it."""
+
+    diagram: Diagram
+    station: Station
+    station_system: Diagram
+    controllers: dict[str, HandController]
+    supervisor: HandoverSupervisor
+    localizer: InHandLocalizer
+
+    def supervisor_state(self, context: Context) -> SupervisorState:
+        return self.supervisor.state(self.supervisor.GetMyContextFromRoot(context))
+
+    def X_H1O_true(self, context: Context) -> RigidTransform:
+        return self._X_HO(context, self.station.scenario.first_hand)
+
+    def _X_HO(self, context: Context, side: str) -> RigidTransform:
+        station_context = self.station_system.GetMyContextFromRoot(context)
+        X_WH = self.station_system.GetOutputPort(f"{model_name(side)}.X_WH").Eval(
+            station_context
+        )
+        return X_WH.inverse() @ self.station_system.GetOutputPort("object.X_WO").Eval(
+            station_context
+        )
+
+    def object_distance_from(self, context: Context, side: str) -> float:
+        return float(np.linalg.norm(self._X_HO(context, side).translation()))
+
+
+def build_handover(
+    scenario: Scenario, meshcat: Meshcat | None = None, gmm: GraspGMM | None = None
+) -> HandoverSetup:
+    """The pipeline Diagram for a validated scenario."""
+    station = build_station(scenario, meshcat)
+    plant = station.plant
+    first, second = scenario.first_hand, scenario.second_hand
+    builder = DiagramBuilder()
+    st = builder.AddSystem(station.diagram)
+    controllers = {side: add_hand_controller(builder, st, station, side, gmm)
+                   for side in (first, second)}
+    support = builder.AddSystem(WeightSupport(
+        plant, station.object_body_index, station.object_model.center_of_mass, SUPPORT_HOLD))
+    builder.Connect(controllers[first].stabilizer.GetOutputPort("mode"), support.get_input_port())
+    builder.Connect(support.get_output_port(), st.GetInputPort("applied_spatial_force"))
+
+    perception = add_perception(builder, st, station, scenario.perception, first)
+    points = builder.AddSystem(CloudPoints())
+    builder.Connect(
+        perception.cloud_filter.GetOutputPort("filtered_cloud"), points.get_input_port()
+    )
+    localizer = builder.AddSystem(
+        InHandLocalizer(station.object_model.mesh, None, scenario.seed)
+    )
+    localizer.set_name("localizer")
+    builder.Connect(points.get_output_port(), localizer.GetInputPort("cloud"))
+    engine = PoseSelectionEngine(station.object_model, first, scenario.pose_selection)
+    selector = builder.AddSystem(PoseSelector(engine))
+    selector.set_name("pose_selector")
+    builder.Connect(localizer.GetOutputPort("X_H1O"), selector.GetInputPort("X_H1O"))
+    arm_names = arm_joints(first) + arm_joints(second)
+    arms = builder.AddSystem(MatrixGain(state_selector(plant, station.icub, arm_names)))
+    arms.set_name("arm_positions")
+    builder.Connect(st.GetOutputPort("icub.state"), arms.get_input_port())
+    builder.Connect(arms.get_output_port(), selector.GetInputPort("q_arms"))
+
+    names = controlled_joints()
+    core = Supervisor(
+        scenario.supervisor,
+        station.home_desired_state[: len(names)],
+        np.array([names.index(j) for j in arm_joints(first)]),
+        np.array([names.index(j) for j in arm_joints(second)]),
+    )
+    supervisor = builder.AddSystem(HandoverSupervisor(core, scenario.perception_gate))
+    supervisor.set_name("supervisor")
+    builder.Connect(
+        supervisor.GetOutputPort("icub.desired_state"), st.GetInputPort("icub.desired_state")
+    )
+    for role, side in (("first", first), ("second", second)):
+        controller = controllers[side]
+        builder.Connect(
+            supervisor.GetOutputPort(f"{role}_command"),
+            controller.stabilizer.GetInputPort("command"),
+        )
+        builder.Connect(
+            controller.stabilizer.GetOutputPort("mode"), supervisor.GetInputPort(f"{role}_mode")
+        )
+        builder.Connect(
+            controller.tactile.GetOutputPort("in_contact"),
+            supervisor.GetInputPort(f"{role}_in_contact"),
+        )
+        builder.Connect(
+            controller.tactile.GetOutputPort("force_magnitudes"),
+            supervisor.GetInputPort(f"{role}_forces"),
+        )
+    builder.Connect(
+        perception.cloud_filter.GetOutputPort("filtered_cloud"),
+        supervisor.GetInputPort("filtered_cloud"),
+    )
+    builder.Connect(localizer.GetOutputPort("estimate"), supervisor.GetInputPort("estimate"))
+    builder.Connect(selector.GetOutputPort("selection"), supervisor.GetInputPort("selection"))
+    diagram = builder.Build()
+    diagram.set_name("handover")
+    return HandoverSetup(diagram, station, st, controllers, supervisor, localizer)
+
+
+@dataclasses.dataclass
+class HandoverResult:
+    """What `handover run` reports."""
+
+    object: str
+    first_hand: str
+    success: bool
+    failure_reason: str
+    stage_seconds: dict[str, float]
+    """Simulated seconds spent in each stage, and wall seconds of each perception step."""
+    localization_error: float | None
+    """ADD-S (m) of the estimate used, against the simulator's X_H1O at that time."""
+    selected_candidate: int | None
+    simulated_seconds: float
+    wall_seconds: float
+    real_time_factor: float
+    history: list[tuple[float, str]]
+    record: str | None = None
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _stage_seconds(state: SupervisorState, end: float) -> dict[str, float]:
+    seconds: dict[str, float] = {}
+    times = [t for t, _ in state.history] + [end]
+    for (start, name), stop in zip(state.history, times[1:], strict=True):
+        seconds[name.lower()] = seconds.get(name.lower(), 0.0) + stop - start
+    if state.perception is not None:
+        for name, wall in state.perception.record.get("seconds", {}).items():
+            seconds[f"{name}_wall"] = wall
+    return seconds
+
+
+def run_handover(
+    scenario: Scenario,
+    meshcat: Meshcat | None = None,
+    record: Path | None = None,
+    gmm: GraspGMM | None = None,
+    max_time: float = 30.0,
+) -> HandoverResult:
+    """Simulate one handover to its end (or `max_time`); success as in Table 3."""
+    if record is not None and meshcat is None:
+        meshcat = Meshcat()
+    setup = build_handover(scenario, meshcat, gmm)
+    simulator = Simulator(setup.diagram)
+    context = simulator.get_mutable_context()
+    set_grasp_start(
+        setup.station, setup.station.plant.GetMyMutableContextFromRoot(context), jitter=0.0
+    )
+    simulator.Initialize()
+    if record is not None:
+        meshcat.StartRecording()
+    start = time.perf_counter()
+    error = ""
+    truth_at_perception: RigidTransform | None = None
+    try:
+        while True:
+            state = setup.supervisor_state(context)
+            if state.finished or context.get_time() >= max_time:
+                break
+            perceiving = state.stage == Stage.PERCEIVE
+            if perceiving:
+                truth_at_perception = setup.X_H1O_true(context)
+            simulator.AdvanceTo(context.get_time() + (0.01 if perceiving else 0.1))
+    except RuntimeError as exception:
+        error = f"simulation failed: {str(exception).splitlines()[0]}"
+    wall = time.perf_counter() - start
+    if record is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        record.parent.mkdir(parents=True, exist_ok=True)
+        record.write_text(meshcat.StaticHtml())
+    state = setup.supervisor_state(context)
+    t = context.get_time()
+    held = setup.object_distance_from(context, scenario.second_hand) < HELD_DISTANCE
+    failure = error or state.failure
+    if not failure and not state.finished:
+        failure = f"not finished after {max_time:g} s (stage {state.stage.name})"
+    if not failure and not held:
+        failure = "object not in the second hand at the end"
+    localization_error, selected = None, None
+    if state.perception is not None:
+        estimate = state.perception.record.get("estimate")
+        selection = state.perception.record.get("selection")
+        if estimate is not None and estimate.ok and truth_at_perception is not None:
+            model = setup.station.object_model
+            localization_error = add_s(
+                MeshDistanceModel(model.mesh), surface_samples(model.mesh),
+                estimate.X_H1O.GetAsMatrix4(), truth_at_perception.GetAsMatrix4(),
+            )
+        if selection is not None and selection.selected >= 0:
+            selected = int(selection.selected)
+    return HandoverResult(
+        object=setup.station.object_model.name,
+        first_hand=scenario.first_hand,
+        success=not failure and state.stage == Stage.DONE,
+        failure_reason=failure,
+        stage_seconds=_stage_seconds(state, t),
+        localization_error=localization_error,
+        selected_candidate=selected,
+        simulated_seconds=t,
+        wall_seconds=wall,
+        real_time_factor=t / wall if wall > 0 else 0.0,
+        history=[(float(a), b) for a, b in state.history],
+        record=str(record) if record is not None else None,
+    )

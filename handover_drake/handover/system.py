@@ -1,0 +1,155 @@
+"""`HandoverSupervisor`: the supervisor of Sec. 3.5 as a Drake LeafSystem.
+
+Every `period` seconds an unrestricted update advances the pure
+:class:`~handover_drake.handover.supervisor.Supervisor` held in abstract
+state. Its perceive service pulls the perception chain through the input
+ports, once per attempt: the filtered cloud (camera render, acquisition,
+filters), the localization estimate and the pose selection; nothing
+upstream is evaluated in the other stages.
+
+Input ports:
+- ``<role>_mode`` (1): the grasp stabilizer's mode of the first / second hand
+- ``<role>_in_contact`` (3), ``<role>_forces`` (3): that hand's tactile sensor
+- ``filtered_cloud`` (CloudResult), ``estimate`` (LocalizationEstimate),
+  ``selection`` (PoseSelection)
+
+Output ports:
+- ``icub.desired_state`` (40): the arm motions, torso and neck held
+- ``first_command``, ``second_command`` (1): GraspCommand for each hand
+- ``stage`` (1), ``state`` (SupervisorState)
+"""
+
+import time
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
+
+from handover_drake.grasp.stabilizer import GraspMode
+from handover_drake.handover.supervisor import (
+    PerceptionGate,
+    PerceptionResult,
+    Plan,
+    Supervisor,
+    SupervisorState,
+    Touch,
+)
+from handover_drake.handover.trajectory import evaluate
+from handover_drake.localization.system import LocalizationEstimate
+from handover_drake.perception.results import CloudResult
+from handover_drake.pose_selection.system import PoseSelection
+
+ROLES = ("first", "second")
+STABILIZED = (int(GraspMode.STABILIZE), int(GraspMode.HOLD))
+
+
+def plan_from(selection: PoseSelection, q_home: np.ndarray, first: np.ndarray,
+              second: np.ndarray) -> Plan:
+    """Controlled-joint targets of the approach from a pose selection."""
+    q_waypoint, q_final = q_home.copy(), q_home.copy()
+    q_waypoint[first] = q_final[first] = selection.q_first
+    q_waypoint[second] = selection.q_second_waypoint
+    q_final[second] = selection.q_second
+    return Plan(q_waypoint=q_waypoint, q_final=q_final)
+
+
+class HandoverSupervisor(LeafSystem):
+    """The state machine on simulation time; see the module docstring for ports."""
+
+    def __init__(self, supervisor: Supervisor, gate: PerceptionGate, period: float = 0.01):
+        super().__init__()
+        self._supervisor = supervisor
+        self._gate = gate
+        for role in ROLES:
+            self.DeclareVectorInputPort(f"{role}_mode", 1)
+            self.DeclareVectorInputPort(f"{role}_in_contact", 3)
+            self.DeclareVectorInputPort(f"{role}_forces", 3)
+        self.DeclareAbstractInputPort("filtered_cloud", AbstractValue.Make(CloudResult()))
+        self.DeclareAbstractInputPort("estimate", AbstractValue.Make(LocalizationEstimate()))
+        self.DeclareAbstractInputPort(
+            "selection", AbstractValue.Make(PoseSelection(-1, [], 0.0, [], np.zeros(7),
+                                                          np.zeros(7)))
+        )
+        self._state = self.DeclareAbstractState(AbstractValue.Make(supervisor.initial()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+        n = len(supervisor.q_home)
+        self.DeclareVectorOutputPort("icub.desired_state", 2 * n, self._calc_desired)
+        self.DeclareVectorOutputPort(
+            "first_command", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).first_command))
+        )
+        self.DeclareVectorOutputPort(
+            "second_command", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).second_command))
+        )
+        self.DeclareVectorOutputPort(
+            "stage", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).stage))
+        )
+        self.DeclareAbstractOutputPort(
+            "state", lambda: AbstractValue.Make(supervisor.initial()),
+            lambda c, o: o.set_value(self.state(c)),
+        )
+
+    def state(self, context: Context) -> SupervisorState:
+        return context.get_abstract_state(self._state).get_value()
+
+    def _touch(self, context: Context, role: str) -> Touch:
+        mode = int(round(self.GetInputPort(f"{role}_mode").Eval(context)[0]))
+        contact = self.GetInputPort(f"{role}_in_contact").Eval(context) > 0.5
+        forces = self.GetInputPort(f"{role}_forces").Eval(context)
+        return Touch(
+            stabilized=mode in STABILIZED,
+            in_contact=tuple(bool(c) for c in contact),
+            forces=tuple(float(f) for f in forces),
+        )
+
+    def perceive(self, context: Context, attempt: int) -> PerceptionResult:
+        """Pull acquisition -> filter -> localization -> selection; time each stage."""
+        seconds = {}
+        start = time.perf_counter()
+        cloud = self.GetInputPort("filtered_cloud").Eval(context)
+        seconds["perception"] = time.perf_counter() - start
+        record = {"attempt": attempt, "seconds": seconds, "cloud_points": len(cloud)}
+        if not cloud.ok:
+            return PerceptionResult(ok=False, reason=cloud.reason, record=record)
+        start = time.perf_counter()
+        estimate = self.GetInputPort("estimate").Eval(context)
+        seconds["localization"] = time.perf_counter() - start
+        record["estimate"] = estimate
+        if not estimate.ok:
+            return PerceptionResult(ok=False, reason=estimate.reason, record=record)
+        if estimate.mean_distance > self._gate.max_mean_distance:
+            reason = (
+                f"low localization likelihood: mean distance {1000 * estimate.mean_distance:.1f}"
+                f" mm > {1000 * self._gate.max_mean_distance:.1f} mm"
+            )
+            return PerceptionResult(ok=False, reason=reason, record=record)
+        start = time.perf_counter()
+        selection = self.GetInputPort("selection").Eval(context)
+        seconds["pose_selection"] = time.perf_counter() - start
+        record["selection"] = selection
+        if selection.selected < 0:
+            return PerceptionResult(ok=False, reason="no feasible candidate", record=record)
+        s = self._supervisor
+        plan = plan_from(selection, self._reference_posture(context), s.first_arm, s.second_arm)
+        return PerceptionResult(ok=True, plan=plan, record=record)
+
+    def _reference_posture(self, context: Context) -> np.ndarray:
+        state = self.state(context)
+        return state.segments[-1].q_end if state.segments else self._supervisor.q_home
+
+    def _update(self, context: Context, state: State) -> None:
+        current = self.state(context)
+        if current.finished:
+            return
+        updated = self._supervisor.step(
+            current,
+            context.get_time(),
+            self._touch(context, "first"),
+            self._touch(context, "second"),
+            lambda attempt: self.perceive(context, attempt),
+        )
+        state.get_mutable_abstract_state(int(self._state)).set_value(updated)
+
+    def _calc_desired(self, context: Context, output: BasicVector) -> None:
+        state = self.state(context)
+        q, v = evaluate(state.segments, self._supervisor.q_home, context.get_time())
+        output.SetFromVector(np.concatenate([q, v]))
