@@ -34,15 +34,21 @@ TOP = Position("top", n_O=[0.0, 0.0, -1.0], f_O=[1.0, 0.0, 0.0])
 BOTTOM = Position("bottom", n_O=[0.0, 0.0, 1.0], f_O=[1.0, 0.0, 0.0])
 
 
-def side(shift_z: float, orientations: int, f_O: tuple = (1.0, 0.0, 0.0)) -> Position:
-    return Position("side", [0.0, 1.0, 0.0], list(f_O), [0.0, 0.0, shift_z], orientations)
+def side(
+    shift_z: float, orientations: int, f_O: tuple = (1.0, 0.0, 0.0), depth: float = 0.0,
+    name: str = "side",
+) -> Position:
+    return Position(
+        name, [0.0, 1.0, 0.0], list(f_O), [0.0, 0.0, shift_z], orientations, depth,
+        wrist_turn=depth == 0.0,
+    )
 
 
 POSITIONS = {
     "sugar_box": [side(0.05, 1), TOP],
-    "chocolate_pudding_box": [side(0.02, 1), TOP],
+    "chocolate_pudding_box": [side(0.02, 1, depth=0.01), side(0.0, 1, depth=0.01, name="mid")],
     "mustard_bottle": [side(0.05, 2), TOP, BOTTOM],
-    "little_cup": [side(0.0, 2, f_O=(0.0, 0.0, 1.0))],
+    "little_cup": [side(0.0, 2, f_O=(0.0, 0.0, 1.0), depth=0.015)],
     "chips_can": [side(0.07, 1)],
 }
 EXPECTED = {

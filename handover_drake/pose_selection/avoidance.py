@@ -38,10 +38,10 @@ class AvoidanceConfig:
     from the waypoint to the final pose, both included.
     """
 
-    margin: float = 0.005
+    margin: float = 0.003
     second_proximal: float = -0.3
     second_distal: float = 0.3
-    approach_steps: int = 5
+    approach_steps: int = 13
 
 
 @dataclasses.dataclass

@@ -49,17 +49,27 @@ class CandidateConfig:
     """How candidate poses are built from positions (SI units, rad).
 
     Defaults from facts.md: wrist turn 20 deg, final-pose offset 0.01-0.02 m
-    along the hand's x and z axes, approach waypoint 0.08 m along x and
-    0.04 m along z; max_pinch: the widest object dimension our fingertips
-    span (thumb and fingers 8 cm apart).
+    along the hand's x and z axes, approach waypoint 0.04 m along z; max_pinch:
+    the widest object dimension our fingertips span (thumb and fingers 8 cm
+    apart). x_axis: see :func:`x_direction`.
+
+    approach_x is 0, not the original's 0.08 m: the original's x is the real
+    iCub's finger direction, along which its hand slid onto a side face; our
+    fingers stand along n and pinch across f, so the approach is a straight
+    retreat along -n (what x_axis "n" would add to approach_z). Measured
+    here (lateral grasp, left first hand): with 0.08 + 0.04 m along -n only
+    12 of 22 chips-can, 8 of 10 cup and 2 of 3 pudding-box waypoints are
+    reachable with the first arm held (0.08 m along f: 21 of 22, but the
+    fingers sweep through the object); with 0.04 m all of them are.
     """
 
     wrist_turn: float = np.deg2rad(20.0)
     offset_x: float = 0.01
     offset_z: float = 0.015
-    approach_x: float = 0.08
+    approach_x: float = 0.0
     approach_z: float = 0.04
     max_pinch: float = 0.08
+    x_axis: str = "n"
 
 
 @dataclasses.dataclass
@@ -77,6 +87,8 @@ class Position:
     f_O: list[float] = dataclasses.field(default_factory=lambda: [1.0, 0.0, 0.0])
     shift_O: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     orientations: int = 2
+    depth: float = 0.0
+    wrist_turn: bool = True
 
 
 @dataclasses.dataclass
@@ -125,16 +137,33 @@ def R_O_H2(side: str, n_O: np.ndarray, f_O: np.ndarray) -> np.ndarray:
     return np.column_stack([f_O, t_O, n_O]) @ frame_H.T
 
 
+def fingertip_reach(hand: HandConfig) -> float:
+    """n of the straight fingers' fingertip sphere centres above H (the shortest finger)."""
+    return hand.palm_half_extents[2] + min(
+        l1 + l2 - hand.fingertip_radius
+        for l1, l2 in zip(hand.proximal_lengths, hand.distal_lengths, strict=True)
+    )
+
+
 def contact_pose(
     model: ObjectModel, hand: HandConfig, side: str, n_O: np.ndarray, f_O: np.ndarray,
-    shift_O: np.ndarray,
+    shift_O: np.ndarray, depth: float = 0.0, back_off: float = 0.0,
 ) -> RigidTransform:
-    """X_OH2 with the object centred on the fingers, PALM_GAP in front of the palm, shifted."""
+    """X_OH2 with the object centred on the fingers along f, shifted along the face.
+
+    depth 0: the object PALM_GAP in front of the palm. depth > 0: a fingertip
+    grasp; the object's near face sits `depth` before the straight fingertip
+    centres once the final pose has backed off by `back_off` along -n (never
+    closer to the palm than PALM_GAP).
+    """
     d = HandDirections.of(side)
     R_OH = R_O_H2(side, np.asarray(n_O, float), np.asarray(f_O, float))
     n_in_O = R_OH @ d.n
     lowest_n = float(np.min(model.mesh.vertices @ n_in_O))
-    offset_n = hand.palm_half_extents[2] + PALM_GAP - lowest_n
+    near_face = hand.palm_half_extents[2] + PALM_GAP
+    if depth > 0.0:
+        near_face = max(near_face, fingertip_reach(hand) - depth - back_off)
+    offset_n = near_face - lowest_n
     center_f = 0.5 * (hand.thumb_base_f + hand.finger_base_f)
     p_HO = d.to_H(center_f, 0.0, offset_n)
     shift_O = np.asarray(shift_O, float)
@@ -142,13 +171,58 @@ def contact_pose(
     return RigidTransform(RotationMatrix(R_OH), along_face - R_OH @ p_HO)
 
 
-def final_pose(X_OH: RigidTransform, side: str, config: CandidateConfig) -> RigidTransform:
-    """Turn the wrist about y_H through the object centre, then back off along -x_H and -n."""
+def back_off_n(config: CandidateConfig) -> float:
+    """How far the final pose backs off along -n (m)."""
+    return config.offset_z + (config.offset_x if config.x_axis == "n" else 0.0)
+
+
+def grasp_point(
+    hand: HandConfig, side: str, position: Position, config: CandidateConfig
+) -> np.ndarray | None:
+    """p_H of a fingertip grasp's centre in the contact pose (None: the object centre).
+
+    Midway between thumb and fingers along f, half the depth before the
+    straight fingertip centres along n (before the offset_z back-off).
+    """
+    if position.depth <= 0.0:
+        return None
+    d = HandDirections.of(side)
+    center_f = 0.5 * (hand.thumb_base_f + hand.finger_base_f)
+    return d.to_H(center_f, 0.0, fingertip_reach(hand) - back_off_n(config) - 0.5 * position.depth)
+
+
+def x_direction(side: str, config: CandidateConfig) -> np.ndarray:
+    """The hand direction (in H) that offset_x and approach_x act along.
+
+    facts.md gives the offsets along the iKin hand's x axis, the direction the
+    real iCub's fingers point. Our fingers stand along n, and H's x is our
+    pinch axis f: shifting along f slides the fingers across the object (the
+    far finger sweeps through it and, on small objects, through the first
+    hand). x_axis "n" (default) maps x to the finger direction n; "f" keeps
+    H's literal x axis.
+    """
+    d = HandDirections.of(side)
+    if config.x_axis not in ("n", "f"):
+        raise ValueError(f"x_axis must be 'n' or 'f', got {config.x_axis!r}")
+    return d.n if config.x_axis == "n" else d.f
+
+
+def final_pose(
+    X_OH: RigidTransform, side: str, config: CandidateConfig, pivot_H: np.ndarray | None = None,
+    turn: bool = True,
+) -> RigidTransform:
+    """Turn the wrist about y_H through pivot_H (default the object centre), then back off.
+
+    The back-off is offset_x along -x_H and offset_z along -n.
+    """
     d = HandDirections.of(side)
     sign = 1.0 if side == "left" else -1.0
     y_O = X_OH.rotation().matrix()[:, 1]
-    X_turned = RigidTransform(RotationMatrix(_axis_angle(y_O, sign * config.wrist_turn))) @ X_OH
-    return X_turned @ RigidTransform(-config.offset_x * d.f - config.offset_z * d.n)
+    R = RotationMatrix(_axis_angle(y_O, sign * config.wrist_turn * turn))
+    pivot_O = np.zeros(3) if pivot_H is None else X_OH.multiply(np.asarray(pivot_H, float))
+    X_turned = RigidTransform(R, pivot_O - R.multiply(pivot_O)) @ X_OH
+    x = x_direction(side, config)
+    return X_turned @ RigidTransform(-config.offset_x * x - config.offset_z * d.n)
 
 
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -158,9 +232,10 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 def approach_pose(X_OH2: RigidTransform, side: str, config: CandidateConfig) -> RigidTransform:
-    """The approach waypoint (Sec. 3.5): the final pose shifted along -x_H and -n of H2."""
+    """The approach waypoint (Sec. 3.5): the final pose shifted along -x (see x_direction), -n."""
     d = HandDirections.of(side)
-    return X_OH2 @ RigidTransform(-config.approach_x * d.f - config.approach_z * d.n)
+    x = x_direction(side, config)
+    return X_OH2 @ RigidTransform(-config.approach_x * x - config.approach_z * d.n)
 
 
 def _same(X: np.ndarray, Y: np.ndarray) -> bool:
@@ -188,8 +263,14 @@ def make_candidates(
                 f"{model.name} {position.name}: {width:.3f} m across f, above {config.max_pinch}"
             )
         for sign, label in ((1.0, "+f"), (-1.0, "-f"))[: position.orientations]:
-            X_contact = contact_pose(model, hand, side, position.n_O, sign * f_O, position.shift_O)
-            X = final_pose(X_contact, side, config)
+            X_contact = contact_pose(
+                model, hand, side, position.n_O, sign * f_O, position.shift_O, position.depth,
+                back_off_n(config),
+            )
+            X = final_pose(
+                X_contact, side, config, grasp_point(hand, side, position, config),
+                position.wrist_turn,
+            )
             base = len(candidates)
             for k, R in enumerate(rotations):
                 X_k = (RigidTransform(RotationMatrix(R)) @ X).GetAsMatrix4()
