@@ -25,6 +25,20 @@ The cost is Drake's OrientationCost with weight 4, because
 of half-width epsilon / sqrt(3) on p_OjH2 expressed in Oj (so the norm is at
 most epsilon), and it is checked again by forward kinematics after the
 solve. Ipopt gets no Hessian from Drake: it runs limited-memory BFGS.
+
+Speed: the program is built once per chain. The candidate frame Oj is a
+FixedOffsetFrame on H1 whose pose is a context parameter, so a new
+candidate only changes X_H1Oj in the context (and, for the waypoint solve,
+the joint bounds); the constraint, the cost and their bindings are reused.
+Ipopt runs with tol 1e-6 (the position bound is an inequality checked by
+forward kinematics, so the looser dual tolerance does not loosen Eq. 9),
+no NLP scaling and the LOQO mu oracle, measured fastest here
+(scripts/bench_pose_selection.py) at equal or lower total orientation error.
+
+Waypoint (Sec. 3.5): :meth:`TwoArmChain.solve_waypoint` solves Eq. 9 for
+the approach frame with the first arm's joints fixed (its bounds collapse
+to q_first*), warm-started from q_j*, so only the second arm moves between
+the waypoint and the final pose.
 """
 
 import dataclasses
@@ -34,7 +48,7 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import OrientationCost, PositionConstraint
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.multibody.tree import FixedOffsetFrame, JacobianWrtVariable
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SolverOptions
 
 from handover_drake.station.icub import (
@@ -60,8 +74,10 @@ class IkConfig:
     """Settings of the Eq. 9 solve (SI units).
 
     epsilon: bound on the position error ||p_OjH2|| (m); the paper's range is
-    1e-5 to 1e-4. Ipopt settings are the original's (facts.md): tol 1e-8,
-    acceptable_tol 1e-4, max_iter 400, limited-memory Hessian, adaptive mu;
+    1e-5 to 1e-4. Ipopt settings from the original (facts.md): acceptable_tol
+    1e-4, max_iter 400, limited-memory Hessian, adaptive mu; tol 1e-6 instead
+    of 1e-8, nlp_scaling_method "none" and mu_oracle "loqo" for speed (the
+    original's: tol 1e-8, "gradient-based", "quality-function");
     constr_viol_tol is tightened so that the bound on the position is met.
     warm_start: "home" starts every candidate from the current arm posture,
     "previous" chains each solve from the last converged one.
@@ -70,10 +86,12 @@ class IkConfig:
     """
 
     epsilon: float = 1e-4
-    tol: float = 1e-8
+    tol: float = 1e-6
     acceptable_tol: float = 1e-4
     constr_viol_tol: float = 1e-7
     max_iter: int = 400
+    nlp_scaling_method: str = "none"
+    mu_oracle: str = "loqo"
     warm_start: str = "home"
     torso: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     cable_limits: bool = True
@@ -121,6 +139,11 @@ class TwoArmChain:
             _weld_joint(plant, name, angle)
         for name in NECK_JOINTS:
             _weld_joint(plant, name, 0.0)
+        # Oj, the candidate frame of the current solve, fixed to H1 (pose set per solve).
+        self.frame_Oj = plant.AddFrame(FixedOffsetFrame(
+            "pose_selection_target", plant.GetFrameByName(hand_frame(first_hand)),
+            RigidTransform(),
+        ))
         plant.Finalize()
         self.plant = plant
         self.context = plant.CreateDefaultContext()
@@ -133,10 +156,13 @@ class TwoArmChain:
         self.frame_H1 = plant.GetFrameByName(hand_frame(first_hand))
         self.frame_H2 = plant.GetFrameByName(hand_frame(self.second_hand))
         self._solver = IpoptSolver()
+        self._build_program()
         self._options = SolverOptions()
         for key, value in (
             ("hessian_approximation", "limited-memory"),
             ("mu_strategy", "adaptive"),
+            ("mu_oracle", self.config.mu_oracle),
+            ("nlp_scaling_method", self.config.nlp_scaling_method),
             ("tol", self.config.tol),
             ("acceptable_tol", self.config.acceptable_tol),
             ("constr_viol_tol", self.config.constr_viol_tol),
@@ -189,43 +215,78 @@ class TwoArmChain:
         J = self.jacobian(q)
         return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
-    def _program(self, X_H1Oj: RigidTransform) -> tuple[MathematicalProgram, np.ndarray]:
+    def _build_program(self) -> None:
+        """The Eq. 9 program on the target frame Oj, built once and reused by every solve."""
         prog = MathematicalProgram()
         q = prog.NewContinuousVariables(CHAIN_DOF, "q")
         nq = self.plant.num_positions()
+        if nq != CHAIN_DOF:
+            raise RuntimeError(f"the chain plant has {nq} positions, expected {CHAIN_DOF}")
         # The plant's positions are a permutation of the chain's: constraints act on q_plant.
         q_plant = np.empty(nq, dtype=object)
         q_plant[self.plant_index] = q
-        prog.AddBoundingBoxConstraint(self.lower, self.upper, q)
+        self._bounds = prog.AddBoundingBoxConstraint(self.lower, self.upper, q)
         half = 0.99 * self.config.epsilon / np.sqrt(3.0)
         prog.AddConstraint(
             PositionConstraint(
-                self.plant, self.frame_H1, X_H1Oj, -np.full(3, half), np.full(3, half),
+                self.plant, self.frame_Oj, -np.full(3, half), np.full(3, half),
                 self.frame_H2, np.zeros(3), self.context,
             ),
             q_plant,
         )
         prog.AddCost(
             OrientationCost(
-                self.plant, self.frame_H1, X_H1Oj.rotation(), self.frame_H2,
+                self.plant, self.frame_Oj, RotationMatrix(), self.frame_H2,
                 RotationMatrix(), 4.0, self.context,
             ),
             q_plant,
         )
+        self._cables = []
         if self.config.cable_limits:
             for arm in (q[:7][::-1], q[7:]):
-                prog.AddLinearConstraint(
+                self._cables.append(prog.AddLinearConstraint(
                     CABLE_ROWS, np.deg2rad(CABLE_LOWER_DEG), np.deg2rad(CABLE_UPPER_DEG), arm[:3]
-                )
-        return prog, q
+                ))
+        self._prog, self._q = prog, q
 
     def solve(self, X_H1Oj: RigidTransform, q_start: np.ndarray) -> IkSolution:
         """Eq. 9 for one candidate frame Oj given in H1, from chain coordinates q_start."""
-        prog, q = self._program(X_H1Oj)
-        q0 = np.clip(q_start, self.lower, self.upper)
-        result = self._solver.Solve(prog, q0, self._options)
-        # Ipopt relaxes the bounds by 1e-8: report q inside them.
-        q_sol = np.clip(result.GetSolution(q), self.lower, self.upper)
+        return self._solve(X_H1Oj, q_start, self.lower, self.upper)
+
+    def solve_waypoint(
+        self, X_H1Oj_approach: RigidTransform, q_final: np.ndarray
+    ) -> IkSolution:
+        """Eq. 9 for the approach frame with the first arm held at q_final's first arm.
+
+        Warm-started from q_final (chain order); the returned q has its first
+        seven coordinates equal to q_final's.
+        """
+        q_final = np.asarray(q_final, float)
+        lower, upper = self.lower.copy(), self.upper.copy()
+        lower[:7] = upper[:7] = q_final[:7]
+        if self._cables:  # constant once the first arm is fixed
+            self._cables[0].evaluator().set_bounds(np.full(3, -np.inf), np.full(3, np.inf))
+        try:
+            solution = self._solve(X_H1Oj_approach, q_final, lower, upper)
+        finally:
+            if self._cables:
+                self._cables[0].evaluator().set_bounds(
+                    np.deg2rad(CABLE_LOWER_DEG), np.deg2rad(CABLE_UPPER_DEG)
+                )
+        return solution
+
+    def _solve(
+        self, X_H1Oj: RigidTransform, q_start: np.ndarray, lower: np.ndarray, upper: np.ndarray
+    ) -> IkSolution:
+        self.frame_Oj.SetPoseInParentFrame(self.context, X_H1Oj)
+        self._bounds.evaluator().set_bounds(lower, upper)
+        q0 = np.clip(q_start, lower, upper)
+        try:
+            result = self._solver.Solve(self._prog, q0, self._options)
+        finally:
+            self._bounds.evaluator().set_bounds(self.lower, self.upper)
+        # Ipopt relaxes the bounds by 1e-8: report q inside them (fixed joints exactly).
+        q_sol = np.clip(result.GetSolution(self._q), lower, upper)
         status = result.get_solution_result().name
         X_OjH2 = X_H1Oj.inverse() @ self.X_H1H2(q_sol)
         position_error = float(np.linalg.norm(X_OjH2.translation()))

@@ -5,9 +5,20 @@ X_H1O and the current arm postures:
 1. the candidate frames X_H1Oj = X_H1O X_OOj (X_OOj = the candidate X_OH2);
 2. finger avoidance on the final and approach poses (:mod:`.avoidance`);
 3. Eq. 9 by Ipopt for every candidate that is not rejected (:mod:`.ik`);
-4. the distance (Eq. 10) and manipulability (Eq. 11) rankings (:mod:`.ranking`).
+4. the distance (Eq. 10) and manipulability (Eq. 11) rankings (:mod:`.ranking`);
+5. the approach waypoint's joints for the best candidate (Sec. 3.5): Eq. 9
+   for X_H1Oj_approach with the first arm held at q_first*, warm-started
+   from q_j* (:meth:`.ik.TwoArmChain.solve_waypoint`), so that only the
+   second arm moves between waypoint and final pose. If that solve fails
+   the candidate becomes infeasible and the ranking is redone without it.
 Failures are values: a candidate is infeasible with a reason, and
 `selected` is -1 when none is feasible.
+
+Finger avoidance rejects a candidate when the second hand, open, meets the
+first hand on the straight approach from the waypoint or at the final pose,
+or, closed at its touching angles (precomputed per candidate from X_OH2
+alone), meets it at the final pose; a candidate none of whose fingers can
+reach the object is rejected too.
 
 :class:`PoseSelector` wraps it with ports
 - input  ``X_H1O``     (AbstractValue RigidTransform): object pose in the first hand;
@@ -17,6 +28,8 @@ Failures are values: a candidate is infeasible with a reason, and
   to wrist (the current arms when none is feasible);
 - output ``X_H1H2``    (AbstractValue RigidTransform): the selected final pose of H2 in H1;
 - output ``X_H1H2_approach`` (AbstractValue RigidTransform): its approach waypoint;
+- output ``q_first_waypoint`` (vector 7), ``q_second_waypoint`` (vector 7): the
+  joints at the waypoint (q_first_waypoint equals q_first);
 - output ``selection`` (AbstractValue PoseSelection): the full ranking.
 The selection is cached on the two inputs, so it is computed once per estimate.
 """
@@ -94,19 +107,31 @@ class PoseSelection:
     candidates: list[CandidateResult]
     q_first: np.ndarray
     q_second: np.ndarray
+    q_first_waypoint: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(7))
+    q_second_waypoint: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(7))
+    """Joints (iKin order) at the approach waypoint of the selected candidate; the
+    current arms when none is feasible. q_first_waypoint equals q_first."""
+    waypoint_position_error: float = float("nan")
+    waypoint_orientation_error: float = float("nan")
 
     def to_json_dict(self) -> dict:
         return {
             "selected": self.selected,
             "seconds": self.seconds,
             "order": [int(j) for j in self.order],
+            "q_first": [float(v) for v in self.q_first],
+            "q_second": [float(v) for v in self.q_second],
+            "q_first_waypoint": [float(v) for v in self.q_first_waypoint],
+            "q_second_waypoint": [float(v) for v in self.q_second_waypoint],
+            "waypoint_position_error": float(self.waypoint_position_error),
+            "waypoint_orientation_error": float(self.waypoint_orientation_error),
             "candidates": [
                 {
                     "index": c.index,
                     "name": c.name,
-                    "feasible": c.feasible,
+                    "feasible": bool(c.feasible),
                     "reason": c.reason,
-                    "solved": c.solved,
+                    "solved": bool(c.solved),
                     "position_error": c.position_error,
                     "orientation_error": c.orientation_error,
                     "distance": c.distance,
@@ -145,6 +170,22 @@ class PoseSelectionEngine:
             self.config.hand, self.second_hand, np.full(3, avoid.second_proximal),
             np.full(3, avoid.second_distal), avoid.margin,
         )
+        # The second hand closed on the object: touching angles depend on X_OH2 only.
+        self.second_proximal = np.full((len(X_OOj), 3), np.nan)
+        self._boxes_H2_closed: list = []
+        for j, X in enumerate(X_OOj):
+            try:
+                self.second_proximal[j] = touching_angles(
+                    model, self.config.hand, self.second_hand, RigidTransform(X).inverse(),
+                    avoid.second_distal,
+                )
+            except ValueError:
+                self._boxes_H2_closed.append(None)
+                continue
+            self._boxes_H2_closed.append(hand_boxes(
+                self.config.hand, self.second_hand, self.second_proximal[j],
+                np.full(3, avoid.second_distal), avoid.margin,
+            ))
 
     def first_hand_boxes(self, X_H1O: RigidTransform, proximal: np.ndarray | None = None):
         """Boxes of the first hand, its fingers at `proximal` or touching the object at X_H1O."""
@@ -176,12 +217,16 @@ class PoseSelectionEngine:
         path = approach_path(X_H1Oj, X_H1Oj_approach, self.config.avoidance.approach_steps)
         boxes_H1 = self.first_hand_boxes(X_H1O, first_proximal)
         collide = hands_collide(boxes_H1, self._boxes_H2, path).any(axis=1)
+        reaches = np.array([b is not None for b in self._boxes_H2_closed])
+        for j, boxes in enumerate(self._boxes_H2_closed):
+            if boxes is not None and not collide[j]:
+                collide[j] = bool(hands_collide(boxes_H1, boxes, X_H1Oj[j][None])[0])
         q_home = self.chain.chain_from_arms(q_first, q_second)
         q_start = q_home
         results = []
         for j, candidate in enumerate(self.candidates.candidates):
             X_target = RigidTransform(X_H1Oj[j])
-            solved = not collide[j] or self.config.solve_rejected
+            solved = bool((not collide[j] and reaches[j]) or self.config.solve_rejected)
             if solved:
                 ik = self.chain.solve(X_target, q_start)
                 q, feasible, reason = ik.q, ik.converged, ik.reason
@@ -193,11 +238,13 @@ class PoseSelectionEngine:
                 X_OjH2 = X_target.inverse() @ self.chain.X_H1H2(q)
                 position_error = float(np.linalg.norm(X_OjH2.translation()))
                 rotation_error = orientation_error(X_OjH2.rotation().matrix())
-            if collide[j]:
+            if collide[j] or not reaches[j]:
                 feasible = False
-                reason = "; ".join(
-                    r for r in ("hands collide on approach or at the final pose", reason) if r
+                why = (
+                    "hands collide on approach or at the final pose" if collide[j]
+                    else "a finger of the second hand cannot reach the object"
                 )
+                reason = "; ".join(r for r in (why, reason) if r)
             results.append(CandidateResult(
                 index=j, name=candidate.name, feasible=feasible, reason=reason, solved=solved,
                 position_error=position_error, orientation_error=rotation_error,
@@ -205,17 +252,33 @@ class PoseSelectionEngine:
                 score=-1.0, q=q, X_H1Oj=X_target,
                 X_H1Oj_approach=RigidTransform(X_H1Oj_approach[j]),
             ))
-        ranking = rank_candidates(
-            distance, [r.manipulability for r in results], [r.feasible for r in results]
-        )
+        manipulability = [r.manipulability for r in results]
+        while True:  # rank, then the waypoint of the best; re-rank if it is unreachable
+            ranking = rank_candidates(distance, manipulability, [r.feasible for r in results])
+            selected, q_best, q_waypoint, waypoint = ranking.selected, q_home, q_home, None
+            if selected < 0:
+                break
+            best = results[selected]
+            waypoint = self.chain.solve_waypoint(best.X_H1Oj_approach, best.q)
+            if waypoint.converged:
+                q_best, q_waypoint = best.q, waypoint.q
+                break
+            best.feasible = False
+            best.reason = f"approach waypoint: {waypoint.reason}"
         for r, score in zip(results, ranking.score, strict=True):
             r.score = float(score)
-        q_best = results[ranking.selected].q if ranking.selected >= 0 else q_home
+        order = ranking.order
         q_first_best, q_second_best = self.chain.arms_from_chain(q_best)
+        q_first_waypoint, q_second_waypoint = self.chain.arms_from_chain(q_waypoint)
         return PoseSelection(
-            selected=ranking.selected, order=[int(j) for j in ranking.order],
+            selected=selected, order=[int(j) for j in order],
             seconds=time.perf_counter() - start, candidates=results,
             q_first=q_first_best, q_second=q_second_best,
+            q_first_waypoint=q_first_waypoint, q_second_waypoint=q_second_waypoint,
+            waypoint_position_error=waypoint.position_error if selected >= 0 else float("nan"),
+            waypoint_orientation_error=(
+                waypoint.orientation_error if selected >= 0 else float("nan")
+            ),
         )
 
 
@@ -243,6 +306,10 @@ class PoseSelector(LeafSystem):
             self._selection(c).q_first))
         self.DeclareVectorOutputPort("q_second", 7, lambda c, o: o.SetFromVector(
             self._selection(c).q_second))
+        self.DeclareVectorOutputPort("q_first_waypoint", 7, lambda c, o: o.SetFromVector(
+            self._selection(c).q_first_waypoint))
+        self.DeclareVectorOutputPort("q_second_waypoint", 7, lambda c, o: o.SetFromVector(
+            self._selection(c).q_second_waypoint))
         self.DeclareAbstractOutputPort(
             "X_H1H2", lambda: AbstractValue.Make(RigidTransform()),
             lambda c, o: o.set_value(self._selected_pose(c, approach=False)),
