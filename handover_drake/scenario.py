@@ -7,6 +7,7 @@ one-line :class:`UserInputError` listing the valid choices.
 """
 
 import dataclasses
+import math
 from pathlib import Path
 
 from pydrake.common.yaml import yaml_load_typed
@@ -21,6 +22,7 @@ from handover_drake.pose_selection.system import PoseSelectionConfig
 from handover_drake.station.camera import CameraConfig
 from handover_drake.station.hands import HandConfig
 from handover_drake.station.icub import SIDES, IcubConfig
+from handover_drake.station.placement import INITIAL_POSES
 
 SCENARIOS_DIR = MODELS_DIR / "scenarios"
 GRASPS = ("lateral", "top", "bottom")
@@ -46,6 +48,9 @@ class Scenario:
     """The hand that holds the object first: left or right."""
     grasp: str = "lateral"
     """How the first hand holds the object: lateral, top or bottom (Table 3)."""
+    initial_pose: str = "a"
+    """Table 5's initial pose (a)-(f): the in-hand grasp tilted about the pinch axis
+    (station.placement.INITIAL_POSES)."""
     time_step: float = 0.002
     """Discrete MultibodyPlant step (s); 2 ms held fingertip grasps here (facts.md)."""
     contact_model: str = "point"
@@ -81,6 +86,11 @@ class Scenario:
     def second_hand(self) -> str:
         return "right" if self.first_hand == "left" else "left"
 
+    @property
+    def initial_tilt(self) -> float:
+        """The tilt of the initial pose about the pinch axis (rad)."""
+        return math.radians(INITIAL_POSES[self.initial_pose])
+
 
 def _choice(field: str, value: str, choices: tuple[str, ...]) -> None:
     if value not in choices:
@@ -92,6 +102,7 @@ def validate(scenario: Scenario) -> Scenario:
     load_object(scenario.object)
     _choice("first_hand", scenario.first_hand, SIDES)
     _choice("grasp", scenario.grasp, GRASPS)
+    _choice("initial_pose", scenario.initial_pose, tuple(INITIAL_POSES))
     _choice("contact_model", scenario.contact_model, CONTACT_MODELS)
     _choice(
         "discrete_contact_approximation",

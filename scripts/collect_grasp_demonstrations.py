@@ -23,8 +23,8 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
 from handover_drake.grasp.controllers import triangle_edges
-from handover_drake.grasp.gmm import GraspGMM
-from handover_drake.grasp.hold import DEFAULT_GMM, build_hold, run_trial
+from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
+from handover_drake.grasp.hold import build_hold, run_trial
 from handover_drake.grasp.stabilizer import GraspMode
 from handover_drake.objects import load_object, registered_objects
 from handover_drake.scenario import load_scenario

@@ -60,8 +60,7 @@ class TestSugarBoxHandover(unittest.TestCase):
 
 class TestSavedGraspModel(unittest.TestCase):
     def test_loads_and_predicts_for_the_stabilizer(self):
-        from handover_drake.grasp.gmm import GraspGMM
-        from handover_drake.grasp.hold import DEFAULT_GMM
+        from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
 
         gmm = GraspGMM.load(DEFAULT_GMM)
         self.assertEqual(gmm.n_outputs, 4)

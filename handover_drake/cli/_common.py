@@ -3,6 +3,7 @@
 import argparse
 import json
 import sys
+from pathlib import Path
 
 
 def add_scenario_options(parser: argparse.ArgumentParser) -> None:
@@ -25,6 +26,27 @@ def scenario_from(args: argparse.Namespace):
         grasp=args.grasp,
         seed=args.seed,
     )
+
+
+def add_grasp_options(parser: argparse.ArgumentParser) -> None:
+    """--no-stabilization and --grasp-model: the grasp controller of Sec. 3.1."""
+    parser.add_argument("--no-stabilization", action="store_true",
+                        help="only close the fingers until contact (the paper's baseline)")
+    parser.add_argument("--grasp-model", type=Path,
+                        help="GMM of stable grasps (YAML); default models/grasp/grasp_gmm.yaml "
+                             "if present, else alpha_o is held at its first value")
+
+
+def grasp_from(args: argparse.Namespace, scenario):
+    """Apply --no-stabilization to the scenario; the GMM named by --grasp-model (or default)."""
+    from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
+
+    if args.no_stabilization:
+        scenario.stabilization = False
+    path = args.grasp_model
+    if path is None and DEFAULT_GMM.is_file():
+        path = DEFAULT_GMM
+    return GraspGMM.load(path) if path is not None else None
 
 
 def print_json(payload: dict) -> None:

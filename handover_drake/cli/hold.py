@@ -3,7 +3,13 @@
 import argparse
 from pathlib import Path
 
-from handover_drake.cli._common import add_scenario_options, print_json, scenario_from
+from handover_drake.cli._common import (
+    add_grasp_options,
+    add_scenario_options,
+    grasp_from,
+    print_json,
+    scenario_from,
+)
 from handover_drake.errors import UserInputError
 
 MOTIONS = ("handover", "shake")
@@ -16,13 +22,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_scenario_options(parser)
     parser.add_argument("--motion", choices=MOTIONS, default="handover",
                         help="standard arm motion (default: handover)")
-    parser.add_argument("--no-stabilization", action="store_true",
-                        help="only close the fingers until contact (the paper's baseline)")
-    parser.add_argument("--grasp-model", type=Path,
-                        help="GMM of stable grasps (YAML); default models/grasp/grasp_gmm.yaml "
-                             "if present, else alpha_o is held at its first value")
+    add_grasp_options(parser)
     parser.add_argument("--plot", type=Path, default=Path("out/hold.png"),
-                        help="PNG of forces, grip strength and alpha_o (default: hold.png)")
+                        help="PNG of forces, grip strength and alpha_o (default: out/hold.png)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.set_defaults(func=run)
 
@@ -31,15 +33,9 @@ def run(args: argparse.Namespace) -> int:
     if args.plot.suffix != ".png":
         raise UserInputError(f"--plot {args.plot}: the plot is a PNG; give a .png path")
     scenario = scenario_from(args)
-    if args.no_stabilization:
-        scenario.stabilization = False
-    from handover_drake.grasp.gmm import GraspGMM
-    from handover_drake.grasp.hold import DEFAULT_GMM, hold_object
+    gmm = grasp_from(args, scenario)
+    from handover_drake.grasp.hold import hold_object
 
-    model = args.grasp_model
-    if model is None and DEFAULT_GMM.is_file():
-        model = DEFAULT_GMM
-    gmm = GraspGMM.load(model) if model is not None else None
     result = hold_object(scenario, args.motion, gmm=gmm, plot=args.plot)
     if args.json:
         print_json(result.as_dict())

@@ -17,6 +17,10 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from handover_drake.errors import UserInputError
+from handover_drake.objects import MODELS_DIR
+
+DEFAULT_GMM = MODELS_DIR / "grasp" / "grasp_gmm.yaml"
+"""The GMM fitted by scripts/collect_grasp_demonstrations.py."""
 
 INPUTS = 3
 

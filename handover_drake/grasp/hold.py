@@ -42,7 +42,6 @@ from handover_drake.grasp.gmm import GraspGMM
 from handover_drake.grasp.stabilizer import GraspCommand, GraspMode, GraspStabilizerConfig
 from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
 from handover_drake.grasp.wiring import WeightSupport, add_hand_controller, set_grasp_start
-from handover_drake.objects import MODELS_DIR
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station, build_station
 from handover_drake.station.hands import (
@@ -52,7 +51,6 @@ from handover_drake.station.hands import (
 from handover_drake.station.icub import controlled_joints, prefix
 
 MOTIONS = ("handover", "shake")
-DEFAULT_GMM = MODELS_DIR / "grasp" / "grasp_gmm.yaml"
 HANDOVER_DELTA = {"shoulder_pitch": 0.4, "elbow": -0.5}
 """Joint offsets of the handover move [rad]: the hand travels about 21 cm."""
 HANDOVER_DURATION = 2.0

@@ -37,7 +37,7 @@ from handover_drake.station.hands import (
     proximal_selector,
 )
 from handover_drake.station.icub import prefix
-from handover_drake.station.placement import object_pose_in_hand, touching_angles
+from handover_drake.station.placement import touching_angles
 
 APPROACH_GAP = 0.1
 """The first hand's proximal joints start this much [rad] more open than touching."""
@@ -171,8 +171,7 @@ def set_grasp_start(station: Station, context: Context, jitter: float) -> None:
         shift = np.random.default_rng(scenario.seed).uniform(-jitter, jitter, 3)
         plant.SetFreeBodyPose(context, body, RigidTransform(
             X_WO.rotation(), X_WO.translation() + X_WH.rotation() @ shift))
-    X_HO = object_pose_in_hand(station.object_model, scenario.hand, scenario.first_hand,
-                               scenario.grasp)
+    X_HO = station.X_H1O_start
     touching = touching_angles(station.object_model, scenario.hand, scenario.first_hand, X_HO,
                                scenario.distal_angle)
     for side in station.hands:

@@ -28,6 +28,7 @@ from pydrake.geometry import (
     MeshcatVisualizer,
     SceneGraph,
 )
+from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
@@ -70,6 +71,8 @@ class Station:
     object_instance: ModelInstanceIndex
     home_desired_state: np.ndarray
     """icub.desired_state that holds the initial posture (gaze on the first hand)."""
+    X_H1O_start: RigidTransform = dataclasses.field(default_factory=RigidTransform)
+    """Where the object starts in the first hand (the scenario's grasp and initial pose)."""
     meshcat: Meshcat | None = None
 
     @property
@@ -98,8 +101,13 @@ def _set_home(station: Station) -> None:
             plant.GetJointByName(name).set_angle(context, angle)
     X_WH = plant.GetFrameByName(hand_frame(scenario.first_hand)).CalcPoseInWorld(context)
     X_HO = object_pose_in_hand(
-        station.object_model, scenario.hand, scenario.first_hand, scenario.grasp
+        station.object_model,
+        scenario.hand,
+        scenario.first_hand,
+        scenario.grasp,
+        scenario.initial_tilt,
     )
+    station.X_H1O_start = X_HO
     gaze_neck_angles(plant, context, (X_WH @ X_HO).translation(), scenario.camera)
     icub_q = plant.GetPositions(context, station.icub)
     plant.SetDefaultPositions(station.icub, icub_q)

@@ -13,6 +13,7 @@ sphere reaches the object surface (signed distances to the mesh by Open3D).
 
 import numpy as np
 import open3d as o3d
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 
 from handover_drake.objects import ObjectModel
@@ -25,6 +26,10 @@ from handover_drake.station.hands import (
 )
 
 PALM_GAP = 0.004
+INITIAL_POSES = {"a": 0.0, "b": 25.0, "c": -25.0, "d": 0.0, "e": 25.0, "f": -25.0}
+"""Table 5's initial poses (a)-(f) of Fig. 17: the in-hand grasp tilted by this many degrees
+about the pinch axis f ((a)-(c) were the sugar box's, (d)-(f) the chocolate box's; here any
+letter applies to any object)."""
 CONTACT_DEPTH = 0.0005
 
 
@@ -59,11 +64,12 @@ def fingertip_centers(
 
 
 def object_pose_in_hand(
-    model: ObjectModel, config: HandConfig, side: str, grasp: str
+    model: ObjectModel, config: HandConfig, side: str, grasp: str, tilt: float = 0.0
 ) -> RigidTransform:
-    """X_HO for a named grasp: centred on the fingers, PALM_GAP off the palm."""
+    """X_HO for a named grasp, tilted by `tilt` rad about f: centred on the fingers,
+    PALM_GAP off the palm."""
     d = HandDirections.of(side)
-    R = R_H_O(side, grasp)
+    R = RotationMatrix(AngleAxis(tilt, d.f)) @ R_H_O(side, grasp)
     vertices_H = model.mesh.vertices @ R.matrix().T
     lowest_n = float(np.min(vertices_H @ d.n))
     palm_top = config.palm_half_extents[2]

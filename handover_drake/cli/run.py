@@ -1,0 +1,67 @@
+"""`handover run`: the whole handover in simulation (paper Fig. 1, Sec. 3.5)."""
+
+import argparse
+import sys
+from pathlib import Path
+
+from handover_drake.cli._common import (
+    add_grasp_options,
+    add_scenario_options,
+    grasp_from,
+    print_json,
+    scenario_from,
+)
+from handover_drake.errors import UserInputError
+
+INITIAL_POSES = ("a", "b", "c", "d", "e", "f")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "run", help="hand the object over from the first hand to the second"
+    )
+    add_scenario_options(parser)
+    add_grasp_options(parser)
+    parser.add_argument("--initial-pose", choices=INITIAL_POSES,
+                        help="initial in-hand pose of Table 5 (default: the scenario's, a)")
+    parser.add_argument("--max-time", type=float, default=30.0, help="simulated seconds at most")
+    parser.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view")
+    parser.add_argument("--record", type=Path, help="write a self-contained HTML replay here")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.record is not None and args.record.suffix != ".html":
+        raise UserInputError(f"--record {args.record}: the replay is HTML; give a .html path")
+    if not args.max_time > 0:
+        raise UserInputError(f"--max-time must be positive, got {args.max_time}")
+    scenario = scenario_from(args)
+    if args.initial_pose is not None:
+        scenario.initial_pose = args.initial_pose
+    gmm = grasp_from(args, scenario)
+    from pydrake.geometry import Meshcat
+
+    from handover_drake.handover.pipeline import run_handover
+
+    meshcat = Meshcat() if args.meshcat or args.record else None
+    if args.meshcat:
+        print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr)
+    result = run_handover(scenario, meshcat, args.record, gmm, args.max_time)
+    if args.json:
+        print_json(result.as_dict())
+    else:
+        outcome = "SUCCESS" if result.success else f"FAILED: {result.failure_reason}"
+        error = result.localization_error
+        located = f"{1000 * error:.1f} mm" if error is not None else "n/a"
+        print(
+            f"{result.object}, {result.first_hand} to the other hand: {outcome}; "
+            f"localization error (ADD-S) {located}, candidate {result.selected_candidate}; "
+            f"{result.simulated_seconds:.1f} s simulated in {result.wall_seconds:.1f} s "
+            f"(real-time factor {result.real_time_factor:.2f})"
+        )
+        if result.record:
+            print(f"replay: {Path(result.record).resolve()}")
+    if args.meshcat and sys.stdin.isatty():
+        input("Meshcat is serving the replay; press Enter to exit. ")
+    return 0 if result.success else 1
