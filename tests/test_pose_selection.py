@@ -11,13 +11,55 @@ from handover_drake.cli import main
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.avoidance import Boxes, boxes_overlap, hand_boxes, hands_collide
 from handover_drake.pose_selection.candidates import load_candidates
+from handover_drake.pose_selection.ik import TwoArmChain
 from handover_drake.pose_selection.ranking import rank_candidates
 from handover_drake.pose_selection.system import PoseSelectionEngine, PoseSelector
 from handover_drake.station.builder import HOME_ARM
-from handover_drake.station.hands import HandConfig
-from handover_drake.station.placement import object_pose_in_hand
+from handover_drake.station.hands import FINGERS, HandConfig, finger_base
+from handover_drake.station.placement import (
+    fingertip_centers,
+    object_pose_in_hand,
+    touching_angles,
+)
 
 OBJECTS = ("sugar_box", "chocolate_pudding_box", "mustard_bottle", "little_cup", "chips_can")
+# The default scenario (lateral first grasp) for every object and first hand, and the top
+# grasp of the two boxes: each must have a feasible candidate.
+SCENARIOS = [(name, hand, "lateral") for name in OBJECTS for hand in ("left", "right")] + [
+    (name, hand, "top") for name in ("sugar_box", "chocolate_pudding_box")
+    for hand in ("left", "right")
+]
+DISTAL = 0.3  # the first hand's distal angle (PoseSelectionConfig.first_distal)
+CONTACT_SLACK = 0.003  # m: a fingertip sphere centre within r + this of the surface
+_ENGINES: dict = {}
+
+
+def engine_for(name: str, hand: str) -> PoseSelectionEngine:
+    if (name, hand) not in _ENGINES:
+        _ENGINES[name, hand] = PoseSelectionEngine(load_object(name), first_hand=hand)
+    return _ENGINES[name, hand]
+
+
+def finger_segments(hand: HandConfig, side: str, proximal: np.ndarray, X: RigidTransform):
+    """Per finger: (base, joint, fingertip centre) in the frame X maps H into, and radii."""
+    segments = []
+    for k, finger in enumerate(FINGERS):
+        base = finger_base(hand, side, finger)
+        tip = fingertip_centers(hand, side, finger, np.array([proximal[k]]), DISTAL)[0]
+        # The joint: the proximal link end, the fingertip centre with a zero distal link.
+        short = HandConfig(**{**hand.__dict__, "distal_lengths": [hand.fingertip_radius] * 3})
+        joint = fingertip_centers(short, side, finger, np.array([proximal[k]]), DISTAL)[0]
+        assert np.linalg.norm(joint - base) == pytest.approx(hand.proximal_lengths[k])
+        segments.append([X.multiply(p) for p in (base, joint, tip)])
+    return segments
+
+
+def segment_distance(p0, p1, q0, q1, samples: int = 41) -> float:
+    """Minimum distance between two segments (dense sampling of both, exact enough here)."""
+    s = np.linspace(0.0, 1.0, samples)[:, None]
+    a = p0 + s * (p1 - p0)
+    b = q0 + s * (q1 - q0)
+    return float(np.min(np.linalg.norm(a[:, None] - b[None], axis=-1)))
 
 
 @pytest.fixture(scope="module")
@@ -127,6 +169,82 @@ class TestAvoidance:
         assert all(c.feasible is False for c in rejected)
 
 
+class TestFeasibility:
+    @pytest.mark.parametrize(("name", "hand", "grasp"), SCENARIOS)
+    def test_selected_fingertips_on_the_object_and_hands_apart(self, name, hand, grasp):
+        engine = engine_for(name, hand)
+        model, config = engine.model, engine.config.hand
+        X_H1O = object_pose_in_hand(model, config, hand, grasp)
+        selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+        assert selection.selected >= 0
+        best = selection.candidates[selection.selected]
+        assert best.feasible is True
+        # The second hand where the IK put it, its fingers closed until they touch.
+        X_H1H2 = engine.chain.X_H1H2(best.q)
+        X_OH2 = X_H1O.inverse() @ X_H1H2
+        proximal_2 = touching_angles(model, config, engine.second_hand, X_OH2.inverse(), DISTAL)
+        tips_O = np.array([
+            X_OH2.multiply(fingertip_centers(
+                config, engine.second_hand, finger, np.array([proximal_2[k]]), DISTAL)[0])
+            for k, finger in enumerate(FINGERS)
+        ])
+        distance = signed_distance(model, tips_O)
+        assert np.all(np.abs(distance) <= config.fingertip_radius + CONTACT_SLACK)
+        # A pinch: the point between the thumb and the two fingers is inside the object.
+        middle = 0.5 * (tips_O[0] + 0.5 * (tips_O[1] + tips_O[2]))
+        assert signed_distance(model, middle[None])[0] < 0.0
+        # No finger link of one hand comes near one of the other (capsules, real radii).
+        proximal_1 = touching_angles(model, config, hand, X_H1O, DISTAL)
+        first = finger_segments(config, hand, proximal_1, RigidTransform())
+        second = finger_segments(config, engine.second_hand, proximal_2, X_H1H2)
+        radius = max(config.finger_radius, config.fingertip_radius)
+        gap = min(
+            segment_distance(a[i], a[i + 1], b[k], b[k + 1]) - 2 * radius
+            for a in first for b in second for i in (0, 1) for k in (0, 1)
+        )
+        assert gap > 0.0
+
+
+def signed_distance(model, points_O: np.ndarray) -> np.ndarray:
+    """Signed distance (negative inside) of points in O to the object mesh (Open3D)."""
+    import open3d as o3d
+
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(model.mesh.vertices, dtype=o3d.core.float32),
+        o3d.core.Tensor(model.mesh.faces, dtype=o3d.core.uint32),
+    )
+    query = o3d.core.Tensor(np.asarray(points_O), dtype=o3d.core.float32)
+    return scene.compute_signed_distance(query).numpy().astype(float)
+
+
+class TestWaypoint:
+    def test_waypoint_joints_reach_the_approach_pose_with_the_first_arm_held(self, sugar):
+        engine, _, selection = sugar
+        best = selection.candidates[selection.selected]
+        np.testing.assert_array_equal(selection.q_first_waypoint, selection.q_first)
+        q = engine.chain.chain_from_arms(selection.q_first_waypoint, selection.q_second_waypoint)
+        X_error = best.X_H1Oj_approach.inverse() @ engine.chain.X_H1H2(q)
+        assert np.linalg.norm(X_error.translation()) <= engine.config.ik.epsilon
+        assert selection.waypoint_position_error == pytest.approx(
+            np.linalg.norm(X_error.translation()), abs=1e-12
+        )
+        # The waypoint differs from the final pose: the second arm moved, within its limits.
+        assert np.max(np.abs(selection.q_second_waypoint - selection.q_second)) > 1e-3
+        assert np.all(q >= engine.chain.lower)
+        assert np.all(q <= engine.chain.upper)
+
+    def test_program_reuse_is_stateless(self, sugar):
+        engine, X_H1O, selection = sugar
+        best = selection.candidates[selection.selected]
+        q0 = engine.chain.chain_from_arms(HOME_ARM["first"], HOME_ARM["second"])
+        fresh = TwoArmChain("left", engine.config.ik).solve(best.X_H1Oj, q0)
+        engine.chain.solve_waypoint(best.X_H1Oj_approach, best.q)
+        again = engine.chain.solve(best.X_H1Oj, q0)
+        np.testing.assert_array_equal(again.q, fresh.q)
+        np.testing.assert_array_equal(again.q, best.q)
+
+
 class TestPoseSelector:
     def test_ports(self, sugar):
         engine, X_H1O, selection = sugar
@@ -141,6 +259,12 @@ class TestPoseSelector:
         np.testing.assert_allclose(
             system.GetOutputPort("q_second").Eval(context), selection.q_second, atol=1e-6
         )
+        np.testing.assert_array_equal(
+            system.GetOutputPort("q_first_waypoint").Eval(context), selection.q_first_waypoint
+        )
+        np.testing.assert_array_equal(
+            system.GetOutputPort("q_second_waypoint").Eval(context), selection.q_second_waypoint
+        )
         best = system.GetOutputPort("selection").Eval(context)
         assert len(best.candidates) == 8
 
@@ -152,6 +276,9 @@ class TestCli:
         assert set(data) >= {"selected", "seconds", "candidates"}
         assert len(data["candidates"]) == 8
         assert all(len(c["q"]) == 14 for c in data["candidates"])
+        assert len(data["q_first_waypoint"]) == 7
+        assert len(data["q_second_waypoint"]) == 7
+        assert data["q_first_waypoint"] == data["q_first"]
 
     def test_bad_inputs_exit_2(self, tmp_path, capsys):
         assert main(["select-pose", "--object", "teapot"]) == 2

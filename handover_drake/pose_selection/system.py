@@ -233,6 +233,9 @@ class PoseSelectionEngine:
                 position_error, rotation_error = ik.position_error, ik.orientation_error
                 if feasible and self.config.ik.warm_start == "previous":
                     q_start = ik.q
+                if feasible and not collide[j] and reaches[j]:
+                    reason = self._closed_hand_check(X_H1O, boxes_H1, q)
+                    feasible = not reason
             else:
                 q, feasible, reason = q_home, False, ""
                 X_OjH2 = X_target.inverse() @ self.chain.X_H1H2(q)
@@ -280,6 +283,30 @@ class PoseSelectionEngine:
                 waypoint.orientation_error if selected >= 0 else float("nan")
             ),
         )
+
+
+    def _closed_hand_check(self, X_H1O: RigidTransform, boxes_H1, q: np.ndarray) -> str:
+        """Why the second hand, closed at the IK pose q, fails ('' when it grasps).
+
+        q_j* meets the position of X_H1Oj within epsilon but only minimises the
+        orientation error, so the fingers are checked again where the hand is.
+        """
+        X_H1H2 = self.chain.X_H1H2(q)
+        avoid = self.config.avoidance
+        try:
+            proximal = touching_angles(
+                self.model, self.config.hand, self.second_hand,
+                X_H1H2.inverse() @ X_H1O, avoid.second_distal,
+            )
+        except ValueError:
+            return "a finger of the second hand cannot reach the object at the IK pose"
+        boxes = hand_boxes(
+            self.config.hand, self.second_hand, proximal, np.full(3, avoid.second_distal),
+            avoid.margin,
+        )
+        if hands_collide(boxes_H1, boxes, X_H1H2.GetAsMatrix4()[None])[0]:
+            return "the closed second hand meets the first hand at the IK pose"
+        return ""
 
 
 class PoseSelector(LeafSystem):
