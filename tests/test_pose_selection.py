@@ -234,6 +234,16 @@ class TestWaypoint:
         assert np.all(q >= engine.chain.lower)
         assert np.all(q <= engine.chain.upper)
 
+    def test_engine_touching_angles_match_placement(self, sugar):
+        engine, _, _ = sugar
+        for j, X in enumerate(engine.candidates.poses()):
+            X_OH2 = RigidTransform(X)
+            expected = touching_angles(
+                engine.model, engine.config.hand, "right", X_OH2.inverse(), DISTAL
+            )
+            np.testing.assert_array_equal(engine._second_touching_angles(X_OH2), expected)
+            np.testing.assert_array_equal(engine.second_proximal[j], expected)
+
     def test_program_reuse_is_stateless(self, sugar):
         engine, X_H1O, selection = sugar
         best = selection.candidates[selection.selected]

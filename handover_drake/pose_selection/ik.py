@@ -32,7 +32,7 @@ candidate only changes X_H1Oj in the context (and, for the waypoint solve,
 the joint bounds); the constraint, the cost and their bindings are reused.
 Ipopt runs with tol 1e-6 (the position bound is an inequality checked by
 forward kinematics, so the looser dual tolerance does not loosen Eq. 9),
-no NLP scaling and the LOQO mu oracle, measured fastest here
+no NLP scaling, the LOQO mu oracle and bound_push 1e-4, measured fastest here
 (scripts/bench_pose_selection.py) at equal or lower total orientation error.
 
 Waypoint (Sec. 3.5): :meth:`TwoArmChain.solve_waypoint` solves Eq. 9 for
@@ -77,7 +77,8 @@ class IkConfig:
     1e-5 to 1e-4. Ipopt settings from the original (facts.md): acceptable_tol
     1e-4, max_iter 400, limited-memory Hessian, adaptive mu; tol 1e-6 instead
     of 1e-8, nlp_scaling_method "none" and mu_oracle "loqo" for speed (the
-    original's: tol 1e-8, "gradient-based", "quality-function");
+    original's: tol 1e-8, "gradient-based", "quality-function"), and
+    bound_push = bound_frac = 1e-4 (the home posture starts near its bounds);
     constr_viol_tol is tightened so that the bound on the position is met.
     warm_start: "home" starts every candidate from the current arm posture,
     "previous" chains each solve from the last converged one.
@@ -92,6 +93,7 @@ class IkConfig:
     max_iter: int = 400
     nlp_scaling_method: str = "none"
     mu_oracle: str = "loqo"
+    bound_push: float = 1e-4
     warm_start: str = "home"
     torso: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     cable_limits: bool = True
@@ -163,6 +165,8 @@ class TwoArmChain:
             ("mu_strategy", "adaptive"),
             ("mu_oracle", self.config.mu_oracle),
             ("nlp_scaling_method", self.config.nlp_scaling_method),
+            ("bound_push", self.config.bound_push),
+            ("bound_frac", self.config.bound_push),
             ("tol", self.config.tol),
             ("acceptable_tol", self.config.acceptable_tol),
             ("constr_viol_tol", self.config.constr_viol_tol),

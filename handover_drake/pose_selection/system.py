@@ -56,8 +56,10 @@ from handover_drake.pose_selection.candidates import (
 )
 from handover_drake.pose_selection.ik import IkConfig, TwoArmChain, orientation_error
 from handover_drake.pose_selection.ranking import rank_candidates
-from handover_drake.station.hands import HandConfig
-from handover_drake.station.placement import touching_angles
+from handover_drake.station.hands import FINGERS, HandConfig
+from handover_drake.station.placement import CONTACT_DEPTH, fingertip_centers, touching_angles
+
+TOUCH_SAMPLES = 461  # proximal angles searched, as placement.touching_angles
 
 
 @dataclasses.dataclass
@@ -171,17 +173,15 @@ class PoseSelectionEngine:
             np.full(3, avoid.second_distal), avoid.margin,
         )
         # The second hand closed on the object: touching angles depend on X_OH2 only.
+        self._scene = None
         self.second_proximal = np.full((len(X_OOj), 3), np.nan)
         self._boxes_H2_closed: list = []
         for j, X in enumerate(X_OOj):
-            try:
-                self.second_proximal[j] = touching_angles(
-                    model, self.config.hand, self.second_hand, RigidTransform(X).inverse(),
-                    avoid.second_distal,
-                )
-            except ValueError:
+            proximal = self._second_touching_angles(RigidTransform(X))
+            if proximal is None:
                 self._boxes_H2_closed.append(None)
                 continue
+            self.second_proximal[j] = proximal
             self._boxes_H2_closed.append(hand_boxes(
                 self.config.hand, self.second_hand, self.second_proximal[j],
                 np.full(3, avoid.second_distal), avoid.margin,
@@ -285,6 +285,32 @@ class PoseSelectionEngine:
         )
 
 
+    def _second_touching_angles(self, X_OH2: RigidTransform) -> np.ndarray | None:
+        """placement.touching_angles of the second hand on a scene built once (None: no reach)."""
+        import open3d as o3d
+
+        if self._scene is None:
+            self._scene = o3d.t.geometry.RaycastingScene()
+            self._scene.add_triangles(
+                o3d.core.Tensor(self.model.mesh.vertices, dtype=o3d.core.float32),
+                o3d.core.Tensor(self.model.mesh.faces, dtype=o3d.core.uint32),
+            )
+            hand = self.config.hand
+            angles = np.linspace(hand.joint_lower, hand.joint_upper, TOUCH_SAMPLES)
+            self._touch_angles = angles
+            self._touch_centers_H = np.concatenate([
+                fingertip_centers(
+                    hand, self.second_hand, finger, angles, self.config.avoidance.second_distal
+                ) for finger in FINGERS
+            ])
+        centers_O = self._touch_centers_H @ X_OH2.rotation().matrix().T + X_OH2.translation()
+        query = o3d.core.Tensor(centers_O, dtype=o3d.core.float32)
+        distance = self._scene.compute_signed_distance(query).numpy().reshape(3, -1)
+        reach = distance <= self.config.hand.fingertip_radius - CONTACT_DEPTH
+        if not reach.any(axis=1).all():
+            return None
+        return self._touch_angles[np.argmax(reach, axis=1)]
+
     def _closed_hand_check(self, X_H1O: RigidTransform, boxes_H1, q: np.ndarray) -> str:
         """Why the second hand, closed at the IK pose q, fails ('' when it grasps).
 
@@ -293,12 +319,8 @@ class PoseSelectionEngine:
         """
         X_H1H2 = self.chain.X_H1H2(q)
         avoid = self.config.avoidance
-        try:
-            proximal = touching_angles(
-                self.model, self.config.hand, self.second_hand,
-                X_H1H2.inverse() @ X_H1O, avoid.second_distal,
-            )
-        except ValueError:
+        proximal = self._second_touching_angles(X_H1O.inverse() @ X_H1H2)
+        if proximal is None:
             return "a finger of the second hand cannot reach the object at the IK pose"
         boxes = hand_boxes(
             self.config.hand, self.second_hand, proximal, np.full(3, avoid.second_distal),
