@@ -60,6 +60,9 @@ from handover_drake.station.hands import FINGERS, HandConfig
 from handover_drake.station.placement import CONTACT_DEPTH, fingertip_centers, touching_angles
 
 TOUCH_SAMPLES = 461  # proximal angles searched, as placement.touching_angles
+# Below this Eq. 9 cost (about 0.3 deg) and within epsilon the IK pose is the candidate
+# pose, whose closed-hand check was done once at construction.
+SAME_POSE_ORIENTATION_ERROR = 1e-4
 
 
 @dataclasses.dataclass
@@ -233,7 +236,8 @@ class PoseSelectionEngine:
                 position_error, rotation_error = ik.position_error, ik.orientation_error
                 if feasible and self.config.ik.warm_start == "previous":
                     q_start = ik.q
-                if feasible and not collide[j] and reaches[j]:
+                if (feasible and not collide[j] and reaches[j]
+                        and rotation_error > SAME_POSE_ORIENTATION_ERROR):
                     reason = self._closed_hand_check(X_H1O, boxes_H1, q)
                     feasible = not reason
             else:
