@@ -9,7 +9,14 @@ from pydrake.systems.framework import DiagramBuilder
 
 from handover_drake.cli import main
 from handover_drake.objects import load_object
-from handover_drake.pose_selection.avoidance import Boxes, boxes_overlap, hand_boxes, hands_collide
+from handover_drake.pose_selection.avoidance import (
+    Boxes,
+    boxes_overlap,
+    hand_boxes,
+    hands_collide,
+    hands_collide_each,
+    stack_boxes,
+)
 from handover_drake.pose_selection.candidates import load_candidates
 from handover_drake.pose_selection.ik import TwoArmChain
 from handover_drake.pose_selection.ranking import rank_candidates
@@ -155,6 +162,16 @@ class TestAvoidance:
         far = Boxes(np.array([[1.3, 0.0, 0.0]]), turned, np.full((1, 3), 0.5))
         assert bool(boxes_overlap(a, near)[0]) is True  # 0.5 + 0.707 > 1.2
         assert bool(boxes_overlap(a, far)[0]) is False
+
+    def test_collide_each_matches_one_by_one(self, sugar):
+        engine, X_H1O, _ = sugar
+        boxes_H1 = engine.first_hand_boxes(X_H1O)
+        X = X_H1O.GetAsMatrix4() @ engine.candidates.poses()
+        stacked = stack_boxes(engine._boxes_H2_closed)
+        expected = [bool(hands_collide(boxes_H1, b, X[j][None])[0])
+                    for j, b in enumerate(engine._boxes_H2_closed)]
+        assert hands_collide_each(boxes_H1, stacked, X).tolist() == expected
+        assert any(expected) and not all(expected)
 
     def test_second_hand_on_the_first_hand_is_rejected(self, sugar):
         engine, X_H1O, selection = sugar

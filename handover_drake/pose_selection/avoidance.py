@@ -134,3 +134,22 @@ def hands_collide(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.nd
     b = Boxes(moved.centers[..., None, :, :], moved.rotations[..., None, :, :, :],
               moved.half[..., None, :, :])  # (..., 1, B2, ...)
     return np.any(boxes_overlap(a, b), axis=(-2, -1))
+
+
+def stack_boxes(boxes: list[Boxes]) -> Boxes:
+    """Same-size box sets (one per pose) as one Boxes with a leading dimension."""
+    return Boxes(
+        np.stack([b.centers for b in boxes]), np.stack([b.rotations for b in boxes]),
+        np.stack([b.half for b in boxes]),
+    )
+
+
+def hands_collide_each(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.ndarray:
+    """hands_collide for N poses (N, 4, 4), each with its own hand-2 boxes (N, B2, ...)."""
+    R = X_H1H2[:, None, :3, :3]
+    centers = np.einsum("nij,nbj->nbi", X_H1H2[:, :3, :3], boxes_H2.centers)
+    moved = Boxes(centers + X_H1H2[:, None, :3, 3], R @ boxes_H2.rotations, boxes_H2.half)
+    a = Boxes(boxes_H1.centers[:, None, None], boxes_H1.rotations[:, None, None],
+              boxes_H1.half[:, None, None])  # (B1, 1, 1, ...)
+    overlap = boxes_overlap(a, moved)  # (B1, N, B2)
+    return np.any(overlap, axis=(0, 2))

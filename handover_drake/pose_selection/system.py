@@ -48,6 +48,8 @@ from handover_drake.pose_selection.avoidance import (
     approach_path,
     hand_boxes,
     hands_collide,
+    hands_collide_each,
+    stack_boxes,
 )
 from handover_drake.pose_selection.candidates import (
     CandidateSet,
@@ -60,6 +62,7 @@ from handover_drake.station.hands import FINGERS, HandConfig
 from handover_drake.station.placement import CONTACT_DEPTH, fingertip_centers, touching_angles
 
 TOUCH_SAMPLES = 461  # proximal angles searched, as placement.touching_angles
+TOUCH_STRIDE = 10
 # Below this Eq. 9 cost (about 0.3 deg) and within epsilon the IK pose is the candidate
 # pose, whose closed-hand check was done once at construction.
 SAME_POSE_ORIENTATION_ERROR = 1e-4
@@ -221,9 +224,10 @@ class PoseSelectionEngine:
         boxes_H1 = self.first_hand_boxes(X_H1O, first_proximal)
         collide = hands_collide(boxes_H1, self._boxes_H2, path).any(axis=1)
         reaches = np.array([b is not None for b in self._boxes_H2_closed])
-        for j, boxes in enumerate(self._boxes_H2_closed):
-            if boxes is not None and not collide[j]:
-                collide[j] = bool(hands_collide(boxes_H1, boxes, X_H1Oj[j][None])[0])
+        check = np.flatnonzero(reaches & ~collide)
+        if len(check):
+            closed = stack_boxes([self._boxes_H2_closed[j] for j in check])
+            collide[check] = hands_collide_each(boxes_H1, closed, X_H1Oj[check])
         q_home = self.chain.chain_from_arms(q_first, q_second)
         q_start = q_home
         results = []
@@ -307,13 +311,34 @@ class PoseSelectionEngine:
                     hand, self.second_hand, finger, angles, self.config.avoidance.second_distal
                 ) for finger in FINGERS
             ])
-        centers_O = self._touch_centers_H @ X_OH2.rotation().matrix().T + X_OH2.translation()
-        query = o3d.core.Tensor(centers_O, dtype=o3d.core.float32)
-        distance = self._scene.compute_signed_distance(query).numpy().reshape(3, -1)
-        reach = distance <= self.config.hand.fingertip_radius - CONTACT_DEPTH
-        if not reach.any(axis=1).all():
-            return None
-        return self._touch_angles[np.argmax(reach, axis=1)]
+        # Coarse pass on every TOUCH_STRIDE-th angle, then the fine angles before the
+        # first coarse reach (the first fine reach of a finger is in that bracket unless
+        # an earlier reach interval is shorter than the stride, 50 mrad: a graze).
+        R, p = X_OH2.rotation().matrix(), X_OH2.translation()
+        radius = self.config.hand.fingertip_radius - CONTACT_DEPTH
+        centers = self._touch_centers_H.reshape(3, TOUCH_SAMPLES, 3)
+        coarse = np.arange(0, TOUCH_SAMPLES, TOUCH_STRIDE)
+        reach = self._distance(centers[:, coarse] @ R.T + p) <= radius
+        if not reach.any(axis=1).all():  # a grazing reach may hide between coarse angles
+            full = self._distance(centers @ R.T + p) <= radius
+            if not full.any(axis=1).all():
+                return None
+            return self._touch_angles[np.argmax(full, axis=1)]
+        first = coarse[np.argmax(reach, axis=1)]
+        start = np.maximum(first - TOUCH_STRIDE + 1, 0)
+        fine = start[:, None] + np.arange(TOUCH_STRIDE)[None]  # (3, stride), ends at first
+        fine = np.minimum(fine, first[:, None])
+        points = np.take_along_axis(centers, fine[..., None], axis=1)
+        reach_fine = self._distance(points @ R.T + p) <= radius
+        return self._touch_angles[np.take_along_axis(
+            fine, np.argmax(reach_fine, axis=1)[:, None], axis=1)[:, 0]]
+
+    def _distance(self, points_O: np.ndarray) -> np.ndarray:
+        import open3d as o3d
+
+        shape = points_O.shape[:-1]
+        query = o3d.core.Tensor(points_O.reshape(-1, 3), dtype=o3d.core.float32)
+        return self._scene.compute_signed_distance(query).numpy().reshape(shape)
 
     def _closed_hand_check(self, X_H1O: RigidTransform, boxes_H1, q: np.ndarray) -> str:
         """Why the second hand, closed at the IK pose q, fails ('' when it grasps).
