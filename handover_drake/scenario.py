@@ -16,6 +16,7 @@ from handover_drake.errors import UserInputError
 from handover_drake.grasp.controllers import ObjectPositionPIDConfig
 from handover_drake.grasp.stabilizer import GraspStabilizerConfig
 from handover_drake.handover.supervisor import PerceptionGate, SupervisorConfig
+from handover_drake.localization.mupf import MupfConfig
 from handover_drake.objects import MODELS_DIR, load_object, registered_objects
 from handover_drake.perception.config import PerceptionConfig
 from handover_drake.pose_selection.system import PoseSelectionConfig
@@ -77,6 +78,7 @@ class Scenario:
     hand: HandConfig = dataclasses.field(default_factory=HandConfig)
     camera: CameraConfig = dataclasses.field(default_factory=CameraConfig)
     perception: PerceptionConfig = dataclasses.field(default_factory=PerceptionConfig)
+    localization: MupfConfig = dataclasses.field(default_factory=MupfConfig)
     pose_selection: PoseSelectionConfig = dataclasses.field(default_factory=PoseSelectionConfig)
     supervisor: SupervisorConfig = dataclasses.field(default_factory=SupervisorConfig)
     perception_gate: PerceptionGate = dataclasses.field(default_factory=PerceptionGate)

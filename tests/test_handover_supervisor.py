@@ -34,6 +34,27 @@ def succeed(attempt: int) -> PerceptionResult:
     return PerceptionResult(ok=True, plan=PLAN, record={"attempt": attempt})
 
 
+NECK = np.arange(3, 6)
+GAZE_TARGET = np.array([-0.5, 0.0, 0.1])
+
+
+class FakeServices:
+    """Gaze turns the neck to GAZE_TARGET; perceive is the given function."""
+
+    def __init__(self, perceive: Callable[[int], PerceptionResult]):
+        self._perceive = perceive
+        self.gazes = 0
+
+    def gaze(self, q_reference: np.ndarray) -> np.ndarray:
+        self.gazes += 1
+        q = q_reference.copy()
+        q[NECK] = GAZE_TARGET
+        return q
+
+    def perceive(self, attempt: int) -> PerceptionResult:
+        return self._perceive(attempt)
+
+
 def run(
     sup: Supervisor,
     first: Callable[[float, SupervisorState], Touch],
@@ -43,11 +64,12 @@ def run(
 ) -> list[tuple[float, SupervisorState, Touch]]:
     """Step the supervisor every DT; returns (t, state after the step, second touch) each step."""
     state = sup.initial()
+    services = FakeServices(perceive)
     trace = []
     t = 0.0
     while t < until and not state.finished:
         touch_second = second(t, state)
-        state = sup.step(state, t, first(t, state), touch_second, perceive)
+        state = sup.step(state, t, first(t, state), touch_second, services)
         trace.append((t, state, touch_second))
         t = round(t + DT, 10)
     return trace
@@ -68,26 +90,33 @@ class TestHappyPath:
         assert final.stage == Stage.DONE
         assert final.failure == ""
         assert [name for _, name in final.history] == [
-            "FIRST_GRASP", "PERCEIVE", "APPROACH", "SECOND_GRASP",
+            "FIRST_GRASP", "GAZE", "PERCEIVE", "APPROACH", "SECOND_GRASP",
             "RELEASE", "RETRACT", "CHECK", "DONE",
         ]
 
-    def test_approach_passes_the_waypoint(self) -> None:
+    def test_gaze_then_approach_through_the_waypoint(self) -> None:
         trace = run(supervisor(), first_follows_command, second_follows_command)
         segments = trace[-1][1].segments
-        np.testing.assert_array_equal(segments[0].q_end, PLAN.q_waypoint)
-        np.testing.assert_array_equal(segments[1].q_start, PLAN.q_waypoint)
-        np.testing.assert_array_equal(segments[1].q_end, PLAN.q_final)
+        np.testing.assert_array_equal(segments[0].q_end[NECK], GAZE_TARGET)
+        np.testing.assert_array_equal(segments[1].q_end, PLAN.q_waypoint)
+        np.testing.assert_array_equal(segments[2].q_start, PLAN.q_waypoint)
+        np.testing.assert_array_equal(segments[2].q_end, PLAN.q_final)
         # Retract sends the first arm home, the check carries the second arm home.
-        np.testing.assert_array_equal(segments[2].q_end[FIRST_ARM], Q_HOME[FIRST_ARM])
-        np.testing.assert_array_equal(segments[2].q_end[SECOND_ARM], PLAN.q_final[SECOND_ARM])
         np.testing.assert_array_equal(segments[3].q_end[FIRST_ARM], Q_HOME[FIRST_ARM])
-        np.testing.assert_array_equal(segments[3].q_end[SECOND_ARM], Q_HOME[SECOND_ARM])
+        np.testing.assert_array_equal(segments[3].q_end[SECOND_ARM], PLAN.q_final[SECOND_ARM])
+        np.testing.assert_array_equal(segments[4].q_end[FIRST_ARM], Q_HOME[FIRST_ARM])
+        np.testing.assert_array_equal(segments[4].q_end[SECOND_ARM], Q_HOME[SECOND_ARM])
+
+    def test_perception_waits_for_the_gaze(self) -> None:
+        trace = run(supervisor(gaze_duration=0.5), first_follows_command, second_follows_command)
+        history = dict((name, t) for t, name in trace[-1][1].history)
+        # The neck moves for gaze_duration, then rests for gaze_duration.
+        assert history["PERCEIVE"] - history["GAZE"] >= 1.0 - 1e-9
 
     def test_second_hand_grasps_only_after_arriving(self) -> None:
         trace = run(supervisor(), first_follows_command, second_follows_command)
         grasp_time = next(t for t, s, _ in trace if s.second_command == GraspCommand.GRASP)
-        arrival = trace[-1][1].segments[1].t_end
+        arrival = trace[-1][1].segments[2].t_end
         assert grasp_time >= arrival
 
 
@@ -138,6 +167,14 @@ class TestFailures:
         assert all(s.first_command == GraspCommand.GRASP for _, s, _ in trace)
         assert final.second_command == GraspCommand.RELEASE
         np.testing.assert_array_equal(final.segments[-1].q_end[SECOND_ARM], Q_HOME[SECOND_ARM])
+        # Between the attempts: back to the waypoint, both arms home, then a fresh gaze.
+        retry = names.index("SECOND_GRASP") + 1
+        assert names[retry:retry + 2] == ["GAZE", "PERCEIVE"]
+        ends = [segment.q_end for segment in final.segments]
+        back = next(k for k, q in enumerate(ends) if np.array_equal(q, PLAN.q_final)) + 1
+        np.testing.assert_array_equal(ends[back], PLAN.q_waypoint)
+        np.testing.assert_array_equal(ends[back + 1][FIRST_ARM], Q_HOME[FIRST_ARM])
+        np.testing.assert_array_equal(ends[back + 1][SECOND_ARM], Q_HOME[SECOND_ARM])
 
     def test_object_falls_during_the_check(self) -> None:
         def second(t: float, state: SupervisorState) -> Touch:

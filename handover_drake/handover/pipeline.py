@@ -60,6 +60,22 @@ class CloudPoints(LeafSystem):
         output.set_value(cloud.points if cloud.ok else np.zeros((0, 3)))
 
 
+class RelativePose(LeafSystem):
+    """X_AB = X_WA^-1 X_WB from two world poses (ports "X_WA", "X_WB" in, "X_AB" out)."""
+
+    def __init__(self):
+        super().__init__()
+        for name in ("X_WA", "X_WB"):
+            self.DeclareAbstractInputPort(name, AbstractValue.Make(RigidTransform()))
+        self.DeclareAbstractOutputPort(
+            "X_AB", lambda: AbstractValue.Make(RigidTransform()), self._calc
+        )
+
+    def _calc(self, context: Context, output: AbstractValue) -> None:
+        X_WA = self.GetInputPort("X_WA").Eval(context)
+        output.set_value(X_WA.inverse() @ self.GetInputPort("X_WB").Eval(context))
+
+
 @dataclasses.dataclass
 class HandoverSetup:
     """The built pipeline and the handles to run and read it."""
@@ -73,9 +89,6 @@ class HandoverSetup:
 
     def supervisor_state(self, context: Context) -> SupervisorState:
         return self.supervisor.state(self.supervisor.GetMyContextFromRoot(context))
-
-    def X_H1O_true(self, context: Context) -> RigidTransform:
-        return self._X_HO(context, self.station.scenario.first_hand)
 
     def _X_HO(self, context: Context, side: str) -> RigidTransform:
         station_context = self.station_system.GetMyContextFromRoot(context)
@@ -112,7 +125,7 @@ def build_handover(
         perception.cloud_filter.GetOutputPort("filtered_cloud"), points.get_input_port()
     )
     localizer = builder.AddSystem(
-        InHandLocalizer(station.object_model.mesh, None, scenario.seed)
+        InHandLocalizer(station.object_model.mesh, scenario.localization, scenario.seed)
     )
     localizer.set_name("localizer")
     builder.Connect(points.get_output_port(), localizer.GetInputPort("cloud"))
@@ -133,8 +146,16 @@ def build_handover(
         np.array([names.index(j) for j in arm_joints(first)]),
         np.array([names.index(j) for j in arm_joints(second)]),
     )
-    supervisor = builder.AddSystem(HandoverSupervisor(core, scenario.perception_gate))
+    supervisor = builder.AddSystem(HandoverSupervisor(
+        core, scenario.perception_gate, plant, scenario.camera,
+        station.X_H1O_start.translation(), first,
+    ))
     supervisor.set_name("supervisor")
+    truth = builder.AddSystem(RelativePose())
+    truth.set_name("X_H1O_true")
+    builder.Connect(st.GetOutputPort(f"{model_name(first)}.X_WH"), truth.GetInputPort("X_WA"))
+    builder.Connect(st.GetOutputPort("object.X_WO"), truth.GetInputPort("X_WB"))
+    builder.Connect(truth.get_output_port(), supervisor.GetInputPort("X_H1O_true"))
     builder.Connect(
         supervisor.GetOutputPort("icub.desired_state"), st.GetInputPort("icub.desired_state")
     )
@@ -221,16 +242,12 @@ def run_handover(
         meshcat.StartRecording()
     start = time.perf_counter()
     error = ""
-    truth_at_perception: RigidTransform | None = None
     try:
         while True:
             state = setup.supervisor_state(context)
             if state.finished or context.get_time() >= max_time:
                 break
-            perceiving = state.stage == Stage.PERCEIVE
-            if perceiving:
-                truth_at_perception = setup.X_H1O_true(context)
-            simulator.AdvanceTo(context.get_time() + (0.01 if perceiving else 0.1))
+            simulator.AdvanceTo(context.get_time() + 0.1)
     except RuntimeError as exception:
         error = f"simulation failed: {str(exception).splitlines()[0]}"
     wall = time.perf_counter() - start
@@ -251,11 +268,12 @@ def run_handover(
     if state.perception is not None:
         estimate = state.perception.record.get("estimate")
         selection = state.perception.record.get("selection")
-        if estimate is not None and estimate.ok and truth_at_perception is not None:
+        truth = state.perception.record["X_H1O_true"]
+        if estimate is not None and estimate.ok:
             model = setup.station.object_model
             localization_error = add_s(
                 MeshDistanceModel(model.mesh), surface_samples(model.mesh),
-                estimate.X_H1O.GetAsMatrix4(), truth_at_perception.GetAsMatrix4(),
+                estimate.X_H1O.GetAsMatrix4(), truth.GetAsMatrix4(),
             )
         if selection is not None and selection.selected >= 0:
             selected = int(selection.selected)

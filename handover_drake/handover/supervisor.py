@@ -4,29 +4,33 @@ Stages, on simulation time (no sleeps):
 
 1. FIRST_GRASP: the first hand grasps and stabilizes (Sec. 3.1); we go on
    once it has held the object by touch for `settle` seconds.
-2. PERCEIVE: acquire and filter the cloud, localize, select the pose (Secs.
+2. GAZE: the neck turns to put the first hand on the optical axis (the
+   `gaze` service gives the neck target).
+3. PERCEIVE: acquire and filter the cloud, localize, select the pose (Secs.
    3.2-3.4). This is one call to the `perceive` service, which returns a
    plan or a failure with its reason.
-3. APPROACH: both arms move to the selected configuration q_j*, the second
+4. APPROACH: both arms move to the selected configuration q_j*, the second
    hand passing its approach waypoint (Sec. 3.5).
-4. SECOND_GRASP: the second hand grasps; it must hold by touch for
+5. SECOND_GRASP: the second hand grasps; it must hold by touch for
    `stable_duration` seconds.
-5. RELEASE: only then does the first hand open.
-6. RETRACT: the first arm moves back to its home posture.
-7. CHECK: the second arm carries the object to its home posture. The paper's
+6. RELEASE: only then does the first hand open.
+7. RETRACT: the first arm moves back to its home posture.
+8. CHECK: the second arm carries the object to its home posture. The paper's
    success criterion is that the object stays in the second hand while the
    arm moves (Table 3).
 
 Safety: the first hand's command becomes RELEASE in exactly one transition,
 SECOND_GRASP -> RELEASE, which requires the second hand to hold. A failure
 before it (first grasp, perception, second grasp) is retried up to
-`max_attempts` times where a retry makes sense, then ends in ABORTED with
-the object still in the first hand and the reason recorded.
+`max_attempts` times where a retry makes sense (after a failed second grasp
+the second hand backs off through its waypoint and both arms return home,
+where the camera sees the first hand), then ends in ABORTED with the object
+still in the first hand and the reason recorded.
 """
 
 import dataclasses
 import enum
-from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 
@@ -36,14 +40,15 @@ from handover_drake.handover.trajectory import Segment
 
 class Stage(enum.IntEnum):
     FIRST_GRASP = 0
-    PERCEIVE = 1
-    APPROACH = 2
-    SECOND_GRASP = 3
-    RELEASE = 4
-    RETRACT = 5
-    CHECK = 6
-    DONE = 7
-    ABORTED = 8
+    GAZE = 1
+    PERCEIVE = 2
+    APPROACH = 3
+    SECOND_GRASP = 4
+    RELEASE = 5
+    RETRACT = 6
+    CHECK = 7
+    DONE = 8
+    ABORTED = 9
 
 
 @dataclasses.dataclass
@@ -51,6 +56,8 @@ class SupervisorConfig:
     """Timing and thresholds of the supervisor (s, N)."""
 
     first_grasp_timeout: float = 3.0
+    gaze_duration: float = 0.5
+    """The neck's move to look at the first hand, and the rest before the acquisition."""
     settle: float = 0.5
     """The first hand holds by touch this long before the robot looks."""
     approach_duration: float = 2.0
@@ -109,6 +116,16 @@ class PerceptionResult:
     plan: Plan | None = None
     record: dict = dataclasses.field(default_factory=dict)
     """Whatever the pipeline reports (per-stage seconds, estimate, selected candidate)."""
+
+
+class Services(Protocol):
+    """What the supervisor asks of the rest of the pipeline."""
+
+    def gaze(self, q_reference: np.ndarray) -> np.ndarray:
+        """The controlled-joint target that looks at the first hand from `q_reference`."""
+
+    def perceive(self, attempt: int) -> PerceptionResult:
+        """Acquire, filter, localize and select; one attempt."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -203,6 +220,12 @@ class Supervisor:
             segments=segments,
         )
 
+    def _look(self, state: SupervisorState, t: float, services: Services) -> SupervisorState:
+        """Turn the neck to the first hand (from where the arms were last sent), then GAZE."""
+        target = services.gaze(self._reference(state))
+        segments = self._move(state, t, target, self.config.gaze_duration)
+        return self._goto(state, Stage.GAZE, t, segments=segments)
+
     def _held_long_enough(
         self, state: SupervisorState, t: float, touch: Touch, duration: float
     ) -> tuple[SupervisorState, bool]:
@@ -217,7 +240,7 @@ class Supervisor:
         t: float,
         first: Touch,
         second: Touch,
-        perceive: Callable[[int], PerceptionResult],
+        services: Services,
     ) -> SupervisorState:
         """Advance the state machine at time t."""
         c = self.config
@@ -225,21 +248,23 @@ class Supervisor:
         if state.stage == Stage.FIRST_GRASP:
             state, ready = self._held_long_enough(state, t, first, c.settle)
             if ready:
-                return self._goto(state, Stage.PERCEIVE, t)
+                return self._look(state, t, services)
             if elapsed > c.first_grasp_timeout:
                 return self._abort(state, t, "first grasp not stable")
             return state
+        if state.stage == Stage.GAZE:
+            if t >= state.segments[-1].t_end + c.gaze_duration:
+                return self._goto(state, Stage.PERCEIVE, t)
+            return state
         if state.stage == Stage.PERCEIVE:
-            if state.segments and t < state.segments[-1].t_end:
-                return state  # still backing off from a failed second grasp
             if not first.holds(c.min_hold_force):
                 return self._abort(state, t, "object lost from the first hand")
-            result = perceive(state.attempt)
+            result = services.perceive(state.attempt)
             state = dataclasses.replace(state, perception=result, attempt=state.attempt + 1)
             if not result.ok:
                 if state.attempt >= c.max_attempts:
                     return self._abort(state, t, result.reason)
-                return state
+                return self._look(state, t, services)
             segments = self._move(state, t, result.plan.q_waypoint, c.approach_duration)
             final = Segment(
                 segments[-1].t_end, segments[-1].t_end + c.final_duration,
@@ -257,12 +282,19 @@ class Supervisor:
             if elapsed > c.second_grasp_timeout:
                 if state.attempt >= c.max_attempts:
                     return self._abort(state, t, "second grasp not stable")
+                # Back off through the waypoint, both arms home (in view), look again.
                 back = self._move(
                     state, t, state.perception.plan.q_waypoint, c.final_duration
                 )
-                return self._goto(
-                    state, Stage.PERCEIVE, t, second_command=GraspCommand.RELEASE, segments=back
+                state = dataclasses.replace(
+                    state, second_command=GraspCommand.RELEASE, segments=back
                 )
+                q_home = self._reference(state).copy()
+                q_home[self.first_arm] = self.q_home[self.first_arm]
+                q_home[self.second_arm] = self.q_home[self.second_arm]
+                home = self._move(state, back[-1].t_end, q_home, c.approach_duration)
+                state = dataclasses.replace(state, segments=home)
+                return self._look(state, home[-1].t_end, services)
             return state
         if state.stage == Stage.RELEASE:
             if elapsed >= c.release_duration:

@@ -12,6 +12,8 @@ Input ports:
 - ``<role>_in_contact`` (3), ``<role>_forces`` (3): that hand's tactile sensor
 - ``filtered_cloud`` (CloudResult), ``estimate`` (LocalizationEstimate),
   ``selection`` (PoseSelection)
+- ``X_H1O_true`` (RigidTransform): the simulator's object pose in the first
+  hand, recorded with each perception for scoring, never used to decide
 
 Output ports:
 - ``icub.desired_state`` (40): the arm motions, torso and neck held
@@ -19,10 +21,13 @@ Output ports:
 - ``stage`` (1), ``state`` (SupervisorState)
 """
 
+import dataclasses
 import time
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 
 from handover_drake.grasp.stabilizer import GraspMode
@@ -38,6 +43,8 @@ from handover_drake.handover.trajectory import evaluate
 from handover_drake.localization.system import LocalizationEstimate
 from handover_drake.perception.results import CloudResult
 from handover_drake.pose_selection.system import PoseSelection
+from handover_drake.station.camera import CameraConfig, gaze_neck_angles
+from handover_drake.station.icub import controlled_joints, hand_frame
 
 ROLES = ("first", "second")
 STABILIZED = (int(GraspMode.STABILIZE), int(GraspMode.HOLD))
@@ -53,22 +60,51 @@ def plan_from(selection: PoseSelection, q_home: np.ndarray, first: np.ndarray,
     return Plan(q_waypoint=q_waypoint, q_final=q_final)
 
 
+@dataclasses.dataclass(frozen=True)
+class _Services:
+    """The supervisor's services bound to one context."""
+
+    system: "HandoverSupervisor"
+    context: Context
+
+    def gaze(self, q_reference: np.ndarray) -> np.ndarray:
+        return self.system.gaze(q_reference)
+
+    def perceive(self, attempt: int) -> PerceptionResult:
+        return self.system.perceive(self.context, attempt)
+
+
 class HandoverSupervisor(LeafSystem):
     """The state machine on simulation time; see the module docstring for ports."""
 
-    def __init__(self, supervisor: Supervisor, gate: PerceptionGate, period: float = 0.01):
+    def __init__(
+        self,
+        supervisor: Supervisor,
+        gate: PerceptionGate,
+        plant: MultibodyPlant,
+        camera: CameraConfig,
+        gaze_offset_H1: np.ndarray,
+        first_hand: str,
+        period: float = 0.01,
+    ):
         super().__init__()
         self._supervisor = supervisor
         self._gate = gate
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._camera = camera
+        self._gaze_offset = np.asarray(gaze_offset_H1, dtype=float)
+        self._first_hand_frame = plant.GetFrameByName(hand_frame(first_hand))
         for role in ROLES:
             self.DeclareVectorInputPort(f"{role}_mode", 1)
             self.DeclareVectorInputPort(f"{role}_in_contact", 3)
             self.DeclareVectorInputPort(f"{role}_forces", 3)
+        self.DeclareAbstractInputPort("X_H1O_true", AbstractValue.Make(RigidTransform()))
         self.DeclareAbstractInputPort("filtered_cloud", AbstractValue.Make(CloudResult()))
         self.DeclareAbstractInputPort("estimate", AbstractValue.Make(LocalizationEstimate()))
         self.DeclareAbstractInputPort(
-            "selection", AbstractValue.Make(PoseSelection(-1, [], 0.0, [], np.zeros(7),
-                                                          np.zeros(7)))
+            "selection",
+            AbstractValue.Make(PoseSelection(-1, [], 0.0, [], np.zeros(7), np.zeros(7))),
         )
         self._state = self.DeclareAbstractState(AbstractValue.Make(supervisor.initial()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
@@ -101,13 +137,32 @@ class HandoverSupervisor(LeafSystem):
             forces=tuple(float(f) for f in forces),
         )
 
+    def gaze(self, q_reference: np.ndarray) -> np.ndarray:
+        """Neck pitch and yaw that look at the object in the first hand at `q_reference`."""
+        plant, context = self._plant, self._plant_context
+        for name, angle in zip(controlled_joints(), q_reference, strict=True):
+            plant.GetJointByName(name).set_angle(context, float(angle))
+        X_WH1 = self._first_hand_frame.CalcPoseInWorld(context)
+        gaze_neck_angles(plant, context, X_WH1 @ self._gaze_offset, self._camera)
+        return np.array(
+            [plant.GetJointByName(name).get_angle(context) for name in controlled_joints()]
+        )
+
     def perceive(self, context: Context, attempt: int) -> PerceptionResult:
-        """Pull acquisition -> filter -> localization -> selection; time each stage."""
+        """Pull acquisition -> filter -> localization -> selection; time each stage.
+
+        The simulator's X_H1O ("X_H1O_true") goes into the record for scoring only.
+        """
         seconds = {}
         start = time.perf_counter()
         cloud = self.GetInputPort("filtered_cloud").Eval(context)
         seconds["perception"] = time.perf_counter() - start
-        record = {"attempt": attempt, "seconds": seconds, "cloud_points": len(cloud)}
+        record = {
+            "attempt": attempt,
+            "seconds": seconds,
+            "cloud_points": len(cloud),
+            "X_H1O_true": self.GetInputPort("X_H1O_true").Eval(context),
+        }
         if not cloud.ok:
             return PerceptionResult(ok=False, reason=cloud.reason, record=record)
         start = time.perf_counter()
@@ -145,7 +200,7 @@ class HandoverSupervisor(LeafSystem):
             context.get_time(),
             self._touch(context, "first"),
             self._touch(context, "second"),
-            lambda attempt: self.perceive(context, attempt),
+            _Services(self, context),
         )
         state.get_mutable_abstract_state(int(self._state)).set_value(updated)
 

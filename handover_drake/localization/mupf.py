@@ -84,14 +84,18 @@ class MupfConfig:
     """m, the window of recent measurements in the weights; None: all so far (the paper's
     m = L). The cost of the weights is N m L distance queries; with farthest-point ordered
     measurements the 15 most recent still cover the whole visible surface."""
-    process_noise: tuple[float, ...] = (1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4)
+    process_noise: list[float] = dataclasses.field(
+        default_factory=lambda: [1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4]
+    )
     """diag Q of the artificial noise of Eq. 5 (m^2, rad^2)."""
     measurement_noise: float = 2.5e-5
     """R = sigma_p^2 of the proximity likelihood, Eq. 7, and of the unscented correction
     (m^2); sigma_p = 5 mm. The paper's 2 cm cannot tell a bottle upside down from upright."""
     contact_noise: float = 1e-4
     """sigma_p^2 for tactile contact points (m^2); fingertip contacts are sharper than vision."""
-    initial_covariance: tuple[float, ...] = (4e-4, 4e-4, 4e-4, 0.25, 0.25, 0.25)
+    initial_covariance: list[float] = dataclasses.field(
+        default_factory=lambda: [4e-4, 4e-4, 4e-4, 0.25, 0.25, 0.25]
+    )
     """diag P0 of every particle's unscented filter (m^2, rad^2)."""
     alpha: float = 1.0
     """Unscented transform spread."""
@@ -117,8 +121,8 @@ class MupfConfig:
             num_particles=1200,
             memory=None,
             measurement_noise=4e-4,
-            process_noise=(1e-4, 1e-4, 1e-4, 1e-2, 1e-2, 1e-2),
-            initial_covariance=(0.04, 0.04, 0.04, math.pi**2, (math.pi / 2) ** 2, math.pi**2),
+            process_noise=[1e-4, 1e-4, 1e-4, 1e-2, 1e-2, 1e-2],
+            initial_covariance=[0.04, 0.04, 0.04, math.pi**2, (math.pi / 2) ** 2, math.pi**2],
             search_half_size=0.2,
             refine_candidates=0,
         )
