@@ -8,8 +8,10 @@ process CPU time, first as it runs (the avoidance rejects candidates before
 Eq. 9 is solved), then with solve_rejected=True (Eq. 9 solved for all N
 candidates, as the paper does: the figure to set against Table 2). Both
 include the avoidance, the ranking and the waypoint solve of the selected
-candidate. The 1-minute load average is printed before and after: other
-processes on the machine slow the figures down.
+candidate. Last, all N solved again with PoseSelectionConfig(workers=2)
+(every other candidate in a second process; identical results). The
+1-minute load average is printed before and after: other processes on the
+machine slow the figures down.
 
 Goal (issue 6): at most 0.1 s for 8 candidates and 0.3 s for 24 on 2 cores.
 
@@ -55,9 +57,9 @@ def main() -> None:
     args = parser.parse_args()
     print(f"load average (1 min) before: {os.getloadavg()[0]:.2f}, cores: {os.cpu_count()}")
     print("| object | N | rejected | feasible | selected | paper (s) | skip rejected: median (s) "
-          "| best (s) | CPU (s) | all N solved: median (s) | best (s) | CPU (s) | goal (s) "
-          "| speed-up (all solved) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| best (s) | CPU (s) | all N solved: median (s) | best (s) | CPU (s) "
+          "| all N, 2 workers: median (s) | best (s) | goal (s) | speed-up (all solved) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, paper in TABLE_2.items():
         model = load_object(name)
         X_H1O = object_pose_in_hand(model, HandConfig(), args.first_hand, "lateral")
@@ -67,13 +69,18 @@ def main() -> None:
             model, args.first_hand, PoseSelectionConfig(solve_rejected=True)
         )
         _, all_median, all_best, all_cpu = timed(every, X_H1O, args.repeats)
+        pair = PoseSelectionEngine(
+            model, args.first_hand, PoseSelectionConfig(solve_rejected=True, workers=2)
+        )
+        _, pair_median, pair_best, _ = timed(pair, X_H1O, args.repeats)
         n = len(selection.candidates)
         rejected = sum(not c.solved for c in selection.candidates)
         feasible = sum(c.feasible for c in selection.candidates)
         goal = f"{GOAL[n]:.1f}" if n in GOAL else "-"
         print(f"| {name} | {n} | {rejected} | {feasible} | {selection.selected} | {paper:.2f} | "
               f"{median:.3f} | {best:.3f} | {cpu:.3f} | {all_median:.3f} | {all_best:.3f} | "
-              f"{all_cpu:.3f} | {goal} | {paper / all_median:.0f}x |")
+              f"{all_cpu:.3f} | {pair_median:.3f} | {pair_best:.3f} | {goal} | "
+              f"{paper / all_median:.0f}x |")
     print(f"load average (1 min) after: {os.getloadavg()[0]:.2f}")
 
 

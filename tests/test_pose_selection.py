@@ -20,7 +20,11 @@ from handover_drake.pose_selection.avoidance import (
 from handover_drake.pose_selection.candidates import load_candidates
 from handover_drake.pose_selection.ik import TwoArmChain
 from handover_drake.pose_selection.ranking import rank_candidates
-from handover_drake.pose_selection.system import PoseSelectionEngine, PoseSelector
+from handover_drake.pose_selection.system import (
+    PoseSelectionConfig,
+    PoseSelectionEngine,
+    PoseSelector,
+)
 from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import FINGERS, HandConfig, finger_base
 from handover_drake.station.placement import (
@@ -270,6 +274,21 @@ class TestWaypoint:
         again = engine.chain.solve(best.X_H1Oj, q0)
         np.testing.assert_array_equal(again.q, fresh.q)
         np.testing.assert_array_equal(again.q, best.q)
+
+
+class TestWorkers:
+    def test_two_workers_give_the_same_selection(self, sugar):
+        engine, X_H1O, selection = sugar
+        config = PoseSelectionConfig(solve_rejected=True, workers=2)
+        parallel = PoseSelectionEngine(engine.model, "left", config)
+        every = PoseSelectionEngine(engine.model, "left", PoseSelectionConfig(solve_rejected=True))
+        a = every.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+        b = parallel.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+        assert b.selected == a.selected == selection.selected
+        for c, d in zip(a.candidates, b.candidates, strict=True):
+            np.testing.assert_array_equal(c.q, d.q)
+            assert (c.feasible, c.reason) == (d.feasible, d.reason)
+        np.testing.assert_array_equal(b.q_second_waypoint, a.q_second_waypoint)
 
 
 class TestPoseSelector:

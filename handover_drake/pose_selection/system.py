@@ -77,6 +77,11 @@ class PoseSelectionConfig:
     first_distal: distal angle of the first hand's fingers (rad), the
     scenario's distal_angle default; their proximal angles are those that
     touch the object at the estimated pose.
+    workers: 2 solves every other candidate's Eq. 9 in a second process with
+    its own chain (Drake's kinematic constraints are not thread-safe and
+    Solve holds the GIL); same results, about half the Ipopt wall time on
+    two free cores; the engine waits (about 1 s) for the worker to build its
+    chain. Only with ik.warm_start "home". 1 (default): all in this process.
     """
 
     ik: IkConfig = dataclasses.field(default_factory=IkConfig)
@@ -84,6 +89,7 @@ class PoseSelectionConfig:
     hand: HandConfig = dataclasses.field(default_factory=HandConfig)
     solve_rejected: bool = False
     first_distal: float = 0.3
+    workers: int = 1
 
 
 @dataclasses.dataclass
@@ -178,6 +184,9 @@ class PoseSelectionEngine:
             self.config.hand, self.second_hand, np.full(3, avoid.second_proximal),
             np.full(3, avoid.second_distal), avoid.margin,
         )
+        self._pool = (
+            _SolverWorker(first_hand, self.config.ik) if self.config.workers > 1 else None
+        )
         # The second hand closed on the object: touching angles depend on X_OH2 only.
         self._scene = None
         self.second_proximal = np.full((len(X_OOj), 3), np.nan)
@@ -230,12 +239,23 @@ class PoseSelectionEngine:
             collide[check] = hands_collide_each(boxes_H1, closed, X_H1Oj[check])
         q_home = self.chain.chain_from_arms(q_first, q_second)
         q_start = q_home
+        to_solve = (~collide & reaches) | self.config.solve_rejected
+        solutions = {}
+        if self._pool is not None and self.config.ik.warm_start == "home":
+            indices = np.flatnonzero(to_solve)
+            remote = [int(j) for j in indices[1::2]]
+            self._pool.send(X_H1Oj[remote], q_home)
+            try:
+                for j in indices[0::2]:
+                    solutions[int(j)] = self.chain.solve(RigidTransform(X_H1Oj[j]), q_home)
+            finally:
+                solutions.update(zip(remote, self._pool.receive(), strict=True))
         results = []
         for j, candidate in enumerate(self.candidates.candidates):
             X_target = RigidTransform(X_H1Oj[j])
-            solved = bool((not collide[j] and reaches[j]) or self.config.solve_rejected)
+            solved = bool(to_solve[j])
             if solved:
-                ik = self.chain.solve(X_target, q_start)
+                ik = solutions[j] if j in solutions else self.chain.solve(X_target, q_start)
                 q, feasible, reason = ik.q, ik.converged, ik.reason
                 position_error, rotation_error = ik.position_error, ik.orientation_error
                 if feasible and self.config.ik.warm_start == "previous":
@@ -358,6 +378,52 @@ class PoseSelectionEngine:
         if hands_collide(boxes_H1, boxes, X_H1H2.GetAsMatrix4()[None])[0]:
             return "the closed second hand meets the first hand at the IK pose"
         return ""
+
+
+def _worker_main(connection, first_hand: str, ik: IkConfig) -> None:
+    chain = TwoArmChain(first_hand, ik)
+    connection.send("ready")
+    while True:
+        message = connection.recv()
+        if message is None:
+            return
+        targets, q_start = message
+        connection.send([chain.solve(RigidTransform(X), q_start) for X in targets])
+
+
+class _SolverWorker:
+    """A second process with its own TwoArmChain, solving half of the candidates."""
+
+    def __init__(self, first_hand: str, ik: IkConfig):
+        import multiprocessing
+        import weakref
+
+        context = multiprocessing.get_context("spawn")
+        self._connection, child = context.Pipe()
+        self._process = context.Process(
+            target=_worker_main, args=(child, first_hand, ik), daemon=True
+        )
+        self._process.start()
+        child.close()
+        if self._connection.recv() != "ready":  # wait for its chain: steady select() timing
+            raise RuntimeError("pose selection worker failed to start")
+        weakref.finalize(self, _SolverWorker._stop, self._connection, self._process)
+
+    @staticmethod
+    def _stop(connection, process) -> None:
+        try:
+            connection.send(None)
+        except (BrokenPipeError, OSError):
+            pass
+        process.join(timeout=5)
+
+    def send(self, X_H1Oj: np.ndarray, q_start: np.ndarray) -> None:
+        """Start Eq. 9 for these candidate frames (K, 4, 4) from q_start in the worker."""
+        self._connection.send((np.asarray(X_H1Oj), np.asarray(q_start, float)))
+
+    def receive(self) -> list:
+        """The worker's IkSolution list for the last :meth:`send`."""
+        return self._connection.recv()
 
 
 class PoseSelector(LeafSystem):
