@@ -2,15 +2,23 @@
 
 Positions per object (Sec. 4). The first hand holds the object by its
 middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
-- boxes (sugar, chocolate pudding; 4-element box group): the -y_O side,
-  shifted along the long axis z_O and pinched across x_O, one orientation
-  (the group adds the other at the mirrored position), and the top face
-  pinched across x_O with both orientations: 4 + 4 = 8 candidates;
+- sugar box (4-element box group): the -y_O side, shifted along the long
+  axis z_O and pinched across x_O, one orientation (the group adds the
+  other at the mirrored position), and the top face pinched across x_O with
+  both orientations: 4 + 4 = 8 candidates;
+- chocolate pudding box (35 x 110 x 89 mm, only x_O is pinchable): a
+  fingertip grasp (depth 10 mm, no wrist turn) of the y_O ends, shifted by
+  20 mm and by 0 along z_O: 4 + 4 = 8. In the lateral first grasp y_O runs
+  along the first hand's n, so the +-y_O end is the part protruding beyond
+  the first hand's fingertips; in the top grasp it is the side along t;
 - mustard bottle (half turn about z only): the shifted side with two
   orientations (4), the top and the bottom (the half turn maps top +f onto
   top -f; 2 + 2): 8;
 - little cup (8 samples about z): the side, pinched across the height z_O
-  (62 mm) above and below the first hand's fingers, two orientations: 16;
+  (62 mm), two orientations, as a fingertip grasp (depth 15 mm, no wrist
+  turn): 16; in the lateral first grasp the radial position at the far end
+  (n of the first hand) puts the second hand's fingertips on the cup's flat
+  ends beside the first hand's fingertips;
 - chips can (12 samples about z with flip): the side shifted along z_O,
   pinched across the diameter (75 mm), one orientation (the flip adds the
   other): 24.
