@@ -11,12 +11,18 @@ available):
   fingers' direction f of H2, across a dimension the fingers can span);
 - the object sits in front of the palm along n exactly as the first hand
   holds it (:func:`handover_drake.station.placement.object_pose_in_hand`):
-  centred between thumb and fingers along f, `PALM_GAP` off the palm;
+  centred between thumb and fingers along f, `PALM_GAP` off the palm; or,
+  for a *fingertip grasp* (Position.depth > 0, the small objects), backed
+  off along -n so that only the last `depth` of the fingers overlaps the
+  object: the part of it that protrudes beyond the first hand's fingertips;
 - each position is used with two orientations (f_O and -f_O);
 - the wrist is turned about the hand's y axis by `wrist_turn` (+ for the
-  left hand, - for the right, facts.md), about the object centre;
-- the final pose is backed off the surface by `offset_x` along -x_H and
-  `offset_z` along -n (the "fingertip offset" of the original);
+  left hand, - for the right, facts.md), about the object centre
+  (Position.wrist_turn False for fingertip grasps: a 20 deg tilt of the
+  pinch would put one fingertip ~16 mm deeper than the other, off the end);
+- the final pose is backed off the surface by `offset_x` along -x and
+  `offset_z` along -n (the "fingertip offset" of the original), where x is
+  the iCub's finger direction, our n (:func:`x_direction`);
 - the set is closed under the object's symmetry group: X_OH2' = R_OO' X_OH2
   for every R_OO' of :meth:`ObjectModel.symmetry_rotations`, duplicates
   removed.
