@@ -33,10 +33,36 @@ CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
 
 @dataclasses.dataclass
 class NoiseConfig:
-    """Sensor noise, all zero by default (a perfect simulator)."""
+    """Sensor noise and model variation, all zero by default (a perfect simulator).
+
+    The errors behind the paper's failures (Sec. 4, Tables 3-4: "errors in kinematics of the
+    robot and noise in the point cloud", slippery surfaces). Everything but the depth and
+    tactile noise is drawn once per trial from the scenario's seed
+    (:func:`handover_drake.station.noise.draw_noise`); the experiments' realistic profile is
+    handover_drake/experiments/realistic.scenario.yaml.
+    """
 
     depth_std: float = 0.0
     """Standard deviation of the additive Gaussian noise on every depth pixel (m)."""
+    calibration_translation_std: float = 0.0
+    """Camera-to-arm calibration error: standard deviation of each component of a fixed
+    translation between the true camera frame and the one perception uses (m)."""
+    calibration_rotation_std: float = 0.0
+    """Camera-to-arm calibration error: standard deviation of each component of the
+    rotation vector of that fixed error (rad)."""
+    encoder_std: float = 0.0
+    """Joint encoder error: standard deviation of a fixed offset on each controlled joint
+    (torso, neck, arms; rad). The joint servos track the reading, so the joints stop `offset`
+    short of every command while the reading the pipeline sees equals the command."""
+    tactile_std: float = 0.0
+    """Standard deviation of the Gaussian noise on each fingertip force reading (N), both
+    hands (grasp.tactile.TactileConfig.noise_std)."""
+    friction_variation: float = 0.0
+    """The object's friction coefficient is its YAML value times a uniform draw in
+    [1 - v, 1 + v]."""
+    mass_variation: float = 0.0
+    """The object's mass (and inertia) is its YAML value times a uniform draw in
+    [1 - v, 1 + v]; the controllers keep the nominal mass."""
 
 
 @dataclasses.dataclass
@@ -115,8 +141,14 @@ def validate(scenario: Scenario) -> Scenario:
         raise UserInputError(f"squeeze_effort must be >= 0, got {scenario.squeeze_effort}")
     if not scenario.time_step > 0:
         raise UserInputError(f"time_step must be positive, got {scenario.time_step}")
-    if scenario.noise.depth_std < 0:
-        raise UserInputError(f"noise.depth_std must be >= 0, got {scenario.noise.depth_std}")
+    for field in dataclasses.fields(NoiseConfig):
+        value = getattr(scenario.noise, field.name)
+        if value < 0:
+            raise UserInputError(f"noise.{field.name} must be >= 0, got {value}")
+    for name in ("friction_variation", "mass_variation"):
+        value = getattr(scenario.noise, name)
+        if value >= 1:
+            raise UserInputError(f"noise.{name} must be below 1, got {value}")
     scenario.perception.validate()
     return scenario
 

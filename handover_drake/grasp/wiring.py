@@ -26,6 +26,7 @@ from handover_drake.grasp.controllers import FINGERS
 from handover_drake.grasp.gmm import GraspGMM
 from handover_drake.grasp.stabilizer import GraspMode, GraspStabilizerConfig
 from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
+from handover_drake.grasp.tactile import TactileConfig
 from handover_drake.objects import ObjectModel
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station
@@ -36,7 +37,7 @@ from handover_drake.station.hands import (
     model_name,
     proximal_selector,
 )
-from handover_drake.station.icub import prefix
+from handover_drake.station.icub import SIDES, prefix
 from handover_drake.station.placement import touching_angles
 
 APPROACH_GAP = 0.1
@@ -91,7 +92,9 @@ def add_hand_controller(
     name = model_name(side)
     tips = [plant.GetBodyByName(fingertip_body(side, f), hand).index() for f in FINGERS]
     palm = plant.GetBodyByName(f"{prefix(side)}_palm", hand).index()
-    tactile = builder.AddSystem(TactileSensor(plant, tips, reference_body=palm))
+    noise = TactileConfig(noise_std=scenario.noise.tactile_std,
+                          seed=2 * scenario.seed + SIDES.index(side))
+    tactile = builder.AddSystem(TactileSensor(plant, tips, noise, reference_body=palm))
     tactile.set_name(f"{name}.tactile")
     builder.Connect(
         station_system.GetOutputPort("contact_results"), tactile.GetInputPort("contact_results")

@@ -14,7 +14,10 @@ inputs
 outputs
 - ``icub.state``, ``<side>_hand.state``, ``object.state``: plant states
 - ``body_poses``, ``contact_results``: the plant's
-- ``<side>_hand.X_WH``, ``object.X_WO``, ``camera.X_WC``: frame poses
+- ``<side>_hand.X_WH``, ``object.X_WO``, ``camera.X_WC``: frame poses (``camera.X_WC`` is
+  the pose perception believes: the true one with the noise.calibration error)
+- ``icub.state`` is what the encoders read (true angles plus noise.encoder offsets), and
+  ``icub.desired_state`` is tracked by that reading
 - ``camera.rgb_image``, ``camera.depth_image``, ``camera.label_image``
 - ``camera.point_cloud``: coloured cloud in the camera frame C (XYZs | RGBs)
 """
@@ -47,7 +50,12 @@ from handover_drake.station.camera import X_head_camera, add_camera, camera_info
 from handover_drake.station.frames import FramePose
 from handover_drake.station.hands import add_hand, hand_desired_state, joint_names, model_name
 from handover_drake.station.icub import SIDES, add_icub, arm_joints, controlled_joints, hand_frame
-from handover_drake.station.noise import DepthNoise
+from handover_drake.station.noise import (
+    DepthNoise,
+    draw_noise,
+    encoder_offset_systems,
+    varied_object_sdf,
+)
 from handover_drake.station.placement import object_pose_in_hand, touching_angles
 
 HOME_ARM = {
@@ -143,11 +151,29 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     icub = add_icub(plant, scenario.icub)
     hands = {side: add_hand(plant, scenario.hand, side, icub) for side in SIDES}
     object_model = load_object(scenario.object)
-    (object_instance,) = Parser(plant).AddModels(str(object_sdf(object_model)))
+    draws = draw_noise(scenario.noise, scenario.seed, len(controlled_joints()))
+    if draws.varies_object:
+        sdf = varied_object_sdf(object_sdf(object_model), draws.friction_scale, draws.mass_scale)
+        (object_instance,) = Parser(plant).AddModelsFromString(sdf, "sdf")
+    else:
+        (object_instance,) = Parser(plant).AddModels(str(object_sdf(object_model)))
     _filter_robot_collisions(plant, scene_graph, [icub, *hands.values()])
     plant.Finalize()
 
-    builder.ExportInput(plant.get_desired_state_input_port(icub), "icub.desired_state")
+    desired_port = plant.get_desired_state_input_port(icub)
+    state_port = plant.get_state_output_port(icub)
+    if np.any(draws.encoder_offsets):
+        # The servos track the reading q + offset: the joints stop `offset` short of a command.
+        desired_port, desired = encoder_offset_systems(
+            builder, -draws.encoder_offsets, desired_port.size(), "icub.desired_state")
+        builder.Connect(desired, plant.get_desired_state_input_port(icub))
+        reading = np.zeros(plant.num_positions())
+        for name, offset in zip(controlled_joints(), draws.encoder_offsets, strict=True):
+            reading[plant.GetJointByName(name, icub).position_start()] = offset
+        state, state_port = encoder_offset_systems(
+            builder, plant.GetPositionsFromArray(icub, reading), state_port.size(), "icub.state")
+        builder.Connect(plant.get_state_output_port(icub), state)
+    builder.ExportInput(desired_port, "icub.desired_state")
     builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
     for side, hand in hands.items():
         name = model_name(side)
@@ -164,7 +190,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
         X_WH.set_name(f"{name}.frame_pose")
         builder.Connect(plant.get_body_poses_output_port(), X_WH.get_input_port())
         builder.ExportOutput(X_WH.get_output_port(), f"{name}.X_WH")
-    builder.ExportOutput(plant.get_state_output_port(icub), "icub.state")
+    builder.ExportOutput(state_port, "icub.state")
     builder.ExportOutput(plant.get_state_output_port(object_instance), "object.state")
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
@@ -178,7 +204,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     camera = add_camera(builder, plant, scene_graph, icub, scenario.camera)
     X_WC = builder.AddSystem(
         FramePose(plant, plant.GetBodyByName("head", icub).body_frame(),
-                  X_head_camera(scenario.camera))
+                  X_head_camera(scenario.camera) @ draws.X_CCb)
     )
     X_WC.set_name("camera.frame_pose")
     builder.Connect(plant.get_body_poses_output_port(), X_WC.get_input_port())

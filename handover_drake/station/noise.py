@@ -1,11 +1,25 @@
-"""Depth noise on the head camera (the scenario's noise.depth_std)."""
+"""Noise of the station: depth noise on the head camera (the scenario's noise.depth_std) and
+the per-trial draws of the other NoiseConfig errors (calibration, encoders, object friction
+and mass), applied by station.builder.build_station."""
+
+import dataclasses
+import re
+from pathlib import Path
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.common.value import Value
-from pydrake.systems.framework import Context, LeafSystem
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import Context, DiagramBuilder, InputPort, LeafSystem, OutputPort
+from pydrake.systems.primitives import Adder, ConstantVectorSource
 from pydrake.systems.sensors import ImageDepth32F
 
+from handover_drake.scenario import NoiseConfig
 from handover_drake.station.camera import CameraConfig
+
+NOISE_STREAM = 2017
+"""Second word of the seed of the per-trial draws, keeping them apart from other seeded uses
+of the scenario's seed."""
 
 
 class DepthNoise(LeafSystem):
@@ -33,3 +47,73 @@ class DepthNoise(LeafSystem):
         noisy = ImageDepth32F(image.width(), image.height())
         noisy.mutable_data[:] = depth
         output.set_value(noisy)
+
+
+@dataclasses.dataclass(frozen=True)
+class NoiseDraws:
+    """The per-trial draws of a NoiseConfig (identity and zeros when it is all zero).
+
+    X_CCb: the camera frame perception believes (Cb) in the true camera frame C.
+    encoder_offsets: encoder reading minus true angle, per controlled joint (rad).
+    friction_scale, mass_scale: factors on the object's friction and mass.
+    """
+
+    X_CCb: RigidTransform = dataclasses.field(default_factory=RigidTransform)
+    encoder_offsets: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    friction_scale: float = 1.0
+    mass_scale: float = 1.0
+
+    @property
+    def varies_object(self) -> bool:
+        return self.friction_scale != 1.0 or self.mass_scale != 1.0
+
+
+def draw_noise(noise: NoiseConfig, seed: int, joints: int) -> NoiseDraws:
+    """The fixed errors of one trial, from `seed` (its own stream, `NOISE_STREAM`).
+
+    The draws are made in a fixed order whatever the standard deviations, so
+    changing one noise level leaves the others' draws of a seed unchanged.
+    """
+    rng = np.random.default_rng([seed, NOISE_STREAM])
+    translation = rng.normal(0.0, 1.0, 3) * noise.calibration_translation_std
+    rotation = rng.normal(0.0, 1.0, 3) * noise.calibration_rotation_std
+    offsets = rng.normal(0.0, 1.0, joints) * noise.encoder_std
+    friction, mass = 1.0 + rng.uniform(-1.0, 1.0, 2) * [
+        noise.friction_variation, noise.mass_variation
+    ]
+    angle = float(np.linalg.norm(rotation))
+    R = RotationMatrix(AngleAxis(angle, rotation / angle)) if angle > 0 else RotationMatrix()
+    return NoiseDraws(RigidTransform(R, translation), offsets, float(friction), float(mass))
+
+
+def varied_object_sdf(sdf: Path, friction_scale: float, mass_scale: float) -> str:
+    """The text of an object SDF (written by objects.write_sdf) with its friction and its mass
+    and inertia scaled, mesh URIs made absolute so that it parses from a string."""
+    text = sdf.read_text()
+
+    def scale(tags: str, factor: float):
+        def replace(match: re.Match) -> str:
+            return f"<{match[1]}>{float(match[2]) * factor:.9g}</{match[1]}>"
+        return lambda s: re.sub(rf"<({tags})>([^<]+)</\1>", replace, s)
+
+    text = scale("mass|ixx|ixy|ixz|iyy|iyz|izz", mass_scale)(text)
+    text = scale("drake:mu_dynamic|drake:mu_static", friction_scale)(text)
+    def absolute(match: re.Match) -> str:
+        return f"<uri>{(sdf.parent / match[1]).resolve().as_uri()}</uri>"
+
+    return re.sub(r"<uri>([^<]+)</uri>", absolute, text)
+
+
+def encoder_offset_systems(
+    builder: DiagramBuilder, offsets: np.ndarray, size: int, name: str
+) -> tuple[InputPort, OutputPort]:
+    """An Adder adding the constant [offsets; zeros] (padded to `size`) to its free input:
+    returns that input and the sum."""
+    source = builder.AddSystem(
+        ConstantVectorSource(np.concatenate([offsets, np.zeros(size - len(offsets))]))
+    )
+    source.set_name(f"{name}.encoder_offsets")
+    adder = builder.AddSystem(Adder(2, size))
+    adder.set_name(f"{name}.encoder_error")
+    builder.Connect(source.get_output_port(), adder.get_input_port(1))
+    return adder.get_input_port(0), adder.get_output_port()
