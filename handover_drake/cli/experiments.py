@@ -1,0 +1,84 @@
+"""`handover experiments`: a campaign of handover trials and its tables (paper Sec. 4)."""
+
+import argparse
+import os
+from pathlib import Path
+
+from handover_drake.errors import UserInputError
+
+INITIAL_POSES = ("a", "b", "c", "d", "e", "f")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "experiments",
+        help="run handover trials into DIR/results.csv (resumable) and write DIR/tables.md",
+    )
+    parser.add_argument("--objects", nargs="+",
+                        help="registered object names or object YAML files "
+                             "(default: the paper's five)")
+    parser.add_argument("--grasps", nargs="+", choices=["lateral", "top", "bottom"],
+                        help="in-hand grasps (default: each object's of Tables 1 and 3)")
+    parser.add_argument("--initial-poses", nargs="+", choices=INITIAL_POSES, default=["a"],
+                        help="initial poses of Table 5 (default: a)")
+    parser.add_argument("--trials", type=int, default=10,
+                        help="trials per condition (default: 10, as the paper)")
+    parser.add_argument("--stabilization", choices=["on", "off", "both"], default="both",
+                        help="grasp stabilization (on: Table 3, off: Table 1; default both)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help="trials run at once (default: the CPU count)")
+    parser.add_argument("--backend", choices=["process", "ray"], default="process",
+                        help="local processes, or a Ray cluster (default: process)")
+    parser.add_argument("--address",
+                        help="with --backend ray: an existing cluster (default: a local one)")
+    parser.add_argument("--out", type=Path, default=Path("experiments"),
+                        help="output directory (default: ./experiments)")
+    parser.add_argument("--scenario", help="scenario YAML every trial starts from "
+                        "(default: handover_drake/experiments/realistic.scenario.yaml)")
+    parser.add_argument("--grasp-model", type=Path, help="GMM of stable grasps (YAML)")
+    parser.add_argument("--max-time", type=float, default=30.0,
+                        help="simulated seconds at most per trial")
+    parser.add_argument("--seed", type=int, default=0, help="base seed of the trials' seeds")
+    parser.add_argument("--report-only", action="store_true",
+                        help="run nothing; rewrite the tables from DIR/results.csv")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from handover_drake.experiments.campaign import (
+        PAPER_OBJECTS,
+        CampaignSettings,
+        read_results,
+        run_campaign,
+        trial_specs,
+    )
+    from handover_drake.experiments.report import write_report
+    from handover_drake.objects import load_object
+    from handover_drake.scenario import load_scenario
+
+    if not args.max_time > 0:
+        raise UserInputError(f"--max-time must be positive, got {args.max_time}")
+    if args.address and args.backend != "ray":
+        raise UserInputError("--address needs --backend ray")
+    if args.grasp_model is not None and not args.grasp_model.is_file():
+        raise UserInputError(f"--grasp-model {args.grasp_model} does not exist")
+    settings = CampaignSettings(max_time=args.max_time, base_seed=args.seed,
+                                grasp_model=str(args.grasp_model or ""))
+    if args.scenario:
+        settings.scenario = args.scenario
+    load_scenario(settings.scenario)
+    objects = args.objects or list(PAPER_OBJECTS)
+    for obj in objects:
+        load_object(obj)
+    if not args.report_only:
+        specs = trial_specs(objects, args.grasps, args.initial_poses, args.trials,
+                            args.stabilization, args.seed)
+        summary = run_campaign(specs, args.out, settings, args.workers, args.backend,
+                               args.address)
+        print(f"{summary.ran} trials run, {summary.skipped} already in "
+              f"{args.out / 'results.csv'}")
+    rows = read_results(args.out)
+    if not rows:
+        raise UserInputError(f"{args.out / 'results.csv'} has no trials; run a campaign first")
+    print(f"tables: {write_report(args.out, rows)}")
+    return 0

@@ -1,0 +1,330 @@
+"""Handover campaigns: many `handover run` trials, each with its own seed, into one CSV.
+
+The paper's results are success rates over 10 trials per object, in-hand grasp and initial
+pose, with and without grasp stabilization (Sec. 4, Tables 1, 3 and 5). A campaign is the
+cross product of objects, grasps, initial poses and stabilization settings, `trials` times.
+Each finished trial is appended at once as one flushed row of DIR/results.csv, so an
+interrupted campaign loses nothing and a rerun skips the trials already in the file. A
+trial's seed depends on its object, grasp, initial pose, index and the campaign's base seed,
+not on stabilization: both settings of Tables 1 and 3 meet the same noise draws.
+
+Backends: "process" (a ProcessPoolExecutor; each worker builds its own station) and "ray"
+(remote tasks on a Ray cluster: a local one by default, or the one at `address`).
+"""
+
+import concurrent.futures
+import csv
+import dataclasses
+import hashlib
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from typing import TextIO
+
+from handover_drake.errors import UserInputError
+from handover_drake.experiments.classifier import classify
+
+PAPER_OBJECTS = ("sugar_box", "chocolate_pudding_box", "mustard_bottle", "chips_can", "little_cup")
+"""The five YCB objects of Sec. 4, in the order of the paper's tables."""
+PAPER_GRASPS = {
+    "sugar_box": ("lateral", "top"),
+    "chocolate_pudding_box": ("lateral", "top"),
+    "mustard_bottle": ("lateral", "bottom"),
+    "chips_can": ("lateral",),
+    "little_cup": ("lateral",),
+}
+"""The in-hand grasps ("poses") of Tables 1 and 3 per object; other objects: lateral."""
+REALISTIC_SCENARIO = Path(__file__).resolve().parent / "realistic.scenario.yaml"
+"""The campaigns' default scenario: the default handover under realistic noise."""
+BACKENDS = ("process", "ray")
+RESULTS = "results.csv"
+COLUMNS = (
+    "object", "grasp", "initial_pose", "stabilization", "trial", "seed",
+    "success", "failure_reason", "cause", "localization_error", "selected_candidate",
+    "last_stage", "simulated_seconds", "wall_seconds", "real_time_factor",
+    "localization_seconds", "pose_selection_seconds", "friction_scale", "mass_scale",
+)
+"""The columns of results.csv: the trial's spec, then what its trial function returned."""
+KEY = ("object", "grasp", "initial_pose", "stabilization", "trial")
+
+
+@dataclasses.dataclass
+class CampaignSettings:
+    """What every trial of a campaign shares."""
+
+    scenario: str = str(REALISTIC_SCENARIO)
+    """The scenario YAML each trial starts from (the trial sets object, grasp, initial pose,
+    stabilization and seed)."""
+    grasp_model: str = ""
+    """GMM of stable grasps (YAML); empty: models/grasp/grasp_gmm.yaml if present."""
+    max_time: float = 30.0
+    """Simulated seconds at most per trial (as `handover run --max-time`)."""
+    base_seed: int = 0
+    """Mixed into every trial's seed: another base seed is another campaign."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialSpec:
+    """One trial: object, in-hand grasp, Table 5 initial pose, stabilization, index."""
+
+    object: str
+    grasp: str
+    initial_pose: str
+    stabilization: bool
+    trial: int
+    base_seed: int = 0
+
+    @property
+    def seed(self) -> int:
+        """A 31-bit seed from everything but stabilization (paired trials of Tables 1, 3)."""
+        text = f"{self.object}/{self.grasp}/{self.initial_pose}/{self.trial}/{self.base_seed}"
+        return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "big") >> 1
+
+    @property
+    def key(self) -> tuple[str, str, str, str, str]:
+        """The trial's identity as written in results.csv (see KEY)."""
+        return (self.object, self.grasp, self.initial_pose,
+                on_off(self.stabilization), str(self.trial))
+
+    def row(self) -> dict[str, str]:
+        return dict(zip(KEY, self.key, strict=True)) | {"seed": str(self.seed)}
+
+
+TrialFn = Callable[[TrialSpec, CampaignSettings], dict]
+"""Runs one trial; returns the result columns of COLUMNS (missing ones are left empty)."""
+
+
+def on_off(value: bool) -> str:
+    return "on" if value else "off"
+
+
+def trial_specs(
+    objects: Sequence[str] = PAPER_OBJECTS,
+    grasps: Sequence[str] | None = None,
+    initial_poses: Sequence[str] = ("a",),
+    trials: int = 10,
+    stabilization: str = "both",
+    base_seed: int = 0,
+) -> list[TrialSpec]:
+    """The campaign's trials, trial index outermost (an interrupted campaign has all
+    conditions equally far along). grasps None: each object's PAPER_GRASPS."""
+    if trials < 1:
+        raise UserInputError(f"--trials must be at least 1, got {trials}")
+    settings = {"on": (True,), "off": (False,), "both": (True, False)}
+    if stabilization not in settings:
+        raise UserInputError(f"--stabilization '{stabilization}': choose on, off or both")
+    return [
+        TrialSpec(obj, grasp, pose, stab, index, base_seed)
+        for index in range(trials)
+        for obj in objects
+        for grasp in (grasps or PAPER_GRASPS.get(obj, ("lateral",)))
+        for pose in initial_poses
+        for stab in settings[stabilization]
+    ]
+
+
+def handover_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
+    """One `handover run` of the spec's scenario (the default trial function)."""
+    from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
+    from handover_drake.handover.pipeline import run_handover
+    from handover_drake.scenario import load_scenario
+    from handover_drake.station.icub import controlled_joints
+    from handover_drake.station.noise import draw_noise
+
+    scenario = load_scenario(
+        settings.scenario, object=spec.object, grasp=spec.grasp,
+        initial_pose=spec.initial_pose, stabilization=spec.stabilization, seed=spec.seed,
+    )
+    path = Path(settings.grasp_model) if settings.grasp_model else DEFAULT_GMM
+    gmm = GraspGMM.load(path) if path.is_file() else None
+    result = run_handover(scenario, gmm=gmm, max_time=settings.max_time)
+    draws = draw_noise(scenario.noise, scenario.seed, len(controlled_joints()))
+    return {
+        "success": result.success,
+        "failure_reason": result.failure_reason,
+        "localization_error": result.localization_error,
+        "selected_candidate": result.selected_candidate,
+        "last_stage": result.history[-1][1] if result.history else "",
+        "simulated_seconds": result.simulated_seconds,
+        "wall_seconds": result.wall_seconds,
+        "real_time_factor": result.real_time_factor,
+        "localization_seconds": result.stage_seconds.get("localization_wall"),
+        "pose_selection_seconds": result.stage_seconds.get("pose_selection_wall"),
+        "friction_scale": draws.friction_scale,
+        "mass_scale": draws.mass_scale,
+    }
+
+
+def _run_one(trial_fn: TrialFn, spec: TrialSpec, settings: CampaignSettings) -> dict:
+    """The spec's CSV row: the trial's result, or its exception as the failure reason."""
+    try:
+        result = trial_fn(spec, settings)
+    except Exception as error:  # noqa: BLE001 - one broken trial must not end the campaign
+        result = {"success": False,
+                  "failure_reason": f"trial raised {type(error).__name__}: {error}"}
+    row = spec.row()
+    for column in COLUMNS[len(row):]:
+        value = result.get(column)
+        if isinstance(value, bool):
+            value = int(value)
+        elif isinstance(value, float):
+            value = f"{value:.6g}"
+        row[column] = "" if value is None else str(value).replace("\n", " ")
+    row["cause"] = classify(row["failure_reason"], _float(row["localization_error"]))
+    return row
+
+
+def _float(text: str) -> float | None:
+    return float(text) if text else None
+
+
+def read_results(out_dir: Path) -> list[dict[str, str]]:
+    """The complete rows of DIR/results.csv (none if it does not exist)."""
+    path = Path(out_dir) / RESULTS
+    if not path.is_file():
+        return []
+    with path.open(newline="") as stream:
+        return [row for row in csv.DictReader(stream) if None not in row.values()]
+
+
+def _open_results(path: Path) -> TextIO:
+    """results.csv for appending: created with its header, or cut after its last complete
+    line (a campaign killed mid-write leaves a partial one)."""
+    if not path.is_file() or path.stat().st_size == 0:
+        stream = path.open("w", newline="")
+        csv.writer(stream).writerow(COLUMNS)
+        stream.flush()
+        return stream
+    data = path.read_bytes()
+    if not data.endswith(b"\n"):
+        path.write_bytes(data[: data.rfind(b"\n") + 1])
+    with path.open(newline="") as stream:
+        header = next(csv.reader(stream), [])
+    if tuple(header) != COLUMNS:
+        raise UserInputError(f"{path}: not a results file of this version (columns {header})")
+    return path.open("a", newline="")
+
+
+class ProgressBar:
+    """A one-line text progress bar: done/total, successes, elapsed and remaining time."""
+
+    def __init__(self, total: int, skipped: int = 0, stream: TextIO = sys.stderr, width: int = 30):
+        self.total, self.done, self.successes = total, skipped, 0
+        self.stream, self.width = stream, width
+        self._start, self._skipped = time.perf_counter(), skipped
+        self._draw()
+
+    def update(self, row: dict[str, str]) -> None:
+        self.done += 1
+        self.successes += row["success"] == "1"
+        self._draw()
+
+    def _draw(self) -> None:
+        filled = self.width * self.done // max(self.total, 1)
+        ran = self.done - self._skipped
+        elapsed = time.perf_counter() - self._start
+        left = (self.total - self.done) * elapsed / ran if ran else float("nan")
+        self.stream.write(
+            f"\r[{'#' * filled}{'.' * (self.width - filled)}] {self.done}/{self.total} trials, "
+            f"{self.successes} of {ran} new succeeded, {elapsed:.0f} s, ~{left:.0f} s left"
+        )
+        self.stream.flush()
+
+    def close(self) -> None:
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+@dataclasses.dataclass
+class CampaignSummary:
+    """How a campaign call went: trials run now and trials skipped as already done."""
+
+    ran: int
+    skipped: int
+    out_dir: Path
+
+
+def _process_results(
+    trial_fn: TrialFn, specs: list[TrialSpec], settings: CampaignSettings, workers: int
+) -> Iterable[dict[str, str]]:
+    context = multiprocessing.get_context("spawn")  # no fork of a process holding Drake
+    with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+        futures = [pool.submit(_run_one, trial_fn, spec, settings) for spec in specs]
+        try:
+            for future in concurrent.futures.as_completed(futures):
+                yield future.result()
+        finally:
+            for future in futures:
+                future.cancel()
+
+
+def _ray_results(
+    trial_fn: TrialFn, specs: list[TrialSpec], settings: CampaignSettings, workers: int,
+    address: str | None,
+) -> Iterable[dict[str, str]]:
+    import ray
+
+    started = not ray.is_initialized()
+    if started:
+        if address:
+            ray.init(address=address)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False)
+    try:
+        remote = ray.remote(num_cpus=1)(_run_one)
+        pending = [remote.remote(trial_fn, spec, settings) for spec in specs]
+        while pending:
+            finished, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(finished[0])
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_campaign(
+    specs: Sequence[TrialSpec],
+    out_dir: Path,
+    settings: CampaignSettings | None = None,
+    workers: int = 1,
+    backend: str = "process",
+    address: str | None = None,
+    trial_fn: TrialFn = handover_trial,
+    progress: bool | TextIO = True,
+) -> CampaignSummary:
+    """Run the trials of `specs` not yet in DIR/results.csv, appending one row per trial as it
+    finishes. progress: a bar on stderr (True), on the given stream, or none (False)."""
+    if backend not in BACKENDS:
+        raise UserInputError(f"--backend '{backend}': choose one of {', '.join(BACKENDS)}")
+    if workers < 1:
+        raise UserInputError(f"--workers must be at least 1, got {workers}")
+    settings = settings or CampaignSettings()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    done = {tuple(row[k] for k in KEY) for row in read_results(out_dir)}
+    todo = [spec for spec in specs if spec.key not in done]
+    skipped = len(specs) - len(todo)
+    bar = None
+    if progress:
+        bar = ProgressBar(len(specs), skipped, sys.stderr if progress is True else progress)
+    if not todo:
+        if bar is not None:
+            bar.close()
+        return CampaignSummary(0, skipped, out_dir)
+    if backend == "process":
+        results = _process_results(trial_fn, todo, settings, min(workers, len(todo)))
+    else:
+        results = _ray_results(trial_fn, todo, settings, workers, address)
+    with _open_results(out_dir / RESULTS) as stream:
+        writer = csv.DictWriter(stream, COLUMNS)
+        for row in results:
+            writer.writerow(row)
+            stream.flush()
+            os.fsync(stream.fileno())
+            if bar is not None:
+                bar.update(row)
+    if bar is not None:
+        bar.close()
+    return CampaignSummary(len(todo), skipped, out_dir)
