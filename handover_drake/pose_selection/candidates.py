@@ -21,8 +21,9 @@ available):
   (Position.wrist_turn False for fingertip grasps: a 20 deg tilt of the
   pinch would put one fingertip ~16 mm deeper than the other, off the end);
 - the final pose is backed off the surface by `offset_x` along -x and
-  `offset_z` along -n (the "fingertip offset" of the original), where x is
-  the iCub's finger direction, our n (:func:`x_direction`);
+  `offset_z` along -n (the "fingertip offset" of the original); x is H's x
+  axis, our pinch axis f, for palm grasps and the finger direction n for
+  fingertip grasps (:func:`x_direction`);
 - the set is closed under the object's symmetry group: X_OH2' = R_OO' X_OH2
   for every R_OO' of :meth:`ObjectModel.symmetry_rotations`, duplicates
   removed.
@@ -57,16 +58,17 @@ class CandidateConfig:
     Defaults from facts.md: wrist turn 20 deg, final-pose offset 0.01-0.02 m
     along the hand's x and z axes, approach waypoint 0.04 m along z; max_pinch:
     the widest object dimension our fingertips span (thumb and fingers 8 cm
-    apart). x_axis: see :func:`x_direction`.
+    apart).
 
-    approach_x is 0, not the original's 0.08 m: the original's x is the real
-    iCub's finger direction, along which its hand slid onto a side face; our
-    fingers stand along n and pinch across f, so the approach is a straight
-    retreat along -n (what x_axis "n" would add to approach_z). Measured
-    here (lateral grasp, left first hand): with 0.08 + 0.04 m along -n only
-    12 of 22 chips-can, 8 of 10 cup and 2 of 3 pudding-box waypoints are
-    reachable with the first arm held (0.08 m along f: 21 of 22, but the
-    fingers sweep through the object); with 0.04 m all of them are.
+    approach_x is 0, not the original's 0.08 m: the waypoint is a straight
+    retreat of approach_z along -n. 0.08 m along H's x (our pinch axis f)
+    sweeps the far finger through the object and, on the cup, through the
+    first hand's fingertips (every cup candidate rejected); 0.08 + 0.04 m
+    along -n was often unreachable with the first arm held (8 of 10 cup,
+    2 of 3 pudding-box, 12 of 22 chips-can waypoints, lateral grasp). In the
+    station's handover (tests/test_handover_pipeline.py, sugar box, seed 0)
+    the -n approach succeeds left to right and fails right to left ("second
+    grasp not stable"); the original approach does the opposite.
     """
 
     wrist_turn: float = np.deg2rad(20.0)
@@ -75,7 +77,6 @@ class CandidateConfig:
     approach_x: float = 0.0
     approach_z: float = 0.04
     max_pinch: float = 0.08
-    x_axis: str = "n"
 
 
 @dataclasses.dataclass
@@ -111,6 +112,7 @@ class Candidate:
     symmetry: int = 0
     xyz: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     rpy: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    fingertip: bool = False
 
     @property
     def X_OH2(self) -> RigidTransform:
@@ -177,9 +179,9 @@ def contact_pose(
     return RigidTransform(RotationMatrix(R_OH), along_face - R_OH @ p_HO)
 
 
-def back_off_n(config: CandidateConfig) -> float:
+def back_off_n(config: CandidateConfig, fingertip: bool) -> float:
     """How far the final pose backs off along -n (m)."""
-    return config.offset_z + (config.offset_x if config.x_axis == "n" else 0.0)
+    return config.offset_z + (config.offset_x if fingertip else 0.0)
 
 
 def grasp_point(
@@ -194,28 +196,27 @@ def grasp_point(
         return None
     d = HandDirections.of(side)
     center_f = 0.5 * (hand.thumb_base_f + hand.finger_base_f)
-    return d.to_H(center_f, 0.0, fingertip_reach(hand) - back_off_n(config) - 0.5 * position.depth)
+    reach = fingertip_reach(hand) - back_off_n(config, True)
+    return d.to_H(center_f, 0.0, reach - 0.5 * position.depth)
 
 
-def x_direction(side: str, config: CandidateConfig) -> np.ndarray:
-    """The hand direction (in H) that offset_x and approach_x act along.
+def x_direction(side: str, fingertip: bool) -> np.ndarray:
+    """The hand direction (in H) that offset_x acts along (and approach_x, palm grasps).
 
     facts.md gives the offsets along the iKin hand's x axis, the direction the
-    real iCub's fingers point. Our fingers stand along n, and H's x is our
-    pinch axis f: shifting along f slides the fingers across the object (the
-    far finger sweeps through it and, on small objects, through the first
-    hand). x_axis "n" (default) maps x to the finger direction n; "f" keeps
-    H's literal x axis.
+    real iCub's fingers point. Our fingers stand along n and H's x is our
+    pinch axis f. Palm grasps keep H's literal x (as the first version did,
+    which the station's handover succeeds with); fingertip grasps map x to
+    the finger direction n, since shifting along f would slide the fingertips
+    off the object's end.
     """
     d = HandDirections.of(side)
-    if config.x_axis not in ("n", "f"):
-        raise ValueError(f"x_axis must be 'n' or 'f', got {config.x_axis!r}")
-    return d.n if config.x_axis == "n" else d.f
+    return d.n if fingertip else d.f
 
 
 def final_pose(
     X_OH: RigidTransform, side: str, config: CandidateConfig, pivot_H: np.ndarray | None = None,
-    turn: bool = True,
+    turn: bool = True, fingertip: bool = False,
 ) -> RigidTransform:
     """Turn the wrist about y_H through pivot_H (default the object centre), then back off.
 
@@ -227,7 +228,7 @@ def final_pose(
     R = RotationMatrix(_axis_angle(y_O, sign * config.wrist_turn * turn))
     pivot_O = np.zeros(3) if pivot_H is None else X_OH.multiply(np.asarray(pivot_H, float))
     X_turned = RigidTransform(R, pivot_O - R.multiply(pivot_O)) @ X_OH
-    x = x_direction(side, config)
+    x = x_direction(side, fingertip)
     return X_turned @ RigidTransform(-config.offset_x * x - config.offset_z * d.n)
 
 
@@ -237,10 +238,16 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
-def approach_pose(X_OH2: RigidTransform, side: str, config: CandidateConfig) -> RigidTransform:
-    """The approach waypoint (Sec. 3.5): the final pose shifted along -x (see x_direction), -n."""
+def approach_pose(
+    X_OH2: RigidTransform, side: str, config: CandidateConfig, fingertip: bool = False
+) -> RigidTransform:
+    """The approach waypoint (Sec. 3.5): the final pose shifted in H2 along -x and -n.
+
+    x as in :func:`x_direction` (f for palm grasps, n for fingertip grasps);
+    with the default approach_x = 0 the shift is approach_z along -n.
+    """
     d = HandDirections.of(side)
-    x = x_direction(side, config)
+    x = x_direction(side, fingertip)
     return X_OH2 @ RigidTransform(-config.approach_x * x - config.approach_z * d.n)
 
 
@@ -271,11 +278,11 @@ def make_candidates(
         for sign, label in ((1.0, "+f"), (-1.0, "-f"))[: position.orientations]:
             X_contact = contact_pose(
                 model, hand, side, position.n_O, sign * f_O, position.shift_O, position.depth,
-                back_off_n(config),
+                back_off_n(config, position.depth > 0.0),
             )
             X = final_pose(
                 X_contact, side, config, grasp_point(hand, side, position, config),
-                position.wrist_turn,
+                position.wrist_turn, position.depth > 0.0,
             )
             base = len(candidates)
             for k, R in enumerate(rotations):
@@ -291,6 +298,7 @@ def make_candidates(
                         symmetry=k,
                         xyz=[float(v) for v in pose.translation()],
                         rpy=[float(v) for v in RollPitchYaw(pose.rotation()).vector()],
+                        fingertip=position.depth > 0.0,
                     )
                 )
     return CandidateSet(model.name, side, config, list(positions), candidates)

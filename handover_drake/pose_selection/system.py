@@ -175,8 +175,10 @@ class PoseSelectionEngine:
         self.candidates = candidates or load_candidates(model, self.second_hand)
         X_OOj = self.candidates.poses()
         X_OOj_approach = np.array([
-            approach_pose(RigidTransform(X), self.second_hand, self.candidates.config)
-            .GetAsMatrix4() for X in X_OOj
+            approach_pose(
+                RigidTransform(X), self.second_hand, self.candidates.config, c.fingertip
+            ).GetAsMatrix4()
+            for X, c in zip(X_OOj, self.candidates.candidates, strict=True)
         ])
         self._X_OOj, self._X_OOj_approach = X_OOj, X_OOj_approach
         avoid = self.config.avoidance

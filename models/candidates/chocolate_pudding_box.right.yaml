@@ -9,7 +9,6 @@ config:
   approach_x: 0.0
   approach_z: 0.04
   max_pinch: 0.08
-  x_axis: n
 positions:
 - name: side
   n_O: [0.0, 1.0, 0.0]
@@ -31,38 +30,46 @@ candidates:
   symmetry: 0
   xyz: [0.0, -0.1147, 0.02]
   rpy: [-1.5707963267948966, -0.0, 0.0]
+  fingertip: true
 - name: side+f/1
   base: 0
   symmetry: 1
   xyz: [0.0, 0.1147, 0.02]
   rpy: [-1.5707963267948966, -0.0, -3.141592653589793]
+  fingertip: true
 - name: side+f/2
   base: 0
   symmetry: 2
   xyz: [0.0, 0.1147, -0.02]
   rpy: [1.5707963267948966, -0.0, 0.0]
+  fingertip: true
 - name: side+f/3
   base: 0
   symmetry: 3
   xyz: [0.0, -0.1147, -0.02]
   rpy: [1.5707963267948966, -0.0, 3.141592653589793]
+  fingertip: true
 - name: mid+f/0
   base: 4
   symmetry: 0
   xyz: [0.0, -0.1147, 0.0]
   rpy: [-1.5707963267948966, -0.0, 0.0]
+  fingertip: true
 - name: mid+f/1
   base: 4
   symmetry: 1
   xyz: [0.0, 0.1147, 0.0]
   rpy: [-1.5707963267948966, -0.0, -3.141592653589793]
+  fingertip: true
 - name: mid+f/2
   base: 4
   symmetry: 2
   xyz: [0.0, 0.1147, 0.0]
   rpy: [1.5707963267948966, -0.0, 0.0]
+  fingertip: true
 - name: mid+f/3
   base: 4
   symmetry: 3
   xyz: [0.0, -0.1147, 0.0]
   rpy: [1.5707963267948966, -0.0, 3.141592653589793]
+  fingertip: true
