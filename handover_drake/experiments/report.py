@@ -192,7 +192,7 @@ def _bars(ax, labels: list[str], series: dict[str, list[float]]) -> None:
     ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right")
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.0, 1.0))
 
 
 def plot_success(rows: Rows, path: Path) -> None:
