@@ -30,8 +30,10 @@ class TestStabilizerConfig(unittest.TestCase):
         station = build_station(scenario)
         config = stabilizer_config(scenario, station.object_model, scenario.first_hand)
         self.assertFalse(config.stabilization)
-        # 2 x 0.514 kg x 9.81 m/s^2 / (2 x 0.8)
+        # First hand: 2 x 0.514 kg x 9.81 m/s^2 / (2 x 0.8); the second hand grips at 3x.
         self.assertAlmostEqual(config.object_position.grip_strength, 0.514 * 9.81 / 0.8)
+        second = stabilizer_config(scenario, station.object_model, scenario.second_hand)
+        self.assertAlmostEqual(second.object_position.grip_strength, 3 * 0.514 * 9.81 / 1.6)
         self.assertEqual(config.open_non_proximal, [scenario.distal_angle] * 3)
 
 

@@ -42,14 +42,20 @@ from handover_drake.station.placement import touching_angles
 
 APPROACH_GAP = 0.1
 """The first hand's proximal joints start this much [rad] more open than touching."""
-GRIP_SAFETY, MIN_GRIP = 2.0, 0.5
-"""Automatic grip strength: GRIP_SAFETY times the static minimum m g / (2 mu), at least MIN_GRIP
-[N] (facts: about 2x held box and can)."""
+GRIP_SAFETY = {"first": 2.0, "second": 3.0}
+"""Automatic grip strength: this multiple of the static minimum m g / (2 mu), per hand role.
+facts.md found about 2x enough to hold box and can; 2x kept the sugar box within 1.2 mm in the
+first hand (3x: 7 mm, the stronger squeeze turns it), while the second hand, which carries the
+object alone as its arm moves away, dropped it at 2x and held it at 3x (right to left)."""
+MIN_GRIP = 0.5
+"""N: the automatic grip strength is at least this."""
 
 
-def automatic_grip_strength(model: ObjectModel) -> float:
-    """GRIP_SAFETY m g / (2 mu): twice the force at which two opposed pads just hold the weight."""
-    return max(MIN_GRIP, GRIP_SAFETY * model.spec.mass * 9.81 / (2.0 * model.spec.friction))
+def automatic_grip_strength(model: ObjectModel, role: str) -> float:
+    """GRIP_SAFETY[role] m g / (2 mu): a multiple of the force at which two opposed pads just
+    hold the weight."""
+    static = model.spec.mass * 9.81 / (2.0 * model.spec.friction)
+    return max(MIN_GRIP, GRIP_SAFETY[role] * static)
 
 
 def stabilizer_config(scenario: Scenario, model: ObjectModel, side: str) -> GraspStabilizerConfig:
@@ -64,7 +70,8 @@ def stabilizer_config(scenario: Scenario, model: ObjectModel, side: str) -> Gras
     config.thumb_base = finger_base(hand, side, "thumb").tolist()
     config.middle_base = finger_base(hand, side, "middle").tolist()
     if config.object_position.grip_strength <= 0.0:
-        config.object_position.grip_strength = automatic_grip_strength(model)
+        role = "first" if side == scenario.first_hand else "second"
+        config.object_position.grip_strength = automatic_grip_strength(model, role)
     return config
 
 

@@ -42,6 +42,10 @@ class AvoidanceConfig:
     second_proximal: float = -0.3
     second_distal: float = 0.3
     approach_steps: int = 13
+    joint_path_steps: int = 12
+    """Poses checked on the joint-space move from the current arms to the waypoint (the
+    supervisor's straight line in joint space): the open second hand must clear the
+    object's bounding box and the first hand."""
 
 
 @dataclasses.dataclass
@@ -134,6 +138,25 @@ def hands_collide(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.nd
     b = Boxes(moved.centers[..., None, :, :], moved.rotations[..., None, :, :, :],
               moved.half[..., None, :, :])  # (..., 1, B2, ...)
     return np.any(boxes_overlap(a, b), axis=(-2, -1))
+
+
+def object_box(extents_min: np.ndarray, extents_max: np.ndarray, X_AO: np.ndarray,
+               margin: float) -> Boxes:
+    """The object's axis-aligned bounding box in O (inflated by margin), expressed in A."""
+    center_O = 0.5 * (np.asarray(extents_min) + np.asarray(extents_max))
+    half = 0.5 * (np.asarray(extents_max) - np.asarray(extents_min)) + margin
+    return Boxes(
+        (X_AO[:3, :3] @ center_O + X_AO[:3, 3])[None], X_AO[None, :3, :3], half[None]
+    )
+
+
+def join_boxes(a: Boxes, b: Boxes) -> Boxes:
+    """The union of two box sets in the same frame."""
+    return Boxes(
+        np.concatenate([a.centers, b.centers]),
+        np.concatenate([a.rotations, b.rotations]),
+        np.concatenate([a.half, b.half]),
+    )
 
 
 def stack_boxes(boxes: list[Boxes]) -> Boxes:

@@ -71,11 +71,11 @@ class CandidateConfig:
     grasp not stable"); the original approach does the opposite.
     """
 
-    wrist_turn: float = np.deg2rad(20.0)
-    offset_x: float = 0.01
+    wrist_turn: float = 0.0
+    offset_x: float = 0.0
     offset_z: float = 0.015
     approach_x: float = 0.0
-    approach_z: float = 0.04
+    approach_z: float = 0.08
     max_pinch: float = 0.08
 
 

@@ -45,10 +45,13 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValuePro
 from handover_drake.objects import ObjectModel
 from handover_drake.pose_selection.avoidance import (
     AvoidanceConfig,
+    Boxes,
     approach_path,
     hand_boxes,
     hands_collide,
     hands_collide_each,
+    join_boxes,
+    object_box,
     stack_boxes,
 )
 from handover_drake.pose_selection.candidates import (
@@ -286,6 +289,10 @@ class PoseSelectionEngine:
                 X_H1Oj_approach=RigidTransform(X_H1Oj_approach[j]),
             ))
         manipulability = [r.manipulability for r in results]
+        bounds = self.model.mesh.bounds
+        obstacles = join_boxes(
+            boxes_H1, object_box(bounds[0], bounds[1], X_H1O_m, self.config.avoidance.margin)
+        )
         while True:  # rank, then the waypoint of the best; re-rank if it is unreachable
             ranking = rank_candidates(distance, manipulability, [r.feasible for r in results])
             selected, q_best, q_waypoint, waypoint = ranking.selected, q_home, q_home, None
@@ -293,11 +300,15 @@ class PoseSelectionEngine:
                 break
             best = results[selected]
             waypoint = self.chain.solve_waypoint(best.X_H1Oj_approach, best.q)
-            if waypoint.converged:
+            if waypoint.converged and not self._sweeps(obstacles, q_home, waypoint.q):
                 q_best, q_waypoint = best.q, waypoint.q
                 break
             best.feasible = False
-            best.reason = f"approach waypoint: {waypoint.reason}"
+            best.reason = (
+                f"approach waypoint: {waypoint.reason}" if not waypoint.converged
+                else "the joint-space move to the waypoint sweeps the second hand through the "
+                "object or the first hand"
+            )
         for r, score in zip(results, ranking.score, strict=True):
             r.score = float(score)
         order = ranking.order
@@ -314,6 +325,17 @@ class PoseSelectionEngine:
             ),
         )
 
+
+    def _sweeps(self, obstacles: Boxes, q_start: np.ndarray, q_end: np.ndarray) -> bool:
+        """Whether the open second hand meets `obstacles` (in H1) on the joint-space line
+        from q_start to q_end (the end itself excluded: the final approach is checked on the
+        Cartesian path)."""
+        steps = self.config.avoidance.joint_path_steps
+        path = np.array([
+            self.chain.X_H1H2(q_start + s * (q_end - q_start)).GetAsMatrix4()
+            for s in np.linspace(0.0, 1.0, steps, endpoint=False)
+        ])
+        return bool(hands_collide(obstacles, self._boxes_H2, path).any())
 
     def _second_touching_angles(self, X_OH2: RigidTransform) -> np.ndarray | None:
         """placement.touching_angles of the second hand on a scene built once (None: no reach)."""

@@ -3,11 +3,11 @@
 object: chocolate_pudding_box
 second_hand: left
 config:
-  wrist_turn: 0.3490658503988659
-  offset_x: 0.01
+  wrist_turn: 0.0
+  offset_x: 0.0
   offset_z: 0.015
   approach_x: 0.0
-  approach_z: 0.04
+  approach_z: 0.08
   max_pinch: 0.08
 positions:
 - name: side
@@ -28,48 +28,48 @@ candidates:
 - name: side+f/0
   base: 0
   symmetry: 0
-  xyz: [0.0, -0.1147, 0.02]
+  xyz: [0.0, -0.11470000000000001, 0.02]
   rpy: [1.5707963267948966, -0.0, 0.0]
   fingertip: true
 - name: side+f/1
   base: 0
   symmetry: 1
-  xyz: [0.0, 0.1147, 0.02]
+  xyz: [0.0, 0.11470000000000001, 0.02]
   rpy: [1.5707963267948966, -0.0, 3.141592653589793]
   fingertip: true
 - name: side+f/2
   base: 0
   symmetry: 2
-  xyz: [0.0, 0.1147, -0.02]
+  xyz: [0.0, 0.11470000000000001, -0.02]
   rpy: [-1.5707963267948966, -0.0, 0.0]
   fingertip: true
 - name: side+f/3
   base: 0
   symmetry: 3
-  xyz: [0.0, -0.1147, -0.02]
+  xyz: [0.0, -0.11470000000000001, -0.02]
   rpy: [-1.5707963267948966, -0.0, -3.141592653589793]
   fingertip: true
 - name: mid+f/0
   base: 4
   symmetry: 0
-  xyz: [0.0, -0.1147, 0.0]
+  xyz: [0.0, -0.11470000000000001, 0.0]
   rpy: [1.5707963267948966, -0.0, 0.0]
   fingertip: true
 - name: mid+f/1
   base: 4
   symmetry: 1
-  xyz: [0.0, 0.1147, 0.0]
+  xyz: [0.0, 0.11470000000000001, 0.0]
   rpy: [1.5707963267948966, -0.0, 3.141592653589793]
   fingertip: true
 - name: mid+f/2
   base: 4
   symmetry: 2
-  xyz: [0.0, 0.1147, 0.0]
+  xyz: [0.0, 0.11470000000000001, 0.0]
   rpy: [-1.5707963267948966, -0.0, 0.0]
   fingertip: true
 - name: mid+f/3
   base: 4
   symmetry: 3
-  xyz: [0.0, -0.1147, 0.0]
+  xyz: [0.0, -0.11470000000000001, 0.0]
   rpy: [-1.5707963267948966, -0.0, -3.141592653589793]
   fingertip: true

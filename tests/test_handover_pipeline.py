@@ -1,0 +1,51 @@
+"""The whole handover in simulation (paper Fig. 1): both directions, the CLI, the Diagram."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from handover_drake.handover.pipeline import build_handover, run_handover
+from handover_drake.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parent.parent
+STAGES = [
+    "FIRST_GRASP", "GAZE", "PERCEIVE", "APPROACH", "SECOND_GRASP",
+    "RELEASE", "RETRACT", "CHECK", "DONE",
+]
+
+
+class TestDiagram:
+    def test_every_stage_is_a_named_system(self) -> None:
+        diagram = build_handover(load_scenario()).diagram
+        names = {system.get_name() for system in diagram.GetSystems()}
+        for name in (
+            "station", "left_hand.tactile", "left_hand.stabilizer", "right_hand.tactile",
+            "right_hand.stabilizer", "perception.acquisition", "perception.cloud_filter",
+            "localizer", "pose_selector", "supervisor",
+        ):
+            assert name in names
+
+
+class TestSugarBoxHandover:
+    def test_left_to_right_from_the_cli(self) -> None:
+        result = subprocess.run(
+            [sys.executable, "-m", "handover_drake.cli", "run", "--seed", "0", "--json"],
+            capture_output=True, text=True, cwd=REPO,
+        )
+        assert result.returncode == 0, result.stderr
+        payload = json.loads(result.stdout)
+        assert payload["success"] is True
+        assert payload["failure_reason"] == ""
+        assert payload["localization_error"] < 0.005
+        assert payload["selected_candidate"] >= 0
+        assert payload["real_time_factor"] > 0
+        for stage in ("first_grasp", "perceive", "approach", "second_grasp", "check"):
+            assert payload["stage_seconds"][stage] >= 0
+        assert payload["history"][-1][1] == "DONE"
+
+    def test_right_to_left(self) -> None:
+        result = run_handover(load_scenario(first_hand="right", seed=0))
+        assert result.success, result.failure_reason
+        assert [name for _, name in result.history][-5:] == STAGES[-5:]
+        assert result.localization_error < 0.005
