@@ -219,7 +219,8 @@ def color_parts(model: ObjectModel) -> list[tuple[trimesh.Trimesh, list[float]]]
     return pieces
 
 
-def _fingerprint(model: ObjectModel) -> str:
+def fingerprint(model: ObjectModel) -> str:
+    """A short hash of the object's YAML and mesh files (keys derived artefacts)."""
     digest = hashlib.sha256(model.yaml_path.read_bytes())
     digest.update(model.mesh_path.read_bytes())
     return digest.hexdigest()[:16]
@@ -251,7 +252,7 @@ def write_sdf(model: ObjectModel, out_dir: Path) -> Path:
     mu = model.spec.friction
     sdf = f"""<?xml version="1.0"?>
 <!-- Generated from {model.yaml_path.name} by handover_drake.objects.write_sdf. -->
-<!-- fingerprint: {_fingerprint(model)} -->
+<!-- fingerprint: {fingerprint(model)} -->
 <sdf version="1.9" xmlns:drake="http://drake.mit.edu">
   <model name="{name}">
     <link name="{name}">
@@ -287,10 +288,10 @@ def object_sdf(model: ObjectModel) -> Path:
     same YAML and mesh (its fingerprint comment matches); otherwise one
     generated once into the cache, keyed on that fingerprint.
     """
-    fingerprint = f"<!-- fingerprint: {_fingerprint(model)} -->"
+    stamp = f"<!-- fingerprint: {fingerprint(model)} -->"
     committed = model.yaml_path.parent / f"{model.name}.sdf"
-    if committed.is_file() and fingerprint in committed.read_text():
+    if committed.is_file() and stamp in committed.read_text():
         return committed
-    out_dir = cache_dir("objects", f"{model.name}-{_fingerprint(model)}")
+    out_dir = cache_dir("objects", f"{model.name}-{fingerprint(model)}")
     sdf_path = out_dir / f"{model.name}.sdf"
     return sdf_path if sdf_path.is_file() else write_sdf(model, out_dir)

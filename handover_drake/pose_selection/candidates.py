@@ -41,8 +41,15 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
+from handover_drake.cache import cache_dir
 from handover_drake.errors import UserInputError
-from handover_drake.objects import MODELS_DIR, ObjectModel, symmetry_rotations
+from handover_drake.objects import (
+    MODELS_DIR,
+    OBJECTS_DIR,
+    ObjectModel,
+    fingerprint,
+    symmetry_rotations,
+)
 from handover_drake.station.hands import HandConfig, HandDirections
 from handover_drake.station.icub import SIDES
 from handover_drake.station.placement import PALM_GAP
@@ -347,6 +354,35 @@ def check_candidates(candidates: CandidateSet, model: ObjectModel, source: Path)
         for j, P in enumerate(poses):
             if not any(_same(T @ P, Q) for Q in poses):
                 raise bad(f"the image of candidate {j} under a symmetry is missing")
+
+
+def generic_positions(model: ObjectModel) -> list[Position]:
+    """Positions for an object that brings only its mesh (a user's object YAML).
+
+    The first hand pinches x_O at the middle of z_O, so the second hand takes
+    the -y_O side shifted 0.3 of the height along z_O (a palm grasp) and the top
+    face as a fingertip grasp 30 mm deep, each pinched
+    across x_O in both orientations (duplicates under the symmetry group merge).
+    """
+    height = float(model.dimensions[2])
+    return [
+        Position("side", [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.3 * height], 2),
+        Position("top", [0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0], 2,
+                 depth=0.03, wrist_turn=False),
+    ]
+
+
+def candidates_for(model: ObjectModel, second_hand: str) -> CandidateSet:
+    """The candidates of an object: its committed file (the registered objects), or for a
+    user's object ones generated from its mesh by :func:`generic_positions`, once, into the
+    cache (keyed on the object's files)."""
+    committed = candidate_path(model.name, second_hand)
+    if committed.is_file() or model.yaml_path.parent.parent == OBJECTS_DIR:
+        return load_candidates(model, second_hand, committed)
+    cached = cache_dir("candidates") / f"{model.name}-{fingerprint(model)}.{second_hand}.yaml"
+    if not cached.is_file():
+        save_candidates(make_candidates(model, second_hand, generic_positions(model)), cached)
+    return load_candidates(model, second_hand, cached)
 
 
 def load_candidates(model: ObjectModel, second_hand: str, path: Path | None = None) -> CandidateSet:

@@ -57,7 +57,7 @@ from handover_drake.pose_selection.avoidance import (
 from handover_drake.pose_selection.candidates import (
     CandidateSet,
     approach_pose,
-    load_candidates,
+    candidates_for,
 )
 from handover_drake.pose_selection.ik import IkConfig, TwoArmChain, orientation_error
 from handover_drake.pose_selection.ranking import rank_candidates
@@ -175,7 +175,7 @@ class PoseSelectionEngine:
         self.model = model
         self.chain = TwoArmChain(first_hand, self.config.ik)
         self.first_hand, self.second_hand = first_hand, self.chain.second_hand
-        self.candidates = candidates or load_candidates(model, self.second_hand)
+        self.candidates = candidates or candidates_for(model, self.second_hand)
         X_OOj = self.candidates.poses()
         X_OOj_approach = np.array([
             approach_pose(
