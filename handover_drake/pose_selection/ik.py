@@ -41,6 +41,7 @@ to q_first*), warm-started from q_j*, so only the second arm moves between
 the waypoint and the final pose.
 """
 
+import copy
 import dataclasses
 
 import numpy as np
@@ -95,6 +96,9 @@ class IkConfig:
     acceptable_tol: float = 1e-4
     constr_viol_tol: float = 1e-7
     max_iter: int = 400
+    waypoint_max_iter: int = 80
+    """Ipopt iterations for the approach waypoint, warm-started at q_j*: a reachable waypoint
+    converges in a few tens; an unreachable one would otherwise spend all of max_iter."""
     nlp_scaling_method: str = "none"
     mu_oracle: str = "loqo"
     bound_push: float = 1e-4
@@ -182,6 +186,10 @@ class TwoArmChain:
             ("sb", "yes"),
         ):
             self._options.SetOption(IpoptSolver.id(), key, value)
+        self._waypoint_options = copy.deepcopy(self._options)
+        self._waypoint_options.SetOption(
+            IpoptSolver.id(), "max_iter", self.config.waypoint_max_iter
+        )
 
     def chain_from_arms(self, q_first: np.ndarray, q_second: np.ndarray) -> np.ndarray:
         """Chain coordinates from the two arms' joints in iKin order (shoulder to wrist)."""
@@ -277,7 +285,9 @@ class TwoArmChain:
         if self._cables:  # constant once the first arm is fixed
             self._cables[0].evaluator().set_bounds(np.full(3, -np.inf), np.full(3, np.inf))
         try:
-            solution = self._solve(X_H1Oj_approach, q_final, lower, upper)
+            solution = self._solve(
+                X_H1Oj_approach, q_final, lower, upper, self._waypoint_options
+            )
         finally:
             if self._cables:
                 self._cables[0].evaluator().set_bounds(
@@ -286,13 +296,14 @@ class TwoArmChain:
         return solution
 
     def _solve(
-        self, X_H1Oj: RigidTransform, q_start: np.ndarray, lower: np.ndarray, upper: np.ndarray
+        self, X_H1Oj: RigidTransform, q_start: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+        options: SolverOptions | None = None,
     ) -> IkSolution:
         self.frame_Oj.SetPoseInParentFrame(self.context, X_H1Oj)
         self._bounds.evaluator().set_bounds(lower, upper)
         q0 = np.clip(q_start, lower, upper)
         try:
-            result = self._solver.Solve(self._prog, q0, self._options)
+            result = self._solver.Solve(self._prog, q0, options or self._options)
         finally:
             self._bounds.evaluator().set_bounds(self.lower, self.upper)
         # Ipopt relaxes the bounds by 1e-8: report q inside them (fixed joints exactly).
