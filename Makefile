@@ -25,7 +25,7 @@ $(STAMP): pyproject.toml
 setup: system-packages $(STAMP)
 
 run: setup
-	$(BIN)/handover sim --object sugar_box --duration 3 --record out/station.html $(RUN_ARGS)
+	$(BIN)/handover run --record out/handover.html $(RUN_ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check handover_drake scripts tests

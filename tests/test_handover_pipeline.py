@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from browser import distinct_colours, rendered_scene
+
 from handover_drake.handover.pipeline import build_handover, run_handover
 from handover_drake.scenario import load_scenario
 
@@ -28,9 +30,11 @@ class TestDiagram:
 
 
 class TestSugarBoxHandover:
-    def test_left_to_right_from_the_cli(self) -> None:
+    def test_left_to_right_from_the_cli_with_a_replay(self, tmp_path: Path) -> None:
+        html = tmp_path / "handover.html"
         result = subprocess.run(
-            [sys.executable, "-m", "handover_drake.cli", "run", "--seed", "0", "--json"],
+            [sys.executable, "-m", "handover_drake.cli", "run", "--seed", "0", "--json",
+             "--record", str(html)],
             capture_output=True, text=True, cwd=REPO,
         )
         assert result.returncode == 0, result.stderr
@@ -43,6 +47,11 @@ class TestSugarBoxHandover:
         for stage in ("first_grasp", "perceive", "approach", "second_grasp", "check"):
             assert payload["stage_seconds"][stage] >= 0
         assert payload["history"][-1][1] == "DONE"
+        # The replay renders in Chromium, with the blue kept cloud / selected candidate.
+        image = rendered_scene(html, tmp_path / "handover.png")
+        assert distinct_colours(image) > 200
+        blue = (image[:, :, 2] > 0.6) & (image[:, :, 0] < 0.3) & (image[:, :, 1] < 0.3)
+        assert blue.sum() > 20
 
     def test_right_to_left(self) -> None:
         result = run_handover(load_scenario(first_hand="right", seed=0))

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Mesh, Meshcat, Rgba
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
@@ -30,8 +30,10 @@ from handover_drake.handover.system import HandoverSupervisor
 from handover_drake.localization.model import MeshDistanceModel
 from handover_drake.localization.system import InHandLocalizer
 from handover_drake.localization.views import add_s, surface_samples
+from handover_drake.objects import ObjectModel
 from handover_drake.perception.results import CloudResult
-from handover_drake.perception.station_cloud import add_perception
+from handover_drake.perception.station_cloud import add_perception, show_clouds
+from handover_drake.pose_selection.picture import publish_to_meshcat
 from handover_drake.pose_selection.system import PoseSelectionEngine, PoseSelector
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import Station, build_station
@@ -221,6 +223,23 @@ def _stage_seconds(state: SupervisorState, end: float) -> dict[str, float]:
     return seconds
 
 
+def show_perception(meshcat: Meshcat, model: ObjectModel, record: dict) -> None:
+    """The last perception in Meshcat: the filtered cloud (blue, Fig. 4), the estimated
+    object (translucent green, Fig. 6) and the ranked candidates (red to green, the
+    selected one blue, Fig. 16), where the first hand was when it looked."""
+    X_WH1 = record["X_WH1"]
+    cloud = record["cloud"]
+    show_clouds(meshcat, cloud, cloud, X_WH1)
+    estimate = record.get("estimate")
+    if estimate is not None and estimate.ok:
+        meshcat.SetObject("/estimate", Mesh(str(model.mesh_path), model.spec.mesh_scale),
+                          Rgba(0.1, 0.9, 0.2, 0.4))
+        meshcat.SetTransform("/estimate", X_WH1 @ estimate.X_H1O)
+    selection = record.get("selection")
+    if selection is not None:
+        publish_to_meshcat(meshcat, X_WH1, selection)
+
+
 def run_handover(
     scenario: Scenario,
     meshcat: Meshcat | None = None,
@@ -251,12 +270,14 @@ def run_handover(
     except RuntimeError as exception:
         error = f"simulation failed: {str(exception).splitlines()[0]}"
     wall = time.perf_counter() - start
+    state = setup.supervisor_state(context)
+    if meshcat is not None and state.perception is not None:
+        show_perception(meshcat, setup.station.object_model, state.perception.record)
     if record is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()
         record.parent.mkdir(parents=True, exist_ok=True)
         record.write_text(meshcat.StaticHtml())
-    state = setup.supervisor_state(context)
     t = context.get_time()
     held = setup.object_distance_from(context, scenario.second_hand) < HELD_DISTANCE
     failure = error or state.failure

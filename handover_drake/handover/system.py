@@ -151,7 +151,9 @@ class HandoverSupervisor(LeafSystem):
     def perceive(self, context: Context, attempt: int) -> PerceptionResult:
         """Pull acquisition -> filter -> localization -> selection; time each stage.
 
-        The simulator's X_H1O ("X_H1O_true") goes into the record for scoring only.
+        The record keeps the filtered cloud, the first hand's pose at the gaze that
+        preceded it (for display) and the simulator's X_H1O ("X_H1O_true", for scoring
+        only).
         """
         seconds = {}
         start = time.perf_counter()
@@ -160,7 +162,8 @@ class HandoverSupervisor(LeafSystem):
         record = {
             "attempt": attempt,
             "seconds": seconds,
-            "cloud_points": len(cloud),
+            "cloud": cloud,
+            "X_WH1": self._first_hand_frame.CalcPoseInWorld(self._plant_context),
             "X_H1O_true": self.GetInputPort("X_H1O_true").Eval(context),
         }
         if not cloud.ok:
