@@ -18,6 +18,7 @@ from handover_drake.handover.supervisor import (
 from handover_drake.handover.trajectory import Segment, evaluate
 
 HOLDING = Touch(stabilized=True, in_contact=(True, True, True), forces=(2.0, 1.0, 1.0))
+CONFIG_FORCE = SupervisorConfig().min_hold_force
 OPEN = Touch(stabilized=False, in_contact=(False, False, False), forces=(0.0, 0.0, 0.0))
 FIRST_ARM = np.arange(6, 13)
 SECOND_ARM = np.arange(13, 20)
@@ -142,6 +143,7 @@ class TestFailures:
         assert final.stage == Stage.ABORTED
         assert final.failure == reason
         assert calls == [0, 1, 2]
+        assert [why for _, why in final.retries] == [reason, reason]
         assert all(s.first_command == GraspCommand.GRASP for _, s, _ in trace)
 
     def test_retry_after_a_failure_can_succeed(self) -> None:
@@ -162,6 +164,7 @@ class TestFailures:
         final = trace[-1][1]
         assert final.stage == Stage.ABORTED
         assert final.failure == "second grasp not stable"
+        assert [why for _, why in final.retries] == ["second grasp not stable"]
         names = [name for _, name in final.history]
         assert names.count("SECOND_GRASP") == 2
         assert all(s.first_command == GraspCommand.GRASP for _, s, _ in trace)
@@ -206,12 +209,12 @@ class TestReleaseSafety:
         assert trace[-1][1].failure == "second grasp not stable"
 
     def test_one_weak_fingertip_is_not_a_hold(self) -> None:
-        weak = Touch(stabilized=True, in_contact=(True, True, True), forces=(2.0, 1.0, 0.1))
+        weak = Touch(stabilized=True, in_contact=(True, True, True), forces=(2.0, 1.0, 0.05))
 
         def second(t: float, state: SupervisorState) -> Touch:
             return weak if state.second_command == GraspCommand.GRASP else OPEN
 
-        trace = run(supervisor(min_hold_force=0.3), first_follows_command, second)
+        trace = run(supervisor(min_hold_force=0.1), first_follows_command, second)
         assert all(s.first_command == GraspCommand.GRASP for _, s, _ in trace)
 
     def test_random_touch_never_opens_the_first_hand_unsafely(self) -> None:
@@ -232,7 +235,7 @@ class TestReleaseSafety:
                 )
                 if opened:
                     window = [touch for tt, _, touch in trace if t - 0.3 <= tt <= t]
-                    assert all(touch.holds(0.3) for touch in window)
+                    assert all(touch.holds(CONFIG_FORCE) for touch in window)
 
 
 class TestTrajectory:

@@ -206,6 +206,8 @@ class HandoverResult:
     wall_seconds: float
     real_time_factor: float
     history: list[tuple[float, str]]
+    retries: list[tuple[float, str]]
+    """Failures that were retried before the end, with their simulated times."""
     record: str | None = None
 
     def as_dict(self) -> dict:
@@ -310,5 +312,6 @@ def run_handover(
         wall_seconds=wall,
         real_time_factor=t / wall if wall > 0 else 0.0,
         history=[(float(a), b) for a, b in state.history],
+        retries=[(float(a), b) for a, b in state.retries],
         record=str(record) if record is not None else None,
     )

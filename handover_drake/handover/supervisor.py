@@ -68,8 +68,9 @@ class SupervisorConfig:
     second_grasp_timeout: float = 3.0
     stable_duration: float = 0.3
     """The second hand holds by touch this long before the first hand opens."""
-    min_hold_force: float = 0.3
-    """Each fingertip presses at least this hard for a hand to hold."""
+    min_hold_force: float = 0.1
+    """Each fingertip presses at least this hard for a hand to hold (N): twice the tactile
+    contact threshold, and below the lightest set-point (the little cup's 0.25 N)."""
     release_duration: float = 1.0
     retract_duration: float = 1.5
     check_duration: float = 2.0
@@ -139,6 +140,8 @@ class SupervisorState:
     hold_since: float | None = None
     lost_since: float | None = None
     failure: str = ""
+    retries: tuple[tuple[float, str], ...] = ()
+    """The failures that were retried, with their times."""
     perception: PerceptionResult | None = None
     history: tuple[tuple[float, str], ...] = ()
 
@@ -264,6 +267,7 @@ class Supervisor:
             if not result.ok:
                 if state.attempt >= c.max_attempts:
                     return self._abort(state, t, result.reason)
+                state = dataclasses.replace(state, retries=state.retries + ((t, result.reason),))
                 return self._look(state, t, services)
             segments = self._move(state, t, result.plan.q_waypoint, c.approach_duration)
             final = Segment(
@@ -283,6 +287,9 @@ class Supervisor:
                 if state.attempt >= c.max_attempts:
                     return self._abort(state, t, "second grasp not stable")
                 # Back off through the waypoint, both arms home (in view), look again.
+                state = dataclasses.replace(
+                    state, retries=state.retries + ((t, "second grasp not stable"),)
+                )
                 back = self._move(
                     state, t, state.perception.plan.q_waypoint, c.final_duration
                 )
