@@ -5,6 +5,8 @@ import json
 import sys
 from pathlib import Path
 
+from handover_drake.errors import UserInputError
+
 
 def add_scenario_options(parser: argparse.ArgumentParser) -> None:
     """--scenario, --object, --first-hand, --grasp, --seed: the scenario overrides."""
@@ -47,6 +49,34 @@ def grasp_from(args: argparse.Namespace, scenario):
     if path is None and DEFAULT_GMM.is_file():
         path = DEFAULT_GMM
     return GraspGMM.load(path) if path is not None else None
+
+
+def add_meshcat_options(parser: argparse.ArgumentParser) -> None:
+    """--meshcat (serve the live view) and --record FILE.html (a self-contained replay)."""
+    parser.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view")
+    parser.add_argument("--record", type=Path, help="write a self-contained HTML replay here")
+
+
+def meshcat_from(args: argparse.Namespace):
+    """A Meshcat when --meshcat or --record asks for one (its URL printed with --meshcat)."""
+    if args.record is not None and args.record.suffix != ".html":
+        raise UserInputError(f"--record {args.record}: the replay is HTML; give a .html path")
+    if not (args.meshcat or args.record):
+        return None
+    from pydrake.geometry import Meshcat
+
+    meshcat = Meshcat()
+    if args.meshcat:
+        print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr)
+    return meshcat
+
+
+def finish_meshcat(args: argparse.Namespace, record: str | None) -> None:
+    """Say where the replay is; with --meshcat at a terminal, keep serving until Enter."""
+    if record:
+        print(f"replay: {Path(record).resolve()}")
+    if args.meshcat and sys.stdin.isatty():
+        input("Meshcat is serving the replay; press Enter to exit. ")
 
 
 def print_json(payload: dict) -> None:

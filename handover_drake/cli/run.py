@@ -1,13 +1,14 @@
 """`handover run`: the whole handover in simulation (paper Fig. 1, Sec. 3.5)."""
 
 import argparse
-import sys
-from pathlib import Path
 
 from handover_drake.cli._common import (
     add_grasp_options,
+    add_meshcat_options,
     add_scenario_options,
+    finish_meshcat,
     grasp_from,
+    meshcat_from,
     print_json,
     scenario_from,
 )
@@ -25,28 +26,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--initial-pose", choices=INITIAL_POSES,
                         help="initial in-hand pose of Table 5 (default: the scenario's, a)")
     parser.add_argument("--max-time", type=float, default=30.0, help="simulated seconds at most")
-    parser.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view")
-    parser.add_argument("--record", type=Path, help="write a self-contained HTML replay here")
+    add_meshcat_options(parser)
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.record is not None and args.record.suffix != ".html":
-        raise UserInputError(f"--record {args.record}: the replay is HTML; give a .html path")
     if not args.max_time > 0:
         raise UserInputError(f"--max-time must be positive, got {args.max_time}")
     scenario = scenario_from(args)
     if args.initial_pose is not None:
         scenario.initial_pose = args.initial_pose
     gmm = grasp_from(args, scenario)
-    from pydrake.geometry import Meshcat
-
+    meshcat = meshcat_from(args)
     from handover_drake.handover.pipeline import run_handover
 
-    meshcat = Meshcat() if args.meshcat or args.record else None
-    if args.meshcat:
-        print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr)
     result = run_handover(scenario, meshcat, args.record, gmm, args.max_time)
     if args.json:
         print_json(result.as_dict())
@@ -60,8 +54,5 @@ def run(args: argparse.Namespace) -> int:
             f"{result.simulated_seconds:.1f} s simulated in {result.wall_seconds:.1f} s "
             f"(real-time factor {result.real_time_factor:.2f})"
         )
-        if result.record:
-            print(f"replay: {Path(result.record).resolve()}")
-    if args.meshcat and sys.stdin.isatty():
-        input("Meshcat is serving the replay; press Enter to exit. ")
+    finish_meshcat(args, result.record)
     return 0 if result.success else 1
