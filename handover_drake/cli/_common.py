@@ -72,9 +72,10 @@ def meshcat_from(args: argparse.Namespace):
 
 
 def finish_meshcat(args: argparse.Namespace, record: str | None) -> None:
-    """Say where the replay is; with --meshcat at a terminal, keep serving until Enter."""
+    """Say where the replay is (on stderr with --json, so stdout stays one JSON object);
+    with --meshcat at a terminal, keep serving until Enter."""
     if record:
-        print(f"replay: {Path(record).resolve()}")
+        print(f"replay: {Path(record).resolve()}", file=sys.stderr if args.json else sys.stdout)
     if args.meshcat and sys.stdin.isatty():
         input("Meshcat is serving the replay; press Enter to exit. ")
 
