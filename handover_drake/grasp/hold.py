@@ -30,7 +30,6 @@ from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import (
-    AffineSystem,
     ConstantVectorSource,
     TrajectorySource,
     VectorLogSink,
@@ -44,10 +43,7 @@ from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
 from handover_drake.grasp.wiring import WeightSupport, add_hand_controller, set_grasp_start
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station, build_station
-from handover_drake.station.hands import (
-    model_name,
-    proximal_selector,
-)
+from handover_drake.station.hands import OPEN_EFFORT, model_name, proximal_spring
 from handover_drake.station.icub import controlled_joints, prefix
 
 MOTIONS = ("handover", "shake")
@@ -64,7 +60,6 @@ STILL_SPEED, STILL_RATE = 0.005, math.radians(5.0)
 SAMPLE = 0.01
 SUPPORT_HOLD = 0.2
 """Time the support stays after the approach, so the force loops build the grip [s]."""
-OPEN_HAND_EFFORT, OPEN_HAND_STIFFNESS = -0.2, 2.0
 
 
 @dataclasses.dataclass
@@ -135,12 +130,6 @@ def motion_trajectory(station: Station, motion: str, settle: float) -> Piecewise
     return PiecewisePolynomial.CubicShapePreserving(times, knots, zero_end_point_derivatives=True)
 
 
-def _open_hand(selector: np.ndarray) -> AffineSystem:
-    """tau = OPEN_HAND_EFFORT + k (OPEN_PROXIMAL - q) on the proximal joints of the free hand."""
-    return AffineSystem(D=-OPEN_HAND_STIFFNESS * selector,
-                        y0=np.full(3, OPEN_HAND_EFFORT + OPEN_HAND_STIFFNESS * OPEN_PROXIMAL))
-
-
 @dataclasses.dataclass
 class HoldSetup:
     """The built hold diagram and the handles to read it."""
@@ -195,8 +184,9 @@ def build_hold(
     builder.Connect(stabilizer.GetOutputPort("mode"), support.get_input_port())
     builder.Connect(support.get_output_port(), st.GetInputPort("applied_spatial_force"))
     other = model_name(scenario.second_hand)
-    opener = builder.AddSystem(_open_hand(
-        proximal_selector(plant, station.hands[scenario.second_hand], scenario.second_hand)))
+    opener = builder.AddSystem(proximal_spring(
+        plant, station.hands[scenario.second_hand], scenario.second_hand, OPEN_EFFORT,
+        np.full(3, OPEN_PROXIMAL)))
     builder.Connect(st.GetOutputPort(f"{other}.state"), opener.get_input_port())
     builder.Connect(opener.get_output_port(), st.GetInputPort(f"{other}.finger_effort"))
     distal = builder.AddSystem(ConstantVectorSource(np.full(3, scenario.distal_angle)))

@@ -26,6 +26,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
+from pydrake.systems.primitives import AffineSystem
 
 from handover_drake.station.icub import hand_frame, prefix
 from handover_drake.station.selectors import state_selector
@@ -233,6 +234,25 @@ def proximal_selector(plant: MultibodyPlant, hand: ModelInstanceIndex, side: str
     """S (3 x 12) with S x = proximal angles (thumb, index, middle) of the hand state x = [q; v]
     (the positions are in tree order, each finger's proximal then distal joint)."""
     return state_selector(plant, hand, joint_names(side, "proximal"))
+
+
+OPEN_EFFORT = -0.2
+"""N m: the proximal effort that keeps a free hand open (against OPEN_PROXIMAL)."""
+PROXIMAL_STIFFNESS = 2.0
+"""N m/rad: the weak spring of the proximal joints about their target (facts.md)."""
+
+
+def proximal_spring(
+    plant: MultibodyPlant, hand: ModelInstanceIndex, side: str, effort: float,
+    q_target: np.ndarray,
+) -> AffineSystem:
+    """tau = effort + PROXIMAL_STIFFNESS (q_target - q) on the proximal joints, from the
+    hand state: the simple closing of `handover sim` and the open free hand."""
+    selector = proximal_selector(plant, hand, side)
+    return AffineSystem(
+        D=-PROXIMAL_STIFFNESS * selector,
+        y0=effort + PROXIMAL_STIFFNESS * np.asarray(q_target, dtype=float),
+    )
 
 
 def hand_desired_state(distal_targets: np.ndarray) -> np.ndarray:

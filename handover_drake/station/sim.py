@@ -21,10 +21,14 @@ from pydrake.systems.primitives import AffineSystem, ConstantVectorSource
 
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station, build_station
-from handover_drake.station.hands import FINGERS, fingertip_body, model_name, proximal_selector
-
-CENTRING_STIFFNESS = 2.0
-"""N m/rad, facts.md."""
+from handover_drake.station.hands import (
+    FINGERS,
+    OPEN_EFFORT,
+    fingertip_body,
+    model_name,
+    proximal_selector,
+    proximal_spring,
+)
 
 
 @dataclasses.dataclass
@@ -57,16 +61,15 @@ def squeeze_effort(station: Station) -> float:
 
 
 def _squeeze(station: Station, side: str) -> AffineSystem:
-    """tau = squeeze + k (q_touch - q) on the proximal joints, from the hand state."""
-    plant = station.plant
-    selector = proximal_selector(plant, station.hands[side], side)
-    q_default = plant.GetDefaultPositions(station.hands[side])
-    q_touch = selector @ np.concatenate([q_default, np.zeros_like(q_default)])
+    """The first hand squeezes about its touching angles; the other stays open."""
+    plant, hand = station.plant, station.hands[side]
     if side != station.scenario.first_hand:
-        q_touch = np.full(3, OPEN_PROXIMAL)
-    squeeze = squeeze_effort(station) if side == station.scenario.first_hand else -0.2
-    y0 = squeeze + CENTRING_STIFFNESS * q_touch
-    return AffineSystem(D=-CENTRING_STIFFNESS * selector, y0=y0)
+        return proximal_spring(plant, hand, side, OPEN_EFFORT, np.full(3, OPEN_PROXIMAL))
+    q_default = plant.GetDefaultPositions(hand)
+    q_touch = proximal_selector(plant, hand, side) @ np.concatenate(
+        [q_default, np.zeros_like(q_default)]
+    )
+    return proximal_spring(plant, hand, side, squeeze_effort(station), q_touch)
 
 
 def _X_HO(station: Station, context: Context) -> RigidTransform:
