@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
 from handover_drake.cli import main
@@ -18,7 +19,7 @@ from handover_drake.pose_selection.avoidance import (
     stack_boxes,
 )
 from handover_drake.pose_selection.candidates import load_candidates
-from handover_drake.pose_selection.ik import TwoArmChain
+from handover_drake.pose_selection.ik import IkConfig, TwoArmChain, orientation_error
 from handover_drake.pose_selection.ranking import rank_candidates
 from handover_drake.pose_selection.system import (
     PoseSelectionConfig,
@@ -27,6 +28,7 @@ from handover_drake.pose_selection.system import (
 )
 from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import FINGERS, HandConfig, finger_base
+from handover_drake.station.icub import IcubConfig, add_icub, hand_frame
 from handover_drake.station.placement import (
     fingertip_centers,
     object_pose_in_hand,
@@ -140,6 +142,76 @@ class TestChainIk:
         solution = engine.chain.solve(far, q0)
         assert solution.converged is False
         assert solution.reason != ""
+
+
+class TestChainModel:
+    def test_pruned_chain_matches_the_station_body(self, sugar):
+        """The arms-only plant has the station iCub's hand poses at the same joints."""
+        engine, _, _ = sugar
+        chain = engine.chain
+        plant = MultibodyPlant(time_step=0.0)
+        add_icub(plant, IcubConfig())
+        plant.Finalize()
+        context = plant.CreateDefaultContext()
+        rng = np.random.default_rng(3)
+        for _ in range(5):
+            q = rng.uniform(chain.lower, chain.upper)
+            for name, value in zip(chain.joint_names, q, strict=True):
+                plant.GetJointByName(name).set_angle(context, value)
+            X_WH1, X_WH2 = chain.X_WH(q)
+            for side, X in ((chain.first_hand, X_WH1), (chain.second_hand, X_WH2)):
+                X_full = plant.CalcRelativeTransform(
+                    context, plant.world_frame(), plant.GetFrameByName(hand_frame(side))
+                )
+                assert np.abs(X_full.GetAsMatrix4() - X.GetAsMatrix4()).max() < 1e-12
+        assert chain.plant.num_positions() == 14
+        assert chain.plant.num_bodies() < plant.num_bodies() / 5
+
+
+class TestPresolve:
+    def test_reach_lands_on_a_reachable_pose(self, sugar):
+        engine, _, _ = sugar
+        chain = engine.chain
+        q_home = chain.chain_from_arms(HOME_ARM["first"], HOME_ARM["second"])
+        q_goal = q_home + np.array([0.2, -0.1, 0.15, 0.1, -0.2, 0.1, 0.05] * 2)
+        target = chain.X_H1H2(q_goal)
+        q = chain.reach(target, q_home)
+        assert q is not None
+        X_error = target.inverse() @ chain.X_H1H2(q)
+        assert np.linalg.norm(X_error.translation()) <= 0.1 * engine.config.ik.epsilon
+        assert orientation_error(X_error.rotation().matrix()) <= 1e-10
+        assert np.all((q >= chain.lower) & (q <= chain.upper))
+
+    def test_reach_gives_up_on_an_unreachable_pose(self, sugar):
+        engine, _, _ = sugar
+        q_home = engine.chain.chain_from_arms(HOME_ARM["first"], HOME_ARM["second"])
+        assert engine.chain.reach(RigidTransform([0.0, 0.0, -2.0]), q_home) is None
+
+    def test_reach_moves_only_the_free_joints(self, sugar):
+        engine, _, _ = sugar
+        chain = engine.chain
+        q_home = chain.chain_from_arms(HOME_ARM["first"], HOME_ARM["second"])
+        q_goal = q_home.copy()
+        q_goal[7:] += np.array([0.1, 0.1, -0.1, 0.2, 0.1, -0.1, 0.1])
+        free = np.arange(14) >= 7
+        q = chain.reach(chain.X_H1H2(q_goal), q_home, free=free)
+        assert q is not None
+        np.testing.assert_array_equal(q[:7], q_home[:7])
+
+    @pytest.mark.parametrize("name", ["sugar_box", "chips_can"])
+    def test_presolve_keeps_every_candidate_solvable_and_no_worse_where_exact(self, name):
+        """With or without the pre-solve, each candidate converges; where Ipopt alone reaches
+        the pose exactly, so does the pre-solved solve."""
+        model = load_object(name)
+        X_H1O = object_pose_in_hand(model, HandConfig(), "left", "lateral")
+        targets = X_H1O.GetAsMatrix4() @ load_candidates(model, "right").poses()
+        fast, plain = TwoArmChain("left"), TwoArmChain("left", IkConfig(presolve=False))
+        q0 = fast.chain_from_arms(HOME_ARM["first"], HOME_ARM["second"])
+        for X in targets:
+            a, b = fast.solve(RigidTransform(X), q0), plain.solve(RigidTransform(X), q0)
+            assert a.converged and b.converged
+            if b.orientation_error < 1e-8:  # about 3e-3 degrees
+                assert a.orientation_error < 1e-8
 
 
 class TestRanking:

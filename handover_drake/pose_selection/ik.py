@@ -3,10 +3,11 @@
 The paper models both arms as one 14-DOF chain: from the first hand H1 back
 through the first arm (wrist to shoulder, traversed in reverse), across the
 fixed shoulder-to-shoulder transform of the torso, and out along the second
-arm to the second hand H2. Here that chain is a MultibodyPlant of the iCub
-body of the station (:func:`handover_drake.station.icub.add_icub`) whose torso
-and neck joints are replaced by welds at fixed angles, so that its 14
-positions are exactly the two arms. Drake's kinematics of the relative pose
+arm to the second hand H2. Here that chain is a MultibodyPlant of the
+station's iCub pruned to the root, torso and arms
+(:func:`handover_drake.station.icub.arms_chain_urdf`, the same joints and
+link frames), whose torso joints are replaced by welds at fixed angles, so
+that its 14 positions are exactly the two arms. Drake's kinematics of the relative pose
 X_H1H2 then *is* the reversed-plus-direct chain of Fig. 8: no DH reversal is
 needed, because frame-to-frame kinematics on a tree is independent of the
 base.
@@ -35,10 +36,23 @@ forward kinematics, so the looser dual tolerance does not loosen Eq. 9),
 no NLP scaling, the LOQO mu oracle and bound_push 1e-4, measured fastest here
 (scripts/bench_pose_selection.py) at equal or lower total orientation error.
 
+Pre-solve (ours, ``IkConfig.presolve``): before Ipopt, damped Newton steps
+on the 6-D pose error (the Jacobian of :meth:`TwoArmChain.jacobian`, joints
+clipped to their limits) try to reach X_H1Oj exactly. When they do (position
+within epsilon / 10, Eq. 9 cost below 1e-10, joint and cable limits met),
+that q is a global minimum of Eq. 9 (the cost is never negative), and Ipopt
+starts there with a tiny barrier parameter and bound push, so it only
+confirms the optimum, in a few iterations instead of about twenty. When they
+do not (the candidate's orientation is out of reach, or they stall), Ipopt
+solves from q_start as without the pre-solve; the same happens when the
+confirming solve fails. The per-iteration cost of Ipopt here is its linear
+algebra (MUMPS on a 23 x 23 system), not the kinematics, so fewer
+iterations is what makes it faster.
+
 Waypoint (Sec. 3.5): :meth:`TwoArmChain.solve_waypoint` solves Eq. 9 for
 the approach frame with the first arm's joints fixed (its bounds collapse
-to q_first*), warm-started from q_j*, so only the second arm moves between
-the waypoint and the final pose.
+to q_first*), from the pre-solve's exact reach or else warm-started from
+q_j*, so only the second arm moves between the waypoint and the final pose.
 """
 
 import copy
@@ -48,21 +62,25 @@ import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import OrientationCost, PositionConstraint
+from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, JacobianWrtVariable
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SolverOptions
 
 from handover_drake.station.icub import (
-    NECK_JOINTS,
     SIDES,
     TORSO_JOINTS,
-    IcubConfig,
-    add_icub,
     arm_joints,
+    arms_chain_urdf,
     hand_frame,
 )
 
 CHAIN_DOF = 14
+MAX_NEWTON_STEP = 0.3  # rad: the pre-solve's largest joint step, to stay in Newton's basin
+# The pre-solve gives up when its residual (rad + m / STALL_LENGTH) has not halved in
+# STALL_WINDOW steps: Newton's steps converge quadratically once near a reachable pose.
+STALL_WINDOW = 5
+STALL_LENGTH = 0.1
 # iKin iCubArm shoulder cable constraints (facts.md, degrees, joints q0..q2 of one arm):
 # 1.71 (q0 - q1) >= -347; -366.57 <= 1.71 (q0 - q1 - q2) <= 112.42; -66.6 <= q1 + q2 <= 213.3.
 CABLE_ROWS = np.array([[1.71, -1.71, 0.0], [1.71, -1.71, -1.71], [0.0, 1.0, 1.0]])
@@ -96,14 +114,26 @@ class IkConfig:
     acceptable_tol: float = 1e-4
     constr_viol_tol: float = 1e-7
     max_iter: int = 400
-    waypoint_max_iter: int = 80
-    """Ipopt iterations for the approach waypoint, warm-started at q_j*: a reachable waypoint
-    converges in a few tens; an unreachable one would otherwise spend all of max_iter."""
+    waypoint_max_iter: int = 40
+    """Ipopt iterations for the approach waypoint from q_j* and for confirming a pre-solved
+    pose: a reachable waypoint converges in a few tens; an unreachable one would otherwise
+    spend all of max_iter. On the lateral, top and bottom grasps of the five objects, every
+    waypoint that converged within 80 iterations took at most 30."""
     nlp_scaling_method: str = "none"
     mu_oracle: str = "loqo"
     bound_push: float = 1e-4
     limited_memory_initialization: str = "scalar1"
+    spral_scaling: str = "none"
+    max_soc: int = 0
+    """Ipopt's linear solver in Drake is SPRAL; on this 23 x 23 system its scaling costs more
+    than it saves, and so do second-order corrections: without them the 56 lateral-grasp
+    candidates of the four objects take about half the time, with the same solutions."""
     warm_start: str = "home"
+    presolve: bool = True
+    """Damped Newton steps first; Ipopt confirms from their exact reach (module docstring)."""
+    presolve_iterations: int = 30
+    presolve_damping: float = 1e-2
+    """Levenberg damping lambda of the Newton step dq = J^T (J J^T + lambda^2 I)^-1 e."""
     torso: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     cable_limits: bool = True
 
@@ -124,7 +154,6 @@ class IkSolution:
 def _weld_joint(plant: MultibodyPlant, name: str, angle: float) -> None:
     joint = plant.GetJointByName(name)
     axis = joint.revolute_axis()
-    plant.RemoveJointActuator(plant.GetJointActuatorByName(name))
     parent, child = joint.frame_on_parent(), joint.frame_on_child()
     plant.RemoveJoint(joint)
     plant.WeldFrames(parent, child, RigidTransform(RotationMatrix(AngleAxis(angle, axis))))
@@ -145,11 +174,10 @@ class TwoArmChain:
         self.first_hand = first_hand
         self.second_hand = SIDES[1 - SIDES.index(first_hand)]
         plant = MultibodyPlant(time_step=0.0)
-        add_icub(plant, IcubConfig())
+        Parser(plant).AddModels(str(arms_chain_urdf()))
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("root_link"))
         for name, angle in zip(TORSO_JOINTS, self.config.torso, strict=True):
             _weld_joint(plant, name, angle)
-        for name in NECK_JOINTS:
-            _weld_joint(plant, name, 0.0)
         # Oj, the candidate frame of the current solve, fixed to H1 (pose set per solve).
         self.frame_Oj = plant.AddFrame(FixedOffsetFrame(
             "pose_selection_target", plant.GetFrameByName(hand_frame(first_hand)),
@@ -177,6 +205,8 @@ class TwoArmChain:
             ("bound_push", self.config.bound_push),
             ("bound_frac", self.config.bound_push),
             ("limited_memory_initialization", self.config.limited_memory_initialization),
+            ("spral_scaling", self.config.spral_scaling),
+            ("max_soc", self.config.max_soc),
             ("tol", self.config.tol),
             ("acceptable_tol", self.config.acceptable_tol),
             ("constr_viol_tol", self.config.constr_viol_tol),
@@ -190,6 +220,17 @@ class TwoArmChain:
         self._waypoint_options.SetOption(
             IpoptSolver.id(), "max_iter", self.config.waypoint_max_iter
         )
+        # Confirming an optimum found by the pre-solve: start on it, not pushed into the
+        # interior, with a barrier parameter that is already converged.
+        self._confirm_options = copy.deepcopy(self._waypoint_options)
+        for key, value in (
+            ("mu_strategy", "monotone"),
+            ("mu_init", 1e-9),
+            ("bound_push", 1e-10),
+            ("bound_frac", 1e-10),
+            ("bound_mult_init_val", 1e-8),
+        ):
+            self._confirm_options.SetOption(IpoptSolver.id(), key, value)
 
     def chain_from_arms(self, q_first: np.ndarray, q_second: np.ndarray) -> np.ndarray:
         """Chain coordinates from the two arms' joints in iKin order (shoulder to wrist)."""
@@ -222,6 +263,9 @@ class TwoArmChain:
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """J (6 x 14): spatial velocity of H2 (at its origin) in H1, expressed in H1."""
         self._set(q)
+        return self._jacobian_at_set()
+
+    def _jacobian_at_set(self) -> np.ndarray:
         J = self.plant.CalcJacobianSpatialVelocity(
             self.context, JacobianWrtVariable.kQDot, self.frame_H2, np.zeros(3),
             self.frame_H1, self.frame_H1,
@@ -268,16 +312,84 @@ class TwoArmChain:
         self._prog, self._q = prog, q
 
     def solve(self, X_H1Oj: RigidTransform, q_start: np.ndarray) -> IkSolution:
-        """Eq. 9 for one candidate frame Oj given in H1, from chain coordinates q_start."""
-        return self._solve(X_H1Oj, q_start, self.lower, self.upper)
+        """Eq. 9 for one candidate frame Oj given in H1, from chain coordinates q_start.
+
+        Ipopt starts from the pre-solve's exact reach when there is one (and
+        that confirming solve converges), else from q_start.
+        """
+        if self.config.presolve:
+            q_reach = self.reach(X_H1Oj, q_start)
+            if q_reach is not None:
+                solution = self._solve(
+                    X_H1Oj, q_reach, self.lower, self.upper, self._confirm_options
+                )
+                if solution.converged:
+                    return solution
+        return self._solve(X_H1Oj, q_start, self.lower, self.upper, self._options)
+
+    def reach(
+        self, X_H1Oj: RigidTransform, q_start: np.ndarray, free: np.ndarray | None = None
+    ) -> np.ndarray | None:
+        """Damped Newton steps from q_start onto X_H1H2 = X_H1Oj, moving only the `free` joints.
+
+        Returns q (chain order) when the pose is reached exactly (position
+        within epsilon / 10, Eq. 9 cost below 1e-10) inside the joint and cable
+        limits, else None.
+        """
+        free = np.ones(CHAIN_DOF, bool) if free is None else np.asarray(free, bool)
+        q = np.clip(np.asarray(q_start, float), self.lower, self.upper)
+        R_target, p_target = X_H1Oj.rotation(), X_H1Oj.translation()
+        damping = self.config.presolve_damping ** 2 * np.eye(6)
+        residuals = []
+        for iteration in range(self.config.presolve_iterations + 1):
+            X_H1H2 = self.X_H1H2(q)  # sets q in the context: the Jacobian below reuses it
+            rotation = (R_target @ X_H1H2.rotation().inverse()).ToAngleAxis()
+            error = np.concatenate([
+                rotation.axis() * rotation.angle(), p_target - X_H1H2.translation()
+            ])  # spatial velocity order: angular, then translational (in H1)
+            position = np.linalg.norm(error[3:])
+            if (position <= 0.1 * self.config.epsilon
+                    and 4.0 * (1.0 - np.cos(rotation.angle())) <= 1e-10):
+                return q if self._within_cables(q) else None
+            residuals.append(rotation.angle() + position / STALL_LENGTH)
+            if iteration >= 2 * STALL_WINDOW and residuals[-1] > 0.5 * residuals[-1 - STALL_WINDOW]:
+                return None  # not converging: joint limits in the way, or a singularity
+            J = self._jacobian_at_set()
+            moving = free.copy()
+            for _ in range(CHAIN_DOF):  # joints on a limit that the step pushes out: hold them
+                Jm = J[:, moving]
+                step = np.zeros(CHAIN_DOF)
+                step[moving] = Jm.T @ np.linalg.solve(Jm @ Jm.T + damping, error)
+                blocked = moving & (
+                    ((q <= self.lower) & (step < 0.0)) | ((q >= self.upper) & (step > 0.0))
+                )
+                if not blocked.any():
+                    break
+                moving &= ~blocked
+            scale = min(1.0, MAX_NEWTON_STEP / max(np.abs(step).max(), 1e-12))
+            q = np.clip(q + scale * step, self.lower, self.upper)
+        return None
+
+    def _within_cables(self, q: np.ndarray) -> bool:
+        if not self.config.cable_limits:
+            return True
+        for arm in (q[:7][::-1], q[7:]):
+            rows = CABLE_ROWS @ arm[:3]
+            if np.any(rows < np.deg2rad(CABLE_LOWER_DEG)) or np.any(
+                rows > np.deg2rad(CABLE_UPPER_DEG)
+            ):
+                return False
+        return True
 
     def solve_waypoint(
         self, X_H1Oj_approach: RigidTransform, q_final: np.ndarray
     ) -> IkSolution:
         """Eq. 9 for the approach frame with the first arm held at q_final's first arm.
 
-        Warm-started from q_final (chain order); the returned q has its first
-        seven coordinates equal to q_final's.
+        Only the second arm moves: from the pre-solve's exact reach of the
+        approach frame when there is one (Ipopt confirms it), else Ipopt from
+        q_final (chain order), capped at waypoint_max_iter. The returned q has
+        its first seven coordinates equal to q_final's.
         """
         q_final = np.asarray(q_final, float)
         lower, upper = self.lower.copy(), self.upper.copy()
@@ -285,15 +397,19 @@ class TwoArmChain:
         if self._cables:  # constant once the first arm is fixed
             self._cables[0].evaluator().set_bounds(np.full(3, -np.inf), np.full(3, np.inf))
         try:
-            solution = self._solve(
-                X_H1Oj_approach, q_final, lower, upper, self._waypoint_options
-            )
+            q_reach = self.reach(X_H1Oj_approach, q_final, free=lower < upper)
+            if q_reach is not None:
+                solution = self._solve(
+                    X_H1Oj_approach, q_reach, lower, upper, self._confirm_options
+                )
+                if solution.converged:
+                    return solution
+            return self._solve(X_H1Oj_approach, q_final, lower, upper, self._waypoint_options)
         finally:
             if self._cables:
                 self._cables[0].evaluator().set_bounds(
                     np.deg2rad(CABLE_LOWER_DEG), np.deg2rad(CABLE_UPPER_DEG)
                 )
-        return solution
 
     def _solve(
         self, X_H1Oj: RigidTransform, q_start: np.ndarray, lower: np.ndarray, upper: np.ndarray,

@@ -16,6 +16,11 @@ Its URDF is rewritten once into the cache (keyed on the icub-models version):
   hand (so that the camera sees low-saturation robot parts around the hand,
   the assumption of the paper's colour filter, Sec. 3.2);
 - the Gazebo plugins are removed.
+
+:func:`arms_chain_urdf` prunes that URDF to the links between the root and
+the two hand frames, without geometry: the kinematic model of the paper's
+two-arm chain (about a tenth of the body's links, so its kinematics is
+several times cheaper).
 """
 
 import dataclasses
@@ -155,6 +160,41 @@ def icub_urdf() -> Path:
             mesh.set("filename", str(obj))
             if name == "chest" or name.endswith(BOX_COLLISION_SUFFIXES):
                 _box_collision(link, visual, obj)
+    tree.write(urdf)
+    return urdf
+
+
+def arms_chain_urdf() -> Path:
+    """The rewritten URDF pruned to the root, torso, both arms and the hand frames.
+
+    Keeps only the links on the paths from `root_link` to `l_hand_dh_frame`
+    and `r_hand_dh_frame` and the joints between them; visuals and
+    collisions are dropped (kinematics only). Built on first use into the
+    cache next to :func:`icub_urdf`.
+    """
+    source = icub_urdf()
+    urdf = source.with_name("arms_chain.urdf")
+    if urdf.is_file():
+        return urdf
+    tree = ET.parse(source)
+    robot = tree.getroot()
+    parent_joint = {j.find("child").get("link"): j for j in robot.findall("joint")}
+    keep_links, keep_joints = {"root_link"}, set()
+    for side in SIDES:
+        link = hand_frame(side)
+        while link != "root_link":
+            if link not in parent_joint:
+                raise RuntimeError(f"{ICUB_MODEL}: no joint leads to link {link!r}")
+            keep_links.add(link)
+            joint = parent_joint[link]
+            keep_joints.add(joint.get("name"))
+            link = joint.find("parent").get("link")
+    for element in list(robot):
+        if element.tag == "link" and element.get("name") in keep_links:
+            for geometry in element.findall("visual") + element.findall("collision"):
+                element.remove(geometry)
+        elif not (element.tag == "joint" and element.get("name") in keep_joints):
+            robot.remove(element)
     tree.write(urdf)
     return urdf
 
