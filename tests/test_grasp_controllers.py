@@ -17,6 +17,7 @@ from handover_drake.grasp.controllers import (
     force_setpoints,
     grip_strength,
     object_position_alpha,
+    required_grip_strength,
     triangle_edges,
 )
 from handover_drake.grasp.stabilizer import (
@@ -72,6 +73,24 @@ class TestGripStrength(unittest.TestCase):
                 self.assertAlmostEqual(grip_strength(forces=f), g, places=12)
                 self.assertEqual(f[1], f[2])
                 self.assertAlmostEqual(f[0], g - u / 3.0, places=12)
+
+
+class TestRequiredGripStrength(unittest.TestCase):
+    def test_two_pad_minimum_without_moment(self):
+        self.assertAlmostEqual(required_grip_strength(mass=0.5, friction=0.8),
+                               0.5 * 9.81 / 1.6, places=12)
+
+    def test_moment_term(self):
+        base = required_grip_strength(mass=0.2, friction=0.5)
+        # d = s / 4 doubles it; d = s multiplies it by 5.
+        self.assertAlmostEqual(required_grip_strength(0.2, 0.5, moment_arm=0.01,
+                                                      finger_spread=0.04), 2 * base, places=12)
+        self.assertAlmostEqual(required_grip_strength(0.2, 0.5, moment_arm=0.03,
+                                                      finger_spread=0.03), 5 * base, places=12)
+
+    def test_bad_spread(self):
+        with self.assertRaisesRegex(ValueError, "finger_spread must be positive"):
+            required_grip_strength(0.2, 0.5, moment_arm=0.01, finger_spread=0.0)
 
 
 class TestTriangleEdges(unittest.TestCase):
@@ -212,6 +231,17 @@ class TestObjectPositionPID(unittest.TestCase):
         self.assertAlmostEqual(alpha, target, delta=1e-4)
         self.assertAlmostEqual(u, self.disturbance, delta=1e-3)
 
+    def test_grip_strength_override_keeps_eq1_and_limits(self):
+        config = ObjectPositionPIDConfig()
+        pid = ObjectPositionPID(config=config)
+        state = pid.start()
+        for _ in range(50):
+            state, f_ref, u = pid.update(state=state, alpha_target=3.0, alpha=0.0, dt=PERIOD,
+                                         grip_strength=9.0)
+            self.assertAlmostEqual(grip_strength(forces=f_ref), 9.0, places=12)
+        self.assertEqual(u, pid.action_limits(grip_strength=9.0)[1])
+        self.assertGreater(pid.action_limits(grip_strength=9.0)[1], pid.action_limits()[1])
+
     def test_saturation_and_anti_windup(self):
         config = ObjectPositionPIDConfig()
         pid = ObjectPositionPID(config=config)
@@ -248,6 +278,18 @@ class TestGraspStateMachine(unittest.TestCase):
         g = config.object_position.grip_strength
         np.testing.assert_allclose(s.f_ref, [g, g / 2, g / 2], atol=1e-9)
         np.testing.assert_allclose(plant.force(), s.f_ref, rtol=0.02)
+
+    def test_grip_strength_argument_replaces_the_config(self):
+        machine = GraspStateMachine(config=GraspStabilizerConfig())
+        s, plant = machine.initial_state(), FingerPlant()
+        for _ in steps(2.0):
+            f = plant.force()
+            s = machine.step(s, grasp=True, q=plant.q, forces=f, points=self.points,
+                             in_contact=f > 0.05, grip_strength=6.0)
+            plant.advance(tau=s.effort, duration=PERIOD)
+        self.assertEqual(s.mode, GraspMode.STABILIZE)
+        self.assertAlmostEqual(grip_strength(forces=s.f_ref), 6.0, places=9)
+        self.assertAlmostEqual(grip_strength(forces=plant.force()), 6.0, delta=0.12)
 
     def test_baseline_holds_and_release_opens(self):
         config = dataclasses.replace(GraspStabilizerConfig(), stabilization=False)

@@ -9,6 +9,7 @@ from handover_drake.grasp.wiring import stabilizer_config
 from handover_drake.scenario import load_scenario
 from handover_drake.station.builder import build_station
 from handover_drake.station.hands import joint_names, proximal_selector
+from handover_drake.station.placement import pinch_geometry, touching_angles
 
 
 class TestProximalSelector(unittest.TestCase):
@@ -30,10 +31,21 @@ class TestStabilizerConfig(unittest.TestCase):
         station = build_station(scenario)
         config = stabilizer_config(scenario, station.object_model, scenario.first_hand)
         self.assertFalse(config.stabilization)
-        # First hand: 2 x 0.514 kg x 9.81 m/s^2 / (2 x 0.8); the second hand grips at 3x.
-        self.assertAlmostEqual(config.object_position.grip_strength, 0.514 * 9.81 / 0.8)
+        # First hand: the moment of the weight about its pinch of the box (arm d, spread s)
+        # asks m g / (2 mu) (1 + 4 d / s), a little above twice the two-pad minimum.
+        model, hand = station.object_model, scenario.hand
+        X_HO = station.X_H1O_start
+        arm, spread = pinch_geometry(
+            hand, "left", touching_angles(model, hand, "left", X_HO, scenario.distal_angle),
+            scenario.distal_angle, X_HO.multiply(model.center_of_mass),
+        )
+        static = 0.514 * 9.81 / 1.6
+        self.assertAlmostEqual(config.object_position.grip_strength,
+                               static * (1 + 4 * arm / spread))
+        self.assertGreater(config.object_position.grip_strength, 2 * static)
+        # The second hand's is the weight-only 3x here (the supervisor sets it per pose).
         second = stabilizer_config(scenario, station.object_model, scenario.second_hand)
-        self.assertAlmostEqual(second.object_position.grip_strength, 3 * 0.514 * 9.81 / 1.6)
+        self.assertAlmostEqual(second.object_position.grip_strength, 3 * static)
         self.assertEqual(config.open_non_proximal, [scenario.distal_angle] * 3)
 
 

@@ -141,7 +141,8 @@ class TestTactileSensor(unittest.TestCase):
         self.assertGreater(np.abs(a["force_magnitudes"] - 2.0).max(), 1e-4)
 
 
-def stabilized(config: GraspStabilizerConfig, release_at: float, duration: float):
+def stabilized(config: GraspStabilizerConfig, release_at: float, duration: float,
+               grip: float | None = None):
     """Runs the closed loop; returns the stabilizer's mode, set-points and measured forces over
     time (sampled every 0.1 s)."""
     builder = DiagramBuilder()
@@ -158,10 +159,14 @@ def stabilized(config: GraspStabilizerConfig, release_at: float, duration: float
     builder.Connect(positions.get_output_port(), stabilizer.GetInputPort("proximal_positions"))
     builder.Connect(stabilizer.GetOutputPort("finger_effort"), plant.get_actuation_input_port())
     builder.ExportInput(stabilizer.GetInputPort("command"), "command")
+    if grip is not None:
+        builder.ExportInput(stabilizer.GetInputPort("grip_strength"), "grip_strength")
     diagram = builder.Build()
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
     diagram.get_input_port(0).FixValue(root, [float(GraspCommand.GRASP)])
+    if grip is not None:
+        diagram.GetInputPort("grip_strength").FixValue(root, [grip])
     samples = []
     for t in np.arange(0.1, duration + 1e-9, 0.1):
         if t > release_at:
@@ -191,6 +196,20 @@ class TestGraspStabilizer(unittest.TestCase):
         mode, _, forces = samples[-1]
         self.assertEqual(mode, GraspMode.OPEN)
         np.testing.assert_array_equal(forces, 0.0)
+
+    def test_grip_strength_input_replaces_the_config(self):
+        config, _ = finger_configs()
+        g = 2.0 * config.object_position.grip_strength
+        mode, f_ref, forces = stabilized(config=config, release_at=10.0, duration=2.0, grip=g)[-1]
+        self.assertEqual(mode, GraspMode.STABILIZE)
+        np.testing.assert_allclose(f_ref, [g, g / 2, g / 2], atol=1e-6)
+        np.testing.assert_allclose(forces, f_ref, rtol=0.01)
+
+    def test_zero_grip_strength_input_keeps_the_config(self):
+        config, _ = finger_configs()
+        g = config.object_position.grip_strength
+        _, f_ref, _ = stabilized(config=config, release_at=10.0, duration=2.0, grip=0.0)[-1]
+        np.testing.assert_allclose(f_ref, [g, g / 2, g / 2], atol=1e-6)
 
     def test_baseline_without_stabilization(self):
         config, _ = finger_configs()

@@ -6,8 +6,11 @@ import sys
 from pathlib import Path
 
 from browser import distinct_colours, rendered_scene
+from test_pose_selection_user_object import user_object
 
+from handover_drake.grasp.wiring import automatic_grip_strength
 from handover_drake.handover.pipeline import build_handover, run_handover
+from handover_drake.objects import load_object
 from handover_drake.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parent.parent
@@ -58,3 +61,25 @@ class TestSugarBoxHandover:
         assert result.success, result.failure_reason
         assert [name for _, name in result.history][-5:] == STAGES[-5:]
         assert result.localization_error < 0.005
+
+
+class TestUserObjectHandover:
+    def test_an_object_given_only_by_its_yaml_is_handed_over(self, tmp_path, monkeypatch):
+        """A box from an STL and a YAML (no candidate file, no localizer model on disk):
+        candidates and the localizer's model are derived from the mesh."""
+        monkeypatch.setenv("HANDOVER_DRAKE_CACHE", str(tmp_path / "cache"))
+        result = run_handover(load_scenario(object=str(user_object(tmp_path)), seed=0))
+        assert result.success, result.failure_reason
+        assert result.object == "tea_box"
+        assert result.localization_error < 0.005
+        assert list((tmp_path / "cache" / "candidates").glob("tea_box-*.right.yaml"))
+
+
+class TestFingertipPinchHandover:
+    def test_chocolate_box_pinched_at_its_end_is_held_by_its_moment(self):
+        """The second hand pinches the box's end, 5 cm from its centre of mass: its grip
+        strength comes from the weight's moment about the pinch axis, and it holds."""
+        result = run_handover(load_scenario(object="chocolate_pudding_box", seed=0))
+        assert result.success, result.failure_reason
+        weight_only = automatic_grip_strength(load_object("chocolate_pudding_box"), "second")
+        assert result.second_grip_strength > 2.0 * weight_only

@@ -102,11 +102,34 @@ class TestHappyPath:
         np.testing.assert_array_equal(segments[1].q_end, PLAN.q_waypoint)
         np.testing.assert_array_equal(segments[2].q_start, PLAN.q_waypoint)
         np.testing.assert_array_equal(segments[2].q_end, PLAN.q_final)
-        # Retract sends the first arm home, the check carries the second arm home.
+        # Without a retreat in the plan, the check sends both arms home at once.
+        assert len(segments) == 4
+        np.testing.assert_array_equal(segments[3].q_start, PLAN.q_final)
         np.testing.assert_array_equal(segments[3].q_end[FIRST_ARM], Q_HOME[FIRST_ARM])
-        np.testing.assert_array_equal(segments[3].q_end[SECOND_ARM], PLAN.q_final[SECOND_ARM])
-        np.testing.assert_array_equal(segments[4].q_end[FIRST_ARM], Q_HOME[FIRST_ARM])
-        np.testing.assert_array_equal(segments[4].q_end[SECOND_ARM], Q_HOME[SECOND_ARM])
+        np.testing.assert_array_equal(segments[3].q_end[SECOND_ARM], Q_HOME[SECOND_ARM])
+
+    def test_first_hand_backs_off_before_going_home(self) -> None:
+        q_retreat = PLAN.q_final.copy()
+        q_retreat[FIRST_ARM] = 0.3
+        plan = Plan(PLAN.q_waypoint, PLAN.q_final, q_retreat=q_retreat)
+        trace = run(
+            supervisor(retreat_duration=0.8, check_duration=2.0), first_follows_command,
+            second_follows_command, lambda attempt: PerceptionResult(ok=True, plan=plan),
+        )
+        final = trace[-1][1]
+        assert final.stage == Stage.DONE
+        history = dict((name, t) for t, name in final.history)
+        retreat, home = final.segments[3], final.segments[4]
+        assert retreat.t_start == pytest.approx(history["RETRACT"])
+        assert retreat.t_end - retreat.t_start == pytest.approx(0.8)
+        np.testing.assert_array_equal(retreat.q_end, q_retreat)
+        # Then both arms go home together, the second carrying the object: the check.
+        assert home.t_start == pytest.approx(history["CHECK"])
+        assert history["CHECK"] >= retreat.t_end - 1e-9
+        np.testing.assert_array_equal(home.q_start, q_retreat)
+        np.testing.assert_array_equal(home.q_end[FIRST_ARM], Q_HOME[FIRST_ARM])
+        np.testing.assert_array_equal(home.q_end[SECOND_ARM], Q_HOME[SECOND_ARM])
+        assert history["DONE"] - history["CHECK"] == pytest.approx(2.0, abs=2 * DT)
 
     def test_perception_waits_for_the_gaze(self) -> None:
         trace = run(supervisor(gaze_duration=0.5), first_follows_command, second_follows_command)
@@ -216,6 +239,24 @@ class TestReleaseSafety:
 
         trace = run(supervisor(min_hold_force=0.1), first_follows_command, second)
         assert all(s.first_command == GraspCommand.GRASP for _, s, _ in trace)
+
+    def test_grip_below_its_target_is_not_released_to(self) -> None:
+        """Held by touch, but gripping at 80 % of the set-points: the first hand stays closed
+        until the grip reaches min_grip_fraction of them."""
+        setpoints = (3.0, 1.5, 1.5)
+        weak = Touch(True, (True, True, True), (2.4, 1.2, 1.2), setpoints)
+        firm = Touch(True, (True, True, True), (2.9, 1.45, 1.45), setpoints)
+
+        def second(t: float, state: SupervisorState) -> Touch:
+            if state.second_command != GraspCommand.GRASP:
+                return OPEN
+            return firm if t - state.stage_start > 1.0 else weak
+
+        trace = run(supervisor(min_grip_fraction=0.9), first_follows_command, second)
+        opened = next(t for t, s, _ in trace if s.first_command == GraspCommand.RELEASE)
+        grasp = next(t for t, name in trace[-1][1].history if name == "SECOND_GRASP")
+        assert opened >= grasp + 1.0
+        assert trace[-1][1].stage == Stage.DONE
 
     def test_random_touch_never_opens_the_first_hand_unsafely(self) -> None:
         rng = np.random.default_rng(7)

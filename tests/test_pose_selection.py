@@ -27,7 +27,7 @@ from handover_drake.pose_selection.system import (
     PoseSelector,
 )
 from handover_drake.station.builder import HOME_ARM
-from handover_drake.station.hands import FINGERS, HandConfig, finger_base
+from handover_drake.station.hands import FINGERS, HandConfig, HandDirections, finger_base
 from handover_drake.station.icub import IcubConfig, add_icub, hand_frame
 from handover_drake.station.placement import (
     fingertip_centers,
@@ -346,6 +346,40 @@ class TestWaypoint:
         again = engine.chain.solve(best.X_H1Oj, q0)
         np.testing.assert_array_equal(again.q, fresh.q)
         np.testing.assert_array_equal(again.q, best.q)
+
+
+class TestRetreatAndPinch:
+    def test_first_hand_retreat_backs_h1_off_along_its_palm_normal(self, sugar):
+        engine, _, selection = sugar
+        chain = engine.chain
+        assert selection.first_retreat == engine.config.first_retreat
+        before = chain.X_H1H2(chain.chain_from_arms(selection.q_first, selection.q_second))
+        after = chain.X_H1H2(chain.chain_from_arms(selection.q_first_retreat, selection.q_second))
+        n = HandDirections.of("left").n
+        expected = RigidTransform(selection.first_retreat * n) @ before
+        assert np.abs(after.GetAsMatrix4() - expected.GetAsMatrix4()).max() < 1e-4
+        # Only the first arm moved: the second hand stays put in the world.
+        X_W2_before = chain.X_WH(chain.chain_from_arms(selection.q_first, selection.q_second))[1]
+        X_W2_after = chain.X_WH(
+            chain.chain_from_arms(selection.q_first_retreat, selection.q_second))[1]
+        np.testing.assert_allclose(X_W2_after.GetAsMatrix4(), X_W2_before.GetAsMatrix4(),
+                                   atol=1e-12)
+
+    def test_moment_arm_only_for_fingertip_pinches(self, sugar):
+        _, _, selection = sugar
+        assert not engine_for("sugar_box", "left").candidates.candidates[
+            selection.selected].fingertip
+        assert selection.second_moment_arm == 0.0
+        engine = engine_for("chocolate_pudding_box", "left")
+        model = engine.model
+        X_H1O = object_pose_in_hand(model, HandConfig(), "left", "lateral")
+        pinch = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+        best = pinch.candidates[pinch.selected]
+        assert engine.candidates.candidates[pinch.selected].fingertip
+        # The weight's moment arm in the world is at most the centre of mass's distance
+        # from the pinch axis, and about 5 cm for the box pinched at its end.
+        assert 0.03 < pinch.second_moment_arm <= best.moment_arm + 1e-12
+        assert 0.025 < best.finger_spread < 0.035
 
 
 class TestWorkers:

@@ -33,6 +33,27 @@ def grip_strength(forces: np.ndarray) -> float:
     return float(2.0 / 3.0 * f[0] + 1.0 / 3.0 * (f[1] + f[2]))
 
 
+def required_grip_strength(
+    mass: float, friction: float, moment_arm: float = 0.0, finger_spread: float = 1.0,
+    gravity: float = 9.81,
+) -> float:
+    """The least grip strength g [N] at which a pinch holds the object's weight and moment.
+
+    Thumb opposite index and middle, the fingers `finger_spread` [m] apart,
+    the centre of mass `moment_arm` [m] off the pinch axis (thumb to the
+    fingers' midpoint). The weight m g asks about m g / 4 of tangential
+    force at each finger; its moment m g d about the axis, which point
+    contacts resist only by a couple of the two fingers, asks m g d / s more.
+    With each finger pressing g / 2 and friction mu:
+    g = (2 / mu) (m g / 4 + m g d / s) = m g / (2 mu) (1 + 4 d / s),
+    the two-pad static minimum m g / (2 mu) when d = 0.
+    """
+    if finger_spread <= 0.0:
+        raise ValueError(f"finger_spread must be positive, got {finger_spread}")
+    static = mass * gravity / (2.0 * friction)
+    return static * (1.0 + 4.0 * moment_arm / finger_spread)
+
+
 def force_setpoints(g: float, u: float) -> np.ndarray:
     """Force set-points (thumb, index, middle) for grip strength `g` and object-position action `u`.
 
@@ -273,22 +294,29 @@ class ObjectPositionPID:
     def start() -> ObjectPositionState:
         return ObjectPositionState(0.0, math.nan)
 
-    def action_limits(self) -> tuple[float, float]:
-        """Range of u that keeps every set-point of force_setpoints(g, u) >= min_force."""
-        g, f_min = self.config.grip_strength, self.config.min_force
+    def action_limits(self, grip_strength: float | None = None) -> tuple[float, float]:
+        """Range of u that keeps every set-point of force_setpoints(g, u) >= min_force
+        (g: `grip_strength`, the config's when None)."""
+        g = self.config.grip_strength if grip_strength is None else grip_strength
+        f_min = self.config.min_force
         return 3.0 * f_min - 1.5 * g, 3.0 * (g - f_min)
 
     def update(
-        self, state: ObjectPositionState, alpha_target: float, alpha: float, dt: float
+        self, state: ObjectPositionState, alpha_target: float, alpha: float, dt: float,
+        grip_strength: float | None = None,
     ) -> tuple[ObjectPositionState, np.ndarray, float]:
-        """One period: returns the new state, the force set-points [N] and the action u [N]."""
+        """One period: returns the new state, the force set-points [N] and the action u [N].
+
+        `grip_strength` overrides the config's g for this period (None: the config's).
+        """
         c = self.config
+        g = c.grip_strength if grip_strength is None else grip_strength
         error = alpha_target - alpha
         rate = 0.0 if math.isnan(state.previous_alpha) else (alpha - state.previous_alpha) / dt
         candidate = state.integral + error * dt
         raw = c.proportional_gain * error + c.integral_gain * candidate - c.derivative_gain * rate
-        low, high = self.action_limits()
+        low, high = self.action_limits(g)
         u = min(high, max(low, raw))
         winding = u != raw and (error > 0) == (raw > u)
         integral = state.integral if winding else candidate
-        return ObjectPositionState(integral, alpha), force_setpoints(c.grip_strength, u), u
+        return ObjectPositionState(integral, alpha), force_setpoints(g, u), u

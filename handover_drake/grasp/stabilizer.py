@@ -133,10 +133,12 @@ class GraspStateMachine:
         forces: np.ndarray,
         points: np.ndarray,
         in_contact: np.ndarray,
+        grip_strength: float | None = None,
     ) -> StabilizerState:
         """One period from proximal angles `q`, fingertip force magnitudes, contact points (3x3)
-        and contact flags."""
+        and contact flags; `grip_strength` [N] overrides the config's g (None: the config's)."""
         c, dt = self.config, self.config.period
+        g = c.object_position.grip_strength if grip_strength is None else grip_strength
         q = np.asarray(q, dtype=float)
         if not grasp:
             tau = position_effort(q, np.asarray(c.open_proximal, dtype=float), np.zeros(3),
@@ -156,12 +158,12 @@ class GraspStateMachine:
                 s = dataclasses.replace(
                     s, mode=GraspMode.STABILIZE, force=self.force.start(),
                     position=self.position.start(), q_grasp=q.copy(), alpha_target=math.nan,
-                    f_ref=force_setpoints(c.object_position.grip_strength, 0.0))
+                    f_ref=force_setpoints(g, 0.0))
         if s.mode == GraspMode.HOLD:
             return dataclasses.replace(s, effort=self.approach.hold(s.approach, q))
-        return self._stabilize(s, q, forces, np.asarray(points).reshape(3, 3), in_contact)
+        return self._stabilize(s, q, forces, np.asarray(points).reshape(3, 3), in_contact, g)
 
-    def _stabilize(self, s, q, forces, points, in_contact) -> StabilizerState:
+    def _stabilize(self, s, q, forces, points, in_contact, g) -> StabilizerState:
         """High level (only while all three fingertips touch) then low level."""
         c, dt = self.config, self.config.period
         if np.all(in_contact):
@@ -171,7 +173,7 @@ class GraspStateMachine:
                 alpha_target, non_proximal = self.gmm.predict(triangle_edges(points))
             elif math.isnan(alpha_target):
                 alpha_target = alpha
-            position, f_ref, _ = self.position.update(s.position, alpha_target, alpha, dt)
+            position, f_ref, _ = self.position.update(s.position, alpha_target, alpha, dt, g)
             s = dataclasses.replace(s, alpha=alpha, alpha_target=alpha_target, position=position,
                                     f_ref=f_ref, non_proximal=np.asarray(non_proximal))
         force, tau = self.force.update(s.force, s.f_ref, forces, q, s.q_grasp, dt)

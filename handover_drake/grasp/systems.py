@@ -127,7 +127,9 @@ class GraspStabilizer(LeafSystem):
 
     Inputs: "command" (1: GraspCommand, >= 0.5 grasp), "force_magnitudes" (3)
     [N], "contact_points" (9) [m] and "in_contact" (3) from the
-    TactileSensor, "proximal_positions" (3) [rad].
+    TactileSensor, "proximal_positions" (3) [rad]; optional "grip_strength" (1) [N]:
+    when connected and positive, it replaces config.object_position.grip_strength (the
+    handover supervisor sets the second hand's from the selected candidate).
     Outputs: "finger_effort" (3) proximal efforts [N m]; "distal_targets"
     (len(config.open_non_proximal)) non-proximal joint targets [rad] for a
     position controller; "mode" (1, GraspMode); "force_setpoints" (3) [N];
@@ -146,6 +148,7 @@ class GraspStabilizer(LeafSystem):
         self._points = self.DeclareVectorInputPort("contact_points", 9)
         self._contact = self.DeclareVectorInputPort("in_contact", 3)
         self._q = self.DeclareVectorInputPort("proximal_positions", 3)
+        self._grip = self.DeclareVectorInputPort("grip_strength", 1)
         outputs = {
             "finger_effort": (3, lambda s: s.effort),
             "distal_targets": (len(c.open_non_proximal), lambda s: s.non_proximal),
@@ -164,6 +167,12 @@ class GraspStabilizer(LeafSystem):
             output.SetFromVector(np.asarray(read(s), dtype=float))
         return calc
 
+    def _grip_strength(self, context) -> float | None:
+        if not self._grip.HasValue(context):
+            return None
+        g = float(self._grip.Eval(context)[0])
+        return g if g > 0.0 else None
+
     def _update(self, context, state) -> None:
         s = context.get_abstract_state(self._state).get_value()
         new = self._machine.step(
@@ -173,5 +182,6 @@ class GraspStabilizer(LeafSystem):
             forces=self._forces.Eval(context),
             points=self._points.Eval(context),
             in_contact=self._contact.Eval(context) > 0.5,
+            grip_strength=self._grip_strength(context),
         )
         state.get_mutable_abstract_state(self._state).set_value(new)

@@ -22,7 +22,7 @@ from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem, State
 from pydrake.systems.primitives import MatrixGain
 
-from handover_drake.grasp.controllers import FINGERS
+from handover_drake.grasp.controllers import FINGERS, required_grip_strength
 from handover_drake.grasp.gmm import GraspGMM
 from handover_drake.grasp.stabilizer import GraspMode, GraspStabilizerConfig
 from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
@@ -38,7 +38,7 @@ from handover_drake.station.hands import (
     proximal_selector,
 )
 from handover_drake.station.icub import SIDES, prefix
-from handover_drake.station.placement import touching_angles
+from handover_drake.station.placement import object_pose_in_hand, pinch_geometry, touching_angles
 
 APPROACH_GAP = 0.1
 """The first hand's proximal joints start this much [rad] more open than touching."""
@@ -47,20 +47,42 @@ GRIP_SAFETY = {"first": 2.0, "second": 3.0}
 facts.md found about 2x enough to hold box and can; 2x kept the sugar box within 1.2 mm in the
 first hand (3x: 7 mm, the stronger squeeze turns it), while the second hand, which carries the
 object alone as its arm moves away, dropped it at 2x and held it at 3x (right to left)."""
+MOMENT_SAFETY = {"first": 1.0, "second": 1.5}
+"""This multiple, per hand role, of the grip that holds the weight's moment about the pinch axis
+(required_grip_strength). The second hand pinching the chocolate box at its end (moment arm
+48 mm, fingers 30 mm apart: 8.4 N needed) dropped it with 5.7 N and held it with 9.2 N. The
+first hand's lateral grasps have arms of 3-23 mm; the chips can (17 mm) turned out of a
+2.5 N grip while the arm moved; 1x keeps the sugar box's grip near the 2x that held it best."""
 MIN_GRIP = 0.5
 """N: the automatic grip strength is at least this."""
 
 
-def automatic_grip_strength(model: ObjectModel, role: str) -> float:
-    """GRIP_SAFETY[role] m g / (2 mu): a multiple of the force at which two opposed pads just
-    hold the weight."""
-    static = model.spec.mass * 9.81 / (2.0 * model.spec.friction)
-    return max(MIN_GRIP, GRIP_SAFETY[role] * static)
+def automatic_grip_strength(
+    model: ObjectModel, role: str, moment_arm: float = 0.0, finger_spread: float = 1.0
+) -> float:
+    """The grip strength g [N] of a hand in `role` ("first", "second").
+
+    GRIP_SAFETY[role] times the two-pad minimum m g / (2 mu); for a pinch
+    whose weight has a moment arm `moment_arm` [m] about the pinch axis
+    (fingers `finger_spread` [m] apart), at least MOMENT_SAFETY[role] times
+    :func:`~handover_drake.grasp.controllers.required_grip_strength` with that
+    moment; never below MIN_GRIP.
+    """
+    mass, friction = model.spec.mass, model.spec.friction
+    g = GRIP_SAFETY[role] * required_grip_strength(mass, friction)
+    if moment_arm > 0.0:
+        g = max(g, MOMENT_SAFETY[role] * required_grip_strength(
+            mass, friction, moment_arm, finger_spread))
+    return max(MIN_GRIP, g)
 
 
 def stabilizer_config(scenario: Scenario, model: ObjectModel, side: str) -> GraspStabilizerConfig:
     """scenario.grasp_controller for the hand `side`: its geometry (points A, B of Fig. 3 in the
-    palm frame), the on/off switch and the grip strength filled in."""
+    palm frame), the on/off switch and the grip strength filled in.
+
+    The automatic grip strength of the first hand counts the moment of the weight about its
+    pinch of the object at the scenario's grasp and initial pose; the second hand's is the
+    weight-only value here (the handover supervisor sets it per selected pose)."""
     hand = scenario.hand
     config = copy.deepcopy(scenario.grasp_controller)
     config.stabilization = scenario.stabilization
@@ -70,8 +92,16 @@ def stabilizer_config(scenario: Scenario, model: ObjectModel, side: str) -> Gras
     config.thumb_base = finger_base(hand, side, "thumb").tolist()
     config.middle_base = finger_base(hand, side, "middle").tolist()
     if config.object_position.grip_strength <= 0.0:
-        role = "first" if side == scenario.first_hand else "second"
-        config.object_position.grip_strength = automatic_grip_strength(model, role)
+        if side == scenario.first_hand:
+            X_HO = object_pose_in_hand(model, hand, side, scenario.grasp, scenario.initial_tilt)
+            arm, spread = pinch_geometry(
+                hand, side, touching_angles(model, hand, side, X_HO, scenario.distal_angle),
+                scenario.distal_angle, X_HO.multiply(model.center_of_mass),
+            )
+            grip = automatic_grip_strength(model, "first", arm, spread)
+        else:
+            grip = automatic_grip_strength(model, "second")
+        config.object_position.grip_strength = grip
     return config
 
 

@@ -23,6 +23,7 @@ from handover_drake.grasp.wiring import (
     HandController,
     WeightSupport,
     add_hand_controller,
+    automatic_grip_strength,
     set_grasp_start,
 )
 from handover_drake.handover.supervisor import Stage, Supervisor, SupervisorState
@@ -148,9 +149,14 @@ def build_handover(
         np.array([names.index(j) for j in arm_joints(first)]),
         np.array([names.index(j) for j in arm_joints(second)]),
     )
+    model = station.object_model
     supervisor = builder.AddSystem(HandoverSupervisor(
         core, scenario.perception_gate, plant, scenario.camera,
         station.X_H1O_start.translation(), first,
+        second_grip=(
+            None if scenario.grasp_controller.object_position.grip_strength > 0.0
+            else lambda arm, spread: automatic_grip_strength(model, "second", arm, spread)
+        ),
     ))
     supervisor.set_name("supervisor")
     truth = builder.AddSystem(RelativePose())
@@ -178,6 +184,14 @@ def build_handover(
             controller.tactile.GetOutputPort("force_magnitudes"),
             supervisor.GetInputPort(f"{role}_forces"),
         )
+        builder.Connect(
+            controller.stabilizer.GetOutputPort("force_setpoints"),
+            supervisor.GetInputPort(f"{role}_force_setpoints"),
+        )
+    builder.Connect(
+        supervisor.GetOutputPort("second_grip_strength"),
+        controllers[second].stabilizer.GetInputPort("grip_strength"),
+    )
     builder.Connect(
         perception.cloud_filter.GetOutputPort("filtered_cloud"),
         supervisor.GetInputPort("filtered_cloud"),
@@ -209,6 +223,8 @@ class HandoverResult:
     retries: list[tuple[float, str]]
     """Failures that were retried before the end, with their simulated times."""
     record: str | None = None
+    second_grip_strength: float | None = None
+    """The grip strength g (N) the plan asked of the second hand for the selected pose."""
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -287,7 +303,7 @@ def run_handover(
         failure = f"not finished after {max_time:g} s (stage {state.stage.name})"
     if not failure and not held:
         failure = "object not in the second hand at the end"
-    localization_error, selected = None, None
+    localization_error, selected, second_grip = None, None, None
     if state.perception is not None:
         estimate = state.perception.record.get("estimate")
         selection = state.perception.record.get("selection")
@@ -300,6 +316,7 @@ def run_handover(
             )
         if selection is not None and selection.selected >= 0:
             selected = int(selection.selected)
+        second_grip = state.perception.record.get("second_grip_strength")
     return HandoverResult(
         object=setup.station.object_model.name,
         first_hand=scenario.first_hand,
@@ -314,4 +331,5 @@ def run_handover(
         history=[(float(a), b) for a, b in state.history],
         retries=[(float(a), b) for a, b in state.retries],
         record=str(record) if record is not None else None,
+        second_grip_strength=second_grip,
     )

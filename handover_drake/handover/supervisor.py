@@ -11,11 +11,13 @@ Stages, on simulation time (no sleeps):
    plan or a failure with its reason.
 4. APPROACH: both arms move to the selected configuration q_j*, the second
    hand passing its approach waypoint (Sec. 3.5).
-5. SECOND_GRASP: the second hand grasps; it must hold by touch for
-   `stable_duration` seconds.
+5. SECOND_GRASP: the second hand grasps, with the grip strength the plan
+   asks for the selected pose; it must hold by touch for `stable_duration`
+   seconds and then grip with `min_grip_fraction` of that strength.
 6. RELEASE: only then does the first hand open.
-7. RETRACT: the first arm moves back to its home posture.
-8. CHECK: the second arm carries the object to its home posture. The paper's
+7. RETRACT: the open first hand backs off the object (the plan's retreat
+   posture, chosen so that the move home from it keeps clear of the object).
+8. CHECK: both arms move home, the second carrying the object. The paper's
    success criterion is that the object stays in the second hand while the
    arm moves (Table 3).
 
@@ -34,6 +36,7 @@ from typing import Protocol
 
 import numpy as np
 
+from handover_drake.grasp.controllers import grip_strength
 from handover_drake.grasp.stabilizer import GraspCommand
 from handover_drake.handover.trajectory import Segment
 
@@ -68,12 +71,16 @@ class SupervisorConfig:
     second_grasp_timeout: float = 3.0
     stable_duration: float = 0.3
     """The second hand holds by touch this long before the first hand opens."""
+    min_grip_fraction: float = 0.9
+    """...and, at the end of it, grips with this fraction of its grip strength target."""
     min_hold_force: float = 0.1
     """Each fingertip presses at least this hard for a hand to hold (N): twice the tactile
     contact threshold, and below the lightest set-point (the little cup's 0.25 N)."""
     release_duration: float = 1.0
-    retract_duration: float = 1.5
+    retreat_duration: float = 0.8
+    """The open first hand backing off the object (RETRACT)."""
     check_duration: float = 2.0
+    """Both arms home, the second carrying the object (CHECK)."""
     check_grace: float = 0.1
     """Touch may flicker this long during the check before the object counts as lost."""
     max_attempts: int = 3
@@ -95,17 +102,28 @@ class Touch:
     stabilized: bool
     in_contact: tuple[bool, bool, bool]
     forces: tuple[float, float, float]
+    setpoints: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """The stabilizer's force set-points (N)."""
 
     def holds(self, min_force: float) -> bool:
         return self.stabilized and all(self.in_contact) and min(self.forces) >= min_force
 
+    def grips(self, fraction: float) -> bool:
+        """Whether the grip strength (Eq. 1) has reached `fraction` of its set-points'."""
+        return grip_strength(self.forces) >= fraction * grip_strength(self.setpoints)
+
 
 @dataclasses.dataclass(frozen=True)
 class Plan:
-    """Controlled-joint targets (torso, neck, left arm, right arm) of the approach."""
+    """Controlled-joint targets (torso, neck, left arm, right arm) of the approach and of
+    the first hand's retreat after the release (q_final with the first arm backed off)."""
 
     q_waypoint: np.ndarray
     q_final: np.ndarray
+    q_retreat: np.ndarray | None = None
+    """None: no retreat, the first arm goes straight home."""
+    second_grip_strength: float = 0.0
+    """The second hand's grip strength g for the selected pose (N); 0: its config's."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -281,7 +299,7 @@ class Supervisor:
             return state
         if state.stage == Stage.SECOND_GRASP:
             state, ready = self._held_long_enough(state, t, second, c.stable_duration)
-            if ready and first.holds(c.min_hold_force):
+            if ready and second.grips(c.min_grip_fraction) and first.holds(c.min_hold_force):
                 return self._goto(state, Stage.RELEASE, t, first_command=GraspCommand.RELEASE)
             if elapsed > c.second_grasp_timeout:
                 if state.attempt >= c.max_attempts:
@@ -307,15 +325,20 @@ class Supervisor:
             if elapsed >= c.release_duration:
                 if not second.holds(c.min_hold_force):
                     return self._goto(state, Stage.ABORTED, t, failure="dropped at release")
+                plan = state.perception.plan
+                if plan.q_retreat is None:
+                    return self._goto(state, Stage.RETRACT, t)
                 q = self._reference(state).copy()
-                q[self.first_arm] = self.q_home[self.first_arm]
+                q[self.first_arm] = plan.q_retreat[self.first_arm]
                 return self._goto(
-                    state, Stage.RETRACT, t, segments=self._move(state, t, q, c.retract_duration)
+                    state, Stage.RETRACT, t,
+                    segments=self._move(state, t, q, c.retreat_duration),
                 )
             return state
         if state.stage == Stage.RETRACT:
-            if elapsed >= c.retract_duration:
+            if t >= state.segments[-1].t_end:
                 q = self._reference(state).copy()
+                q[self.first_arm] = self.q_home[self.first_arm]
                 q[self.second_arm] = self.q_home[self.second_arm]
                 return self._goto(
                     state, Stage.CHECK, t, segments=self._move(state, t, q, c.check_duration)

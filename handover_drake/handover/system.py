@@ -10,6 +10,7 @@ upstream is evaluated in the other stages.
 Input ports:
 - ``<role>_mode`` (1): the grasp stabilizer's mode of the first / second hand
 - ``<role>_in_contact`` (3), ``<role>_forces`` (3): that hand's tactile sensor
+- ``<role>_force_setpoints`` (3): that hand's stabilizer set-points
 - ``filtered_cloud`` (CloudResult), ``estimate`` (LocalizationEstimate),
   ``selection`` (PoseSelection)
 - ``X_H1O_true`` (RigidTransform): the simulator's object pose in the first
@@ -18,11 +19,14 @@ Input ports:
 Output ports:
 - ``icub.desired_state`` (40): the arm motions, torso and neck held
 - ``first_command``, ``second_command`` (1): GraspCommand for each hand
+- ``second_grip_strength`` (1): the second hand's grip strength for the selected
+  pose (N; 0 until a pose is selected: the stabilizer then keeps its config's)
 - ``stage`` (1), ``state`` (SupervisorState)
 """
 
 import dataclasses
 import time
+from collections.abc import Callable
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -51,13 +55,16 @@ STABILIZED = (int(GraspMode.STABILIZE), int(GraspMode.HOLD))
 
 
 def plan_from(selection: PoseSelection, q_home: np.ndarray, first: np.ndarray,
-              second: np.ndarray) -> Plan:
-    """Controlled-joint targets of the approach from a pose selection."""
+              second: np.ndarray, second_grip_strength: float = 0.0) -> Plan:
+    """Controlled-joint targets of the approach and of the first hand's retreat."""
     q_waypoint, q_final = q_home.copy(), q_home.copy()
     q_waypoint[first] = q_final[first] = selection.q_first
     q_waypoint[second] = selection.q_second_waypoint
     q_final[second] = selection.q_second
-    return Plan(q_waypoint=q_waypoint, q_final=q_final)
+    q_retreat = q_final.copy()
+    q_retreat[first] = selection.q_first_retreat
+    return Plan(q_waypoint=q_waypoint, q_final=q_final, q_retreat=q_retreat,
+                second_grip_strength=second_grip_strength)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,8 +93,12 @@ class HandoverSupervisor(LeafSystem):
         gaze_offset_H1: np.ndarray,
         first_hand: str,
         period: float = 0.01,
+        second_grip: Callable[[float, float], float] | None = None,
     ):
+        """`second_grip(moment_arm, finger_spread)` gives the second hand's grip strength (N)
+        for the selected candidate's pinch geometry; None leaves the stabilizer's own."""
         super().__init__()
+        self._second_grip = second_grip
         self._supervisor = supervisor
         self._gate = gate
         self._plant = plant
@@ -99,6 +110,7 @@ class HandoverSupervisor(LeafSystem):
             self.DeclareVectorInputPort(f"{role}_mode", 1)
             self.DeclareVectorInputPort(f"{role}_in_contact", 3)
             self.DeclareVectorInputPort(f"{role}_forces", 3)
+            self.DeclareVectorInputPort(f"{role}_force_setpoints", 3)
         self.DeclareAbstractInputPort("X_H1O_true", AbstractValue.Make(RigidTransform()))
         self.DeclareAbstractInputPort("filtered_cloud", AbstractValue.Make(CloudResult()))
         self.DeclareAbstractInputPort("estimate", AbstractValue.Make(LocalizationEstimate()))
@@ -116,6 +128,7 @@ class HandoverSupervisor(LeafSystem):
         self.DeclareVectorOutputPort(
             "second_command", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).second_command))
         )
+        self.DeclareVectorOutputPort("second_grip_strength", 1, self._calc_second_grip)
         self.DeclareVectorOutputPort(
             "stage", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).stage))
         )
@@ -131,11 +144,18 @@ class HandoverSupervisor(LeafSystem):
         mode = int(round(self.GetInputPort(f"{role}_mode").Eval(context)[0]))
         contact = self.GetInputPort(f"{role}_in_contact").Eval(context) > 0.5
         forces = self.GetInputPort(f"{role}_forces").Eval(context)
+        setpoints = self.GetInputPort(f"{role}_force_setpoints").Eval(context)
         return Touch(
             stabilized=mode in STABILIZED,
             in_contact=tuple(bool(c) for c in contact),
             forces=tuple(float(f) for f in forces),
+            setpoints=tuple(float(f) for f in setpoints),
         )
+
+    def _calc_second_grip(self, context: Context, output: BasicVector) -> None:
+        perception = self.state(context).perception
+        plan = perception.plan if perception is not None else None
+        output.SetAtIndex(0, plan.second_grip_strength if plan is not None else 0.0)
 
     def gaze(self, q_reference: np.ndarray) -> np.ndarray:
         """Neck pitch and yaw that look at the object in the first hand at `q_reference`."""
@@ -187,7 +207,14 @@ class HandoverSupervisor(LeafSystem):
         if selection.selected < 0:
             return PerceptionResult(ok=False, reason="no feasible candidate", record=record)
         s = self._supervisor
-        plan = plan_from(selection, self._reference_posture(context), s.first_arm, s.second_arm)
+        best = selection.candidates[selection.selected]
+        grip = 0.0
+        if self._second_grip is not None:
+            grip = self._second_grip(selection.second_moment_arm, best.finger_spread)
+        plan = plan_from(
+            selection, self._reference_posture(context), s.first_arm, s.second_arm, grip
+        )
+        record["second_grip_strength"] = grip
         return PerceptionResult(ok=True, plan=plan, record=record)
 
     def _reference_posture(self, context: Context) -> np.ndarray:

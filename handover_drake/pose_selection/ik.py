@@ -114,11 +114,11 @@ class IkConfig:
     acceptable_tol: float = 1e-4
     constr_viol_tol: float = 1e-7
     max_iter: int = 400
-    waypoint_max_iter: int = 40
+    waypoint_max_iter: int = 80
     """Ipopt iterations for the approach waypoint from q_j* and for confirming a pre-solved
     pose: a reachable waypoint converges in a few tens; an unreachable one would otherwise
-    spend all of max_iter. On the lateral, top and bottom grasps of the five objects, every
-    waypoint that converged within 80 iterations took at most 30."""
+    spend all of max_iter (the little cup's estimated pose in the default handover needs
+    between 40 and 80)."""
     nlp_scaling_method: str = "none"
     mu_oracle: str = "loqo"
     bound_push: float = 1e-4

@@ -11,6 +11,14 @@ X_H1O and the current arm postures:
    from q_j* (:meth:`.ik.TwoArmChain.solve_waypoint`), so that only the
    second arm moves between waypoint and final pose. If that solve fails
    the candidate becomes infeasible and the ranking is redone without it.
+6. the first hand's retreat (ours): the first arm's joints that back H1
+   off the object, straight back along its palm normal or back and
+   sideways, the second arm held at q_j*, found by the pre-solve's Newton
+   steps (:meth:`.ik.TwoArmChain.reach`), such that the open first hand's
+   boxes stay off the object's box while both arms then move home, the
+   second carrying the object.
+   After the release the open first hand leaves the object that way,
+   instead of sweeping its fingers through it.
 Failures are values: a candidate is infeasible with a reason, and
 `selected` is -1 when none is feasible.
 
@@ -30,6 +38,8 @@ reach the object is rejected too.
 - output ``X_H1H2_approach`` (AbstractValue RigidTransform): its approach waypoint;
 - output ``q_first_waypoint`` (vector 7), ``q_second_waypoint`` (vector 7): the
   joints at the waypoint (q_first_waypoint equals q_first);
+- output ``q_first_retreat`` (vector 7): the first arm backed off the object
+  after the release (q_first when no retreat was found);
 - output ``selection`` (AbstractValue PoseSelection): the full ranking.
 The selection is cached on the two inputs, so it is computed once per estimate.
 """
@@ -61,8 +71,13 @@ from handover_drake.pose_selection.candidates import (
 )
 from handover_drake.pose_selection.ik import IkConfig, TwoArmChain, orientation_error
 from handover_drake.pose_selection.ranking import rank_candidates
-from handover_drake.station.hands import FINGERS, HandConfig
-from handover_drake.station.placement import CONTACT_DEPTH, fingertip_centers, touching_angles
+from handover_drake.station.hands import FINGERS, HandConfig, HandDirections
+from handover_drake.station.placement import (
+    CONTACT_DEPTH,
+    fingertip_centers,
+    pinch_geometry,
+    touching_angles,
+)
 
 TOUCH_SAMPLES = 461  # proximal angles searched, as placement.touching_angles
 TOUCH_STRIDE = 10
@@ -93,6 +108,8 @@ class PoseSelectionConfig:
     solve_rejected: bool = False
     first_distal: float = 0.3
     workers: int = 1
+    first_retreat: float = 0.06
+    """How far the open first hand backs off along its palm normal after the release (m)."""
 
 
 @dataclasses.dataclass
@@ -112,6 +129,11 @@ class CandidateResult:
     q: np.ndarray
     X_H1Oj: RigidTransform
     X_H1Oj_approach: RigidTransform
+    moment_arm: float = float("nan")
+    """Distance of the centre of mass from the second hand's pinch axis for a fingertip
+    grasp, 0 for a palm grasp (the palm takes the moment); m, nan: no finger reaches."""
+    finger_spread: float = float("nan")
+    """Distance between the second hand's index and middle fingertips on the object (m)."""
 
 
 @dataclasses.dataclass
@@ -130,6 +152,13 @@ class PoseSelection:
     current arms when none is feasible. q_first_waypoint equals q_first."""
     waypoint_position_error: float = float("nan")
     waypoint_orientation_error: float = float("nan")
+    q_first_retreat: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(7))
+    """First arm joints (iKin order) with H1 backed off the object; q_first when none."""
+    first_retreat: float = 0.0
+    """The distance of that retreat (m); 0 when the first arm could not back off."""
+    second_moment_arm: float = 0.0
+    """The selected fingertip grasp's largest moment arm of the weight about its pinch axis,
+    at q_j* or with the second arm at its posture of the call (m); 0 for a palm grasp."""
 
     def to_json_dict(self) -> dict:
         return {
@@ -140,6 +169,9 @@ class PoseSelection:
             "q_second": [float(v) for v in self.q_second],
             "q_first_waypoint": [float(v) for v in self.q_first_waypoint],
             "q_second_waypoint": [float(v) for v in self.q_second_waypoint],
+            "q_first_retreat": [float(v) for v in self.q_first_retreat],
+            "first_retreat": float(self.first_retreat),
+            "second_moment_arm": float(self.second_moment_arm),
             "waypoint_position_error": float(self.waypoint_position_error),
             "waypoint_orientation_error": float(self.waypoint_orientation_error),
             "candidates": [
@@ -154,6 +186,8 @@ class PoseSelection:
                     "distance": c.distance,
                     "manipulability": c.manipulability,
                     "score": c.score,
+                    "moment_arm": c.moment_arm,
+                    "finger_spread": c.finger_spread,
                     "q": [float(v) for v in c.q],
                 }
                 for c in self.candidates
@@ -189,12 +223,18 @@ class PoseSelectionEngine:
             self.config.hand, self.second_hand, np.full(3, avoid.second_proximal),
             np.full(3, avoid.second_distal), avoid.margin,
         )
+        self._boxes_H1_open = hand_boxes(  # the first hand after the release, as open
+            self.config.hand, self.first_hand, np.full(3, avoid.second_proximal),
+            np.full(3, avoid.second_distal), avoid.margin,
+        )
         self._pool = (
             _SolverWorker(first_hand, self.config.ik) if self.config.workers > 1 else None
         )
         # The second hand closed on the object: touching angles depend on X_OH2 only.
         self._scene = None
         self.second_proximal = np.full((len(X_OOj), 3), np.nan)
+        self.moment_arm = np.full(len(X_OOj), np.nan)
+        self.finger_spread = np.full(len(X_OOj), np.nan)
         self._boxes_H2_closed: list = []
         for j, X in enumerate(X_OOj):
             proximal = self._second_touching_angles(RigidTransform(X))
@@ -202,6 +242,12 @@ class PoseSelectionEngine:
                 self._boxes_H2_closed.append(None)
                 continue
             self.second_proximal[j] = proximal
+            self.moment_arm[j], self.finger_spread[j] = pinch_geometry(
+                self.config.hand, self.second_hand, proximal, avoid.second_distal,
+                RigidTransform(X).inverse().multiply(model.center_of_mass),
+            )
+            if not self.candidates.candidates[j].fingertip:
+                self.moment_arm[j] = 0.0  # the palm, behind the object, takes its moment
             self._boxes_H2_closed.append(hand_boxes(
                 self.config.hand, self.second_hand, self.second_proximal[j],
                 np.full(3, avoid.second_distal), avoid.margin,
@@ -287,6 +333,8 @@ class PoseSelectionEngine:
                 distance=float(distance[j]), manipulability=self.chain.manipulability(q),
                 score=-1.0, q=q, X_H1Oj=X_target,
                 X_H1Oj_approach=RigidTransform(X_H1Oj_approach[j]),
+                moment_arm=float(self.moment_arm[j]),
+                finger_spread=float(self.finger_spread[j]),
             ))
         manipulability = [r.manipulability for r in results]
         bounds = self.model.mesh.bounds
@@ -300,7 +348,9 @@ class PoseSelectionEngine:
                 break
             best = results[selected]
             waypoint = self.chain.solve_waypoint(best.X_H1Oj_approach, best.q)
-            if waypoint.converged and not self._sweeps(obstacles, q_home, waypoint.q):
+            if waypoint.converged and not self._sweeps(
+                obstacles, self._boxes_H2, q_home, waypoint.q
+            ):
                 q_best, q_waypoint = best.q, waypoint.q
                 break
             best.feasible = False
@@ -314,6 +364,11 @@ class PoseSelectionEngine:
         order = ranking.order
         q_first_best, q_second_best = self.chain.arms_from_chain(q_best)
         q_first_waypoint, q_second_waypoint = self.chain.arms_from_chain(q_waypoint)
+        q_retreat, retreat, arm = q_best, 0.0, 0.0
+        if selected >= 0:
+            q_retreat, retreat = self._first_retreat(X_H1O, q_best, q_home)
+            if self.moment_arm[selected] > 0.0:
+                arm = self.gravity_moment_arm(selected, [q_best, q_home])
         return PoseSelection(
             selected=selected, order=[int(j) for j in order],
             seconds=time.perf_counter() - start, candidates=results,
@@ -323,19 +378,86 @@ class PoseSelectionEngine:
             waypoint_orientation_error=(
                 waypoint.orientation_error if selected >= 0 else float("nan")
             ),
+            q_first_retreat=self.chain.arms_from_chain(q_retreat)[0], first_retreat=retreat,
+            second_moment_arm=arm,
         )
 
+    def _first_retreat(
+        self, X_H1O: RigidTransform, q: np.ndarray, q_home: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """Chain coordinates with H1 backed off the object (the second arm at q's), and how far.
 
-    def _sweeps(self, obstacles: Boxes, q_start: np.ndarray, q_end: np.ndarray) -> bool:
-        """Whether the open second hand meets `obstacles` (in H1) on the joint-space line
-        from q_start to q_end (the end itself excluded: the final approach is checked on the
-        Cartesian path)."""
+        Tried in order: straight back along -n by first_retreat times 1, 1.5 and 2, then
+        back and sideways (-n +- f, -n +- t, normalised) by 1.5 and 2 times it; the first
+        retreat the arm reaches from which the joint-space move of both arms to q_home keeps
+        the open first hand's boxes off the object's (carried by the second hand) wins, else
+        the first reachable one (0 when none is).
+        """
+        d = HandDirections.of(self.first_hand)
+        X_H1H2 = self.chain.X_H1H2(q)
+        free = np.arange(len(q)) < 7
+        X_H2O = (X_H1H2.inverse() @ X_H1O).GetAsMatrix4()
+        bounds = self.model.mesh.bounds
+        obstacle = object_box(bounds[0], bounds[1], X_H2O, self.config.avoidance.margin)
+        q_end = q_home  # after the retreat both arms go home together (the check)
+        tries = [(-d.n, k) for k in (1.0, 1.5, 2.0)] + [
+            ((-d.n + side) / np.sqrt(2.0), k)
+            for side in (d.f, -d.f, d.t, -d.t) for k in (1.5, 2.0)
+        ]
+        fallback = (q, 0.0)
+        for direction, factor in tries:
+            distance = factor * self.config.first_retreat
+            # H1' = H1 moved by distance * direction, so X_H1'H2 = Translation(-...) X_H1H2.
+            target = RigidTransform(-distance * direction) @ X_H1H2
+            q_retreat = self.chain.reach(target, q, free=free)
+            if q_retreat is None:
+                continue
+            if not self._sweeps(obstacle, self._boxes_H1_open, q_retreat, q_end, inverse=True):
+                return q_retreat, distance
+            if fallback[1] == 0.0:
+                fallback = (q_retreat, distance)
+        return fallback
+
+    def _sweeps(
+        self, obstacles: Boxes, moving: Boxes, q_start: np.ndarray, q_end: np.ndarray,
+        inverse: bool = False,
+    ) -> bool:
+        """Whether the boxes `moving` meet `obstacles` on the joint-space line from q_start to
+        q_end (the end itself excluded). moving: the second hand's boxes, obstacles in H1; or
+        with `inverse`, the first hand's, obstacles in H2."""
         steps = self.config.avoidance.joint_path_steps
         path = np.array([
             self.chain.X_H1H2(q_start + s * (q_end - q_start)).GetAsMatrix4()
             for s in np.linspace(0.0, 1.0, steps, endpoint=False)
         ])
-        return bool(hands_collide(obstacles, self._boxes_H2, path).any())
+        if inverse:
+            path = np.linalg.inv(path)
+        return bool(hands_collide(obstacles, moving, path).any())
+
+    def _second_tips(self, proximal: np.ndarray) -> np.ndarray:
+        """The second hand's fingertip centres in H2 (3 x 3, finger order) at `proximal`."""
+        distal = self.config.avoidance.second_distal
+        return np.array([
+            fingertip_centers(self.config.hand, self.second_hand, finger, proximal[[k]], distal)[0]
+            for k, finger in enumerate(FINGERS)
+        ])
+
+    def gravity_moment_arm(self, j: int, q_postures: list[np.ndarray]) -> float:
+        """Largest moment arm [m] of the object's weight about candidate j's pinch axis over
+        the chain postures `q_postures`: |((c - p_thumb) x g_hat) . axis| in the world, with
+        the object held by the second hand as it is at X_H1Oj."""
+        X_H2O = RigidTransform(self._X_OOj[j]).inverse()
+        tips = self._second_tips(self.second_proximal[j])
+        down = np.array([0.0, 0.0, -1.0])
+        arms = []
+        for q in q_postures:
+            _, X_WH2 = self.chain.X_WH(q)
+            thumb, index, middle = X_WH2.multiply(tips.T).T
+            com = (X_WH2 @ X_H2O).multiply(self.model.center_of_mass)
+            axis = 0.5 * (index + middle) - thumb
+            axis /= np.linalg.norm(axis)
+            arms.append(abs(np.cross(com - thumb, down) @ axis))
+        return float(max(arms))
 
     def _second_touching_angles(self, X_OH2: RigidTransform) -> np.ndarray | None:
         """placement.touching_angles of the second hand on a scene built once (None: no reach)."""
@@ -478,6 +600,8 @@ class PoseSelector(LeafSystem):
             self._selection(c).q_first_waypoint))
         self.DeclareVectorOutputPort("q_second_waypoint", 7, lambda c, o: o.SetFromVector(
             self._selection(c).q_second_waypoint))
+        self.DeclareVectorOutputPort("q_first_retreat", 7, lambda c, o: o.SetFromVector(
+            self._selection(c).q_first_retreat))
         self.DeclareAbstractOutputPort(
             "X_H1H2", lambda: AbstractValue.Make(RigidTransform()),
             lambda c, o: o.set_value(self._selected_pose(c, approach=False)),

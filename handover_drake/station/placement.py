@@ -63,6 +63,27 @@ def fingertip_centers(
     )
 
 
+def pinch_geometry(
+    config: HandConfig, side: str, proximal: np.ndarray, distal: float, p_HC: np.ndarray
+) -> tuple[float, float]:
+    """(moment arm, finger spread) [m] of a pinch with the fingers at `proximal`, `distal`.
+
+    The moment arm is the distance of the point p_HC (the object's centre of
+    mass, in H) from the pinch axis, thumb fingertip to the midpoint of index
+    and middle: the largest lever gravity can have about that axis. The
+    spread is the distance between the index and middle fingertips. Fingertip
+    sphere centres stand for the contact points.
+    """
+    thumb, index, middle = (
+        fingertip_centers(config, side, finger, np.asarray(proximal)[[k]], distal)[0]
+        for k, finger in enumerate(FINGERS)
+    )
+    axis = 0.5 * (index + middle) - thumb
+    axis /= np.linalg.norm(axis)
+    arm = np.linalg.norm(np.cross(np.asarray(p_HC) - thumb, axis))
+    return float(arm), float(np.linalg.norm(index - middle))
+
+
 def object_pose_in_hand(
     model: ObjectModel, config: HandConfig, side: str, grasp: str, tilt: float = 0.0
 ) -> RigidTransform:
