@@ -38,7 +38,8 @@ def main() -> None:
         compute = sum(v for k, v in result.stage_seconds.items() if k.endswith("_wall"))
         error = result.localization_error
         rows.append(
-            f"| {result.object} | {'yes' if result.success else 'no'} | {result.failure_reason or '-'} | "
+            f"| {result.object} | {'yes' if result.success else 'no'} | "
+            f"{result.failure_reason or '-'} | "
             f"{result.simulated_seconds:.1f} | {result.wall_seconds:.1f} | "
             f"{result.real_time_factor:.2f} | "
             f"{'-' if error is None else f'{1000 * error:.1f}'} | {compute:.2f} |"
