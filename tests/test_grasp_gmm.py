@@ -39,6 +39,27 @@ class TestGraspGMMRegression(unittest.TestCase):
         rms = np.sqrt(np.mean((predictions - held_out[:, 3:]) ** 2, axis=0))
         np.testing.assert_array_less(rms, 2.0 * NOISE)
 
+    def test_extrapolation_is_clamped_to_the_envelope(self):
+        """Far outside the demonstrations the regression line runs away; the prediction
+        stays within the mixture's 2-sigma envelope, and inside it is left alone."""
+        model = GraspGMM.fit(demonstrations=demonstrations(count=400, seed=1), n_components=2,
+                             seed=0)
+        low, high = model.envelope
+        far = np.array([0.30, 0.01, 0.01])  # L1 ten times the largest demonstrated
+        d = far - model.means[:, :3]
+        raw = model.responsibilities(far) @ (
+            model.means[:, 3:] + np.einsum("kij,kj->ki", model._gain, d))
+        self.assertTrue(np.any((raw < low) | (raw > high)))
+        alpha, theta = model.predict(edges=far)
+        y = np.concatenate([[alpha], theta])
+        np.testing.assert_array_equal(y, np.clip(raw, low, high))
+        inside = demonstrations(count=1, seed=5, noise=0.0)[0, :3]
+        d = inside - model.means[:, :3]
+        raw = model.responsibilities(inside) @ (
+            model.means[:, 3:] + np.einsum("kij,kj->ki", model._gain, d))
+        alpha, theta = model.predict(edges=inside)
+        np.testing.assert_allclose(np.concatenate([[alpha], theta]), raw, rtol=0, atol=0)
+
     def test_responsibilities(self):
         model = GraspGMM.fit(demonstrations=demonstrations(count=200, seed=1))
         h = model.responsibilities(edges=np.full(3, 0.03))

@@ -7,6 +7,13 @@ stable grasp. The mixture is fitted on the joint distribution; at run time
 Gaussian mixture regression gives E[alpha_o, theta_np | L], the set-point of
 the high-level controller and the non-proximal joint targets.
 
+Regression extrapolates linearly for triangles unlike any demonstration (a
+grasp of another shape, or one that is slipping), and can then ask for
+distal angles far outside anything demonstrated (-1 rad, fingers flung
+open, on the mustard bottle's bottom grasp). Each prediction is therefore
+clamped to the mixture's envelope: per output, the range of the component
+means +- ENVELOPE_SIGMAS standard deviations.
+
 Models are saved as plain YAML (models/grasp/*.yaml) in SI units.
 """
 
@@ -23,6 +30,7 @@ DEFAULT_GMM = MODELS_DIR / "grasp" / "grasp_gmm.yaml"
 """The GMM fitted by scripts/collect_grasp_demonstrations.py."""
 
 INPUTS = 3
+ENVELOPE_SIGMAS = 2.0
 
 
 @dataclasses.dataclass
@@ -57,6 +65,12 @@ class GraspGMM:
         self._gain = self.covariances[:, y, x] @ self._inv_xx
         self._log_norm = np.log(self.weights) - 0.5 * (
             np.linalg.slogdet(self.covariances[:, x, x])[1] + INPUTS * np.log(2.0 * np.pi))
+        spread = ENVELOPE_SIGMAS * np.sqrt(np.diagonal(self.covariances[:, y, y], axis1=1,
+                                                       axis2=2))
+        self.envelope = (
+            (self.means[:, y] - spread).min(axis=0), (self.means[:, y] + spread).max(axis=0)
+        )
+        """Per output [alpha_o, theta_np...]: (lowest, highest) value a prediction may take."""
 
     @property
     def n_outputs(self) -> int:
@@ -100,11 +114,12 @@ class GraspGMM:
     def predict(self, edges: np.ndarray) -> tuple[float, np.ndarray]:
         """Gaussian mixture regression: (alpha_o target [rad], non-proximal targets [rad]).
 
-        E[y | L] = sum_k h_k(L) (mu_y,k + S_yx,k S_xx,k^-1 (L - mu_x,k)).
+        E[y | L] = sum_k h_k(L) (mu_y,k + S_yx,k S_xx,k^-1 (L - mu_x,k)), clamped to
+        the envelope.
         """
         d = self._check(edges) - self.means[:, :INPUTS]
         conditional = self.means[:, INPUTS:] + np.einsum("kij,kj->ki", self._gain, d)
-        y = self.responsibilities(edges) @ conditional
+        y = np.clip(self.responsibilities(edges) @ conditional, *self.envelope)
         return float(y[0]), y[1:]
 
     def parameters(self) -> GraspGMMParameters:
