@@ -184,7 +184,10 @@ def tables_markdown(rows: Rows) -> str:
     ]) + "\n"
 
 
-def _bars(ax, labels: list[str], series: dict[str, list[float]]) -> None:
+def _bar_chart(path: Path, labels: list[str], series: dict[str, list[float]], title: str,
+               size: tuple[float, float]) -> None:
+    """Grouped bars of success (%) per label, one group member per series, saved as PNG."""
+    figure, ax = plt.subplots(figsize=size)
     width = 0.8 / len(series)
     for i, (name, values) in enumerate(series.items()):
         ax.bar([x + (i - (len(series) - 1) / 2) * width for x in range(len(labels))],
@@ -193,6 +196,10 @@ def _bars(ax, labels: list[str], series: dict[str, list[float]]) -> None:
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
     ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.set_title(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
 
 
 def plot_success(rows: Rows, path: Path) -> None:
@@ -205,12 +212,8 @@ def plot_success(rows: Rows, path: Path) -> None:
         "ours, none": [_fraction(_select(rows, o, g, "off")) for o, g in conditions],
         "paper, none (T1)": [PAPER_TABLE1.get(c, float("nan")) for c in conditions],
     }
-    figure, ax = plt.subplots(figsize=(9, 4.5))
-    _bars(ax, [f"{_name(o)}\n{g}" for o, g in conditions], series)
-    ax.set_title("Handover success (Tables 1 and 3)")
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
+    _bar_chart(path, [f"{_name(o)}\n{g}" for o, g in conditions], series,
+               "Handover success (Tables 1 and 3)", (9, 4.5))
 
 
 def plot_poses(rows: Rows, path: Path) -> None:
@@ -220,12 +223,8 @@ def plot_poses(rows: Rows, path: Path) -> None:
         "ours": [_fraction(_select(rows, o, "lateral", "on", INITIAL_POSES[p])) for o, p in keys],
         "paper (T5)": [PAPER_TABLE5[k] for k in keys],
     }
-    figure, ax = plt.subplots(figsize=(7, 4))
-    _bars(ax, [f"{_name(o)} ({p})" for o, p in keys], series)
-    ax.set_title("Success over the initial poses (Table 5)")
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
+    _bar_chart(path, [f"{_name(o)} ({p})" for o, p in keys], series,
+               "Success over the initial poses (Table 5)", (7, 4))
 
 
 def write_report(out_dir: Path, rows: Rows) -> Path:

@@ -317,15 +317,23 @@ class TwoArmChain:
         Ipopt starts from the pre-solve's exact reach when there is one (and
         that confirming solve converges), else from q_start.
         """
-        if self.config.presolve:
-            q_reach = self.reach(X_H1Oj, q_start)
+        return self._reach_then_solve(
+            X_H1Oj, q_start, self.lower, self.upper, self._options, self.config.presolve
+        )
+
+    def _reach_then_solve(
+        self, X_H1Oj: RigidTransform, q_start: np.ndarray, lower: np.ndarray,
+        upper: np.ndarray, options: SolverOptions, presolve: bool,
+    ) -> IkSolution:
+        """Ipopt confirming the pre-solve's exact reach (moving the joints whose bounds are
+        open), or, without one or when that fails, Ipopt from q_start with `options`."""
+        if presolve:
+            q_reach = self.reach(X_H1Oj, q_start, free=lower < upper)
             if q_reach is not None:
-                solution = self._solve(
-                    X_H1Oj, q_reach, self.lower, self.upper, self._confirm_options
-                )
+                solution = self._solve(X_H1Oj, q_reach, lower, upper, self._confirm_options)
                 if solution.converged:
                     return solution
-        return self._solve(X_H1Oj, q_start, self.lower, self.upper, self._options)
+        return self._solve(X_H1Oj, q_start, lower, upper, options)
 
     def reach(
         self, X_H1Oj: RigidTransform, q_start: np.ndarray, free: np.ndarray | None = None
@@ -397,14 +405,9 @@ class TwoArmChain:
         if self._cables:  # constant once the first arm is fixed
             self._cables[0].evaluator().set_bounds(np.full(3, -np.inf), np.full(3, np.inf))
         try:
-            q_reach = self.reach(X_H1Oj_approach, q_final, free=lower < upper)
-            if q_reach is not None:
-                solution = self._solve(
-                    X_H1Oj_approach, q_reach, lower, upper, self._confirm_options
-                )
-                if solution.converged:
-                    return solution
-            return self._solve(X_H1Oj_approach, q_final, lower, upper, self._waypoint_options)
+            return self._reach_then_solve(
+                X_H1Oj_approach, q_final, lower, upper, self._waypoint_options, presolve=True
+            )
         finally:
             if self._cables:
                 self._cables[0].evaluator().set_bounds(

@@ -75,6 +75,8 @@ from handover_drake.station.hands import FINGERS, HandConfig, HandDirections
 from handover_drake.station.placement import (
     CONTACT_DEPTH,
     fingertip_centers,
+    fingertip_points,
+    pinch_axis,
     pinch_geometry,
     touching_angles,
 )
@@ -434,29 +436,20 @@ class PoseSelectionEngine:
             path = np.linalg.inv(path)
         return bool(hands_collide(obstacles, moving, path).any())
 
-    def _second_tips(self, proximal: np.ndarray) -> np.ndarray:
-        """The second hand's fingertip centres in H2 (3 x 3, finger order) at `proximal`."""
-        distal = self.config.avoidance.second_distal
-        return np.array([
-            fingertip_centers(self.config.hand, self.second_hand, finger, proximal[[k]], distal)[0]
-            for k, finger in enumerate(FINGERS)
-        ])
-
     def gravity_moment_arm(self, j: int, q_postures: list[np.ndarray]) -> float:
         """Largest moment arm [m] of the object's weight about candidate j's pinch axis over
         the chain postures `q_postures`: |((c - p_thumb) x g_hat) . axis| in the world, with
         the object held by the second hand as it is at X_H1Oj."""
         X_H2O = RigidTransform(self._X_OOj[j]).inverse()
-        tips = self._second_tips(self.second_proximal[j])
+        tips_H2 = fingertip_points(self.config.hand, self.second_hand, self.second_proximal[j],
+                                   self.config.avoidance.second_distal)
         down = np.array([0.0, 0.0, -1.0])
         arms = []
         for q in q_postures:
             _, X_WH2 = self.chain.X_WH(q)
-            thumb, index, middle = X_WH2.multiply(tips.T).T
+            tips = X_WH2.multiply(tips_H2.T).T
             com = (X_WH2 @ X_H2O).multiply(self.model.center_of_mass)
-            axis = 0.5 * (index + middle) - thumb
-            axis /= np.linalg.norm(axis)
-            arms.append(abs(np.cross(com - thumb, down) @ axis))
+            arms.append(abs(np.cross(com - tips[0], down) @ pinch_axis(tips)))
         return float(max(arms))
 
     def _second_touching_angles(self, X_OH2: RigidTransform) -> np.ndarray | None:

@@ -63,25 +63,37 @@ def fingertip_centers(
     )
 
 
+def fingertip_points(
+    config: HandConfig, side: str, proximal: np.ndarray, distal: float
+) -> np.ndarray:
+    """p_H of the three fingertip sphere centres (3 x 3, FINGERS order) at `proximal`."""
+    return np.array([
+        fingertip_centers(config, side, finger, np.asarray(proximal)[[k]], distal)[0]
+        for k, finger in enumerate(FINGERS)
+    ])
+
+
+def pinch_axis(tips: np.ndarray) -> np.ndarray:
+    """Unit pinch axis of fingertip points (3 x 3, FINGERS order, any one frame): from the
+    thumb to the midpoint of index and middle."""
+    axis = 0.5 * (tips[1] + tips[2]) - tips[0]
+    return axis / np.linalg.norm(axis)
+
+
 def pinch_geometry(
     config: HandConfig, side: str, proximal: np.ndarray, distal: float, p_HC: np.ndarray
 ) -> tuple[float, float]:
     """(moment arm, finger spread) [m] of a pinch with the fingers at `proximal`, `distal`.
 
     The moment arm is the distance of the point p_HC (the object's centre of
-    mass, in H) from the pinch axis, thumb fingertip to the midpoint of index
-    and middle: the largest lever gravity can have about that axis. The
-    spread is the distance between the index and middle fingertips. Fingertip
-    sphere centres stand for the contact points.
+    mass, in H) from the pinch axis (:func:`pinch_axis`): the largest lever
+    gravity can have about that axis. The spread is the distance between the
+    index and middle fingertips. Fingertip sphere centres stand for the
+    contact points.
     """
-    thumb, index, middle = (
-        fingertip_centers(config, side, finger, np.asarray(proximal)[[k]], distal)[0]
-        for k, finger in enumerate(FINGERS)
-    )
-    axis = 0.5 * (index + middle) - thumb
-    axis /= np.linalg.norm(axis)
-    arm = np.linalg.norm(np.cross(np.asarray(p_HC) - thumb, axis))
-    return float(arm), float(np.linalg.norm(index - middle))
+    tips = fingertip_points(config, side, proximal, distal)
+    arm = np.linalg.norm(np.cross(np.asarray(p_HC) - tips[0], pinch_axis(tips)))
+    return float(arm), float(np.linalg.norm(tips[1] - tips[2]))
 
 
 def object_pose_in_hand(
