@@ -226,10 +226,21 @@ def fingerprint(model: ObjectModel) -> str:
     return digest.hexdigest()[:16]
 
 
+SDF_FORMAT = 2
+"""The version of write_sdf's output (2: the collision hull is rigid hydroelastic); a cached or
+committed SDF of another version is written again."""
+
+
+def _sdf_stamp(model: ObjectModel) -> str:
+    """The comment that ties an SDF to its YAML, mesh and SDF_FORMAT."""
+    return f"<!-- fingerprint: {fingerprint(model)}, format {SDF_FORMAT} -->"
+
+
 def write_sdf(model: ObjectModel, out_dir: Path) -> Path:
     """Write the object's SDF with one OBJ visual per colour part.
 
-    Collision is the convex hull of the mesh (Drake's `drake:declare_convex`),
+    Collision is the convex hull of the mesh (Drake's `drake:declare_convex`), rigid
+    hydroelastic for compliant fingertips (HandConfig.fingertip_hydroelastic_modulus);
     inertia is the mesh's at uniform density. Returns the SDF path.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -252,7 +263,7 @@ def write_sdf(model: ObjectModel, out_dir: Path) -> Path:
     mu = model.spec.friction
     sdf = f"""<?xml version="1.0"?>
 <!-- Generated from {model.yaml_path.name} by handover_drake.objects.write_sdf. -->
-<!-- fingerprint: {fingerprint(model)} -->
+{_sdf_stamp(model)}
 <sdf version="1.9" xmlns:drake="http://drake.mit.edu">
   <model name="{name}">
     <link name="{name}">
@@ -268,6 +279,7 @@ def write_sdf(model: ObjectModel, out_dir: Path) -> Path:
       <collision name="collision">
         <geometry><mesh><uri>{collision_file}</uri><drake:declare_convex/></mesh></geometry>
         <drake:proximity_properties>
+          <drake:rigid_hydroelastic/>
           <drake:mu_dynamic>{mu}</drake:mu_dynamic>
           <drake:mu_static>{mu}</drake:mu_static>
         </drake:proximity_properties>
@@ -285,13 +297,13 @@ def object_sdf(model: ObjectModel) -> Path:
     """The SDF of an object.
 
     The one committed beside the YAML file when it was generated from the
-    same YAML and mesh (its fingerprint comment matches); otherwise one
-    generated once into the cache, keyed on that fingerprint.
+    same YAML and mesh by the same SDF_FORMAT (its stamp comment matches); otherwise one
+    generated once into the cache, keyed on both.
     """
-    stamp = f"<!-- fingerprint: {fingerprint(model)} -->"
+    stamp = _sdf_stamp(model)
     committed = model.yaml_path.parent / f"{model.name}.sdf"
     if committed.is_file() and stamp in committed.read_text():
         return committed
-    out_dir = cache_dir("objects", f"{model.name}-{fingerprint(model)}")
+    out_dir = cache_dir("objects", f"{model.name}-{fingerprint(model)}-{SDF_FORMAT}")
     sdf_path = out_dir / f"{model.name}.sdf"
     return sdf_path if sdf_path.is_file() else write_sdf(model, out_dir)

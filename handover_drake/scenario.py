@@ -80,7 +80,10 @@ class Scenario:
     (station.placement.INITIAL_POSES)."""
     time_step: float = 0.002
     """Discrete MultibodyPlant step (s); 2 ms held fingertip grasps here (facts.md)."""
-    contact_model: str = "point"
+    contact_model: str = "hydroelastic_with_fallback"
+    """Patches where a compliant hydroelastic geometry meets a rigid one (the fingertips on the
+    object, HandConfig.fingertip_hydroelastic_modulus), points elsewhere; "point": points
+    everywhere."""
     discrete_contact_approximation: str = "sap"
     squeeze_effort: float = 0.0
     """Proximal effort of the simple finger closing used by `handover sim` (N m);

@@ -12,8 +12,11 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
   along the first hand's n, so the +-y_O end is the part protruding beyond
   the first hand's fingertips; in the top grasp it is the side along t;
 - mustard bottle (half turn about z only): the shifted side with two
-  orientations (4), the top and the bottom (the half turn maps top +f onto
-  top -f; 2 + 2): 8;
+  orientations (4) and the bottom (the half turn maps bottom +f onto
+  bottom -f; 2): 6. Not the top: the palm finds no face on the narrow cap,
+  and the bottle, its centre of mass about 7 cm from the pinch, turned out
+  of the second hand at release in each of the three realistic-noise trials
+  that chose the cap (and at 11 N as at 22 N of grip with point contact);
 - little cup (8 samples about z): the side, pinched across the height z_O
   (62 mm), two orientations, as a fingertip grasp (depth 15 mm, no wrist
   turn): 16; in the lateral first grasp the radial position at the far end
@@ -55,14 +58,14 @@ def side(
 POSITIONS = {
     "sugar_box": [side(0.05, 1), TOP],
     "chocolate_pudding_box": [side(0.02, 1, depth=0.01), side(0.0, 1, depth=0.01, name="mid")],
-    "mustard_bottle": [side(0.05, 2), TOP, BOTTOM],
+    "mustard_bottle": [side(0.05, 2), BOTTOM],
     "little_cup": [side(0.0, 2, f_O=(0.0, 0.0, 1.0), depth=0.015)],
     "chips_can": [side(0.07, 1)],
 }
 EXPECTED = {
     "sugar_box": 8,
     "chocolate_pudding_box": 8,
-    "mustard_bottle": 8,
+    "mustard_bottle": 6,
     "little_cup": 16,
     "chips_can": 24,
 }

@@ -52,6 +52,18 @@ class HandConfig:
         default_factory=lambda: [0.0388, 0.0388, 0.0408]
     )
     fingertip_radius: float = 0.007
+    fingertip_hydroelastic_modulus: float = 1.0e6
+    """Pa. Above 0, each fingertip is a compliant hydroelastic sphere: under the scenario's
+    contact model hydroelastic_with_fallback it presses a patch, not a point, on the object's
+    rigid hydroelastic hull, and the patch resists turning about its normal, as the iCub's
+    silicone pads do. 1e6 Pa held fingertip grasps here (facts.md; 1e5 bottoms out). With
+    point contact the second hand's pinch let the chocolate box turn out at release; of 14
+    trials of the realistic-noise campaign that had failed with points, 6 succeeded with
+    patches (chips can 2 of 2). 0: a point contact sphere."""
+    fingertip_resolution_hint: float = 0.01
+    """The hydroelastic fingertip's mesh resolution (m): 0.01, coarser than the 7 mm sphere,
+    kept the handover's wall time that of point contact (18.7 s for the chocolate box, 20.8 s
+    with points); 0.003 took twice as long for the same outcome."""
     finger_radius: float = 0.007
     palm_half_extents: list[float] = dataclasses.field(
         default_factory=lambda: [0.045, 0.03, 0.012]
@@ -86,6 +98,18 @@ class HandDirections:
 
     def to_H(self, f: float, t: float, n: float) -> np.ndarray:
         return f * self.f + t * self.t + n * self.n
+
+
+def _fingertip_properties(config: HandConfig) -> str:
+    """The fingertip collision's hydroelastic properties (none for point contact)."""
+    if config.fingertip_hydroelastic_modulus <= 0.0:
+        return ""
+    return (
+        "<drake:proximity_properties><drake:compliant_hydroelastic/><drake:hydroelastic_modulus>"
+        f"{config.fingertip_hydroelastic_modulus:g}</drake:hydroelastic_modulus>"
+        f"<drake:mesh_resolution_hint>{config.fingertip_resolution_hint:g}"
+        "</drake:mesh_resolution_hint></drake:proximity_properties>"
+    )
 
 
 def finger_base(config: HandConfig, side: str, finger: str) -> np.ndarray:
@@ -185,7 +209,8 @@ def hand_sdf(config: HandConfig, side: str) -> str:
                     f"{config.fingertip_radius}</radius></sphere></geometry><material><diffuse>"
                     f"{grey}</diffuse></material></visual>"
                     f'<collision name="fingertip"><pose>{tip}</pose><geometry><sphere><radius>'
-                    f"{config.fingertip_radius}</radius></sphere></geometry></collision>"
+                    f"{config.fingertip_radius}</radius></sphere></geometry>"
+                    f"{_fingertip_properties(config)}</collision>"
                 )
             links.append(
                 f'<link name="{name}"><pose relative_to="{p}_palm">'
@@ -199,7 +224,7 @@ def hand_sdf(config: HandConfig, side: str) -> str:
                 f"<dynamics><damping>{config.joint_damping}</damping></dynamics></axis></joint>"
             )
     return (
-        '<?xml version="1.0"?><sdf version="1.9">'
+        '<?xml version="1.0"?><sdf version="1.9" xmlns:drake="http://drake.mit.edu">'
         f'<model name="{model_name(side)}">{"".join(links)}'
         f'{"".join(joints["proximal"] + joints["distal"])}</model></sdf>'
     )

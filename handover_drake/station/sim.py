@@ -79,18 +79,31 @@ def _X_HO(station: Station, context: Context) -> RigidTransform:
 
 
 def fingertip_forces(station: Station, station_context: Context) -> dict[str, float]:
-    """Magnitude of the object's contact force on each first-hand fingertip (N)."""
+    """Magnitude of the object's contact force on each first-hand fingertip (N), point and
+    hydroelastic contacts alike."""
     plant = station.plant
     side = station.scenario.first_hand
     tips = {int(plant.GetBodyByName(fingertip_body(side, f)).index()): f for f in FINGERS}
     forces = dict.fromkeys(FINGERS, 0.0)
     contacts = station.diagram.GetOutputPort("contact_results").Eval(station_context)
+    inspector = station.scene_graph.model_inspector()
+
+    def body(geometry) -> int:
+        return int(plant.GetBodyFromFrameId(inspector.GetFrameId(geometry)).index())
+
+    pairs = []
     for i in range(contacts.num_point_pair_contacts()):
         info = contacts.point_pair_contact_info(i)
-        bodies = {int(info.bodyA_index()), int(info.bodyB_index())}
+        pairs.append((info.bodyA_index(), info.bodyB_index(), info.contact_force()))
+    for i in range(contacts.num_hydroelastic_contacts()):
+        info = contacts.hydroelastic_contact_info(i)
+        surface = info.contact_surface()
+        pairs.append((body(surface.id_M()), body(surface.id_N()), info.F_Ac_W().translational()))
+    for a, b, force in pairs:
+        bodies = {int(a), int(b)}
         if station.object_body_index in bodies:
-            for body in bodies & tips.keys():
-                forces[tips[body]] += float(np.linalg.norm(info.contact_force()))
+            for tip in bodies & tips.keys():
+                forces[tips[tip]] += float(np.linalg.norm(force))
     return forces
 
 

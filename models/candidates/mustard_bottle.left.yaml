@@ -17,13 +17,6 @@ positions:
   orientations: 2
   depth: 0.0
   wrist_turn: true
-- name: top
-  n_O: [0.0, 0.0, -1.0]
-  f_O: [1.0, 0.0, 0.0]
-  shift_O: [0.0, 0.0, 0.0]
-  orientations: 2
-  depth: 0.0
-  wrist_turn: true
 - name: bottom
   n_O: [0.0, 0.0, 1.0]
   f_O: [1.0, 0.0, 0.0]
@@ -56,26 +49,14 @@ candidates:
   xyz: [0.0, 0.0785, 0.05]
   rpy: [-1.5707963267948966, -0.0, 0.0]
   fingertip: false
-- name: top+f/0
-  base: 4
-  symmetry: 0
-  xyz: [0.0, 0.0, 0.126]
-  rpy: [0.0, -0.0, 0.0]
-  fingertip: false
-- name: top+f/1
-  base: 4
-  symmetry: 1
-  xyz: [0.0, 0.0, 0.126]
-  rpy: [0.0, -0.0, 3.141592653589793]
-  fingertip: false
 - name: bottom+f/0
-  base: 6
+  base: 4
   symmetry: 0
   xyz: [0.0, 0.0, -0.126]
   rpy: [3.141592653589793, -0.0, 0.0]
   fingertip: false
 - name: bottom+f/1
-  base: 6
+  base: 4
   symmetry: 1
   xyz: [0.0, 0.0, -0.126]
   rpy: [3.141592653589793, -0.0, 3.141592653589793]

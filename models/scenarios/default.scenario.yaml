@@ -5,6 +5,6 @@ object: sugar_box
 first_hand: left
 grasp: lateral
 time_step: 0.002
-contact_model: point
+contact_model: hydroelastic_with_fallback
 discrete_contact_approximation: sap
 seed: 0
