@@ -18,10 +18,13 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
   of the second hand at release in each of the three realistic-noise trials
   that chose the cap (and at 11 N as at 22 N of grip with point contact);
 - little cup (8 samples about z): the side, pinched across the height z_O
-  (62 mm), two orientations, as a fingertip grasp (depth 15 mm, no wrist
+  (62 mm), two orientations, as a fingertip grasp (depth 10 mm, no wrist
   turn): 16; in the lateral first grasp the radial position at the far end
   (n of the first hand) puts the second hand's fingertips on the cup's flat
-  ends beside the first hand's fingertips;
+  ends beside the first hand's fingertips. The first hand's stabilization
+  draws the cup about 6 mm deeper into the hand than it is placed: at 15 mm
+  every candidate's closed fingers then met the first hand's, at 10 mm one
+  is left and the noise-free handover succeeds;
 - chips can (12 samples about z with flip): the side shifted along z_O,
   pinched across the diameter (75 mm), one orientation (the flip adds the
   other): 24.
@@ -59,7 +62,7 @@ POSITIONS = {
     "sugar_box": [side(0.05, 1), TOP],
     "chocolate_pudding_box": [side(0.02, 1, depth=0.01), side(0.0, 1, depth=0.01, name="mid")],
     "mustard_bottle": [side(0.05, 2), BOTTOM],
-    "little_cup": [side(0.0, 2, f_O=(0.0, 0.0, 1.0), depth=0.015)],
+    "little_cup": [side(0.0, 2, f_O=(0.0, 0.0, 1.0), depth=0.010)],
     "chips_can": [side(0.07, 1)],
 }
 EXPECTED = {

@@ -26,7 +26,8 @@ class TestDiagram:
         names = {system.get_name() for system in diagram.GetSystems()}
         for name in (
             "station", "left_hand.tactile", "left_hand.stabilizer", "right_hand.tactile",
-            "right_hand.stabilizer", "perception.acquisition", "perception.cloud_filter",
+            "right_hand.stabilizer", "perception.acquisition", "perception.hand_registration",
+            "perception.cloud_filter",
             "localizer", "pose_selector", "supervisor",
         ):
             assert name in names

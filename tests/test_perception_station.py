@@ -1,5 +1,6 @@
 """Acquisition and hand filtering on the simulated station, scored with the label image."""
 
+import dataclasses
 import functools
 import json
 import subprocess
@@ -66,8 +67,9 @@ class TestColorFilterOnStation:
     @pytest.mark.parametrize("name", ["sugar_box", "chips_can"])
     def test_grey_bands_are_lost_by_color_kept_by_kinematic(self, name: str):
         run = kinematic_run(name)
-        config = load_scenario().perception.cloud_filter
+        config = dataclasses.replace(load_scenario().perception.cloud_filter, method="color")
         color = filter_cloud(run.raw, config, run.first_hand)
+        assert color.ok, color.reason
         inside = in_coarse_box(run)
         grey = (run.labels[inside.indices] == run.object_label) & (
             saturation(inside.colors) <= config.saturation.mu

@@ -18,3 +18,7 @@ noise:
   friction_variation: 0.2
   # Contents of the boxes and bottle: +-10 % of the YCB mass.
   mass_variation: 0.1
+# As the default scenario: the kinematic hand filter on the registered cloud.
+perception:
+  cloud_filter:
+    method: kinematic

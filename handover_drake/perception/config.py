@@ -9,6 +9,7 @@ bad field and the fix.
 import dataclasses
 
 from handover_drake.errors import UserInputError
+from handover_drake.perception.registration import HandRegistrationConfig
 
 HANDS = ("left", "right")
 METHODS = ("color", "kinematic")
@@ -165,12 +166,15 @@ class AcquisitionConfig:
 
 @dataclasses.dataclass
 class PerceptionConfig:
-    """The scenario's perception: acquisition of the nearest blob, then the cloud filter
-    (its `method` is "the method chosen in the scenario")."""
+    """The scenario's perception: acquisition of the nearest blob, the hand registration, then
+    the cloud filter (its `method` is "the method chosen in the scenario")."""
 
     acquisition: AcquisitionConfig = dataclasses.field(default_factory=AcquisitionConfig)
+    registration: HandRegistrationConfig = dataclasses.field(
+        default_factory=HandRegistrationConfig)
     cloud_filter: CloudFilterConfig = dataclasses.field(default_factory=CloudFilterConfig)
 
     def validate(self) -> None:
         self.acquisition.validate()
+        self.registration.validate()
         self.cloud_filter.validate()

@@ -28,6 +28,8 @@ class CloudResult:
     `counts` records how many points survived each stage, in order (e.g.
     {"valid": ..., "blob": ...} or {"input": ..., "coarse": ..., "hand": ...}).
     A failed result keeps the points of the last stage reached, for display.
+    hand_shift: the hand registration's correction, already added to the points (m);
+    registration_note: why the registration left the points as acquired ("" otherwise).
     """
 
     ok: bool = False
@@ -37,6 +39,8 @@ class CloudResult:
     colors: np.ndarray = dataclasses.field(default_factory=_no_colors)
     counts: dict[str, int] = dataclasses.field(default_factory=dict)
     indices: np.ndarray = dataclasses.field(default_factory=_no_indices)
+    hand_shift: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    registration_note: str = ""
 
     def __post_init__(self) -> None:
         if len(self.indices) == 0 and len(self.points):

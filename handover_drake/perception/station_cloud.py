@@ -21,6 +21,7 @@ from handover_drake.perception.results import CloudResult
 from handover_drake.perception.scores import ObjectScores, object_scores
 from handover_drake.perception.systems import (
     CloudFilter,
+    HandRegistration,
     HandShapesFromState,
     PointCloudAcquisition,
     to_point_cloud,
@@ -33,13 +34,17 @@ from handover_drake.station.icub import forearm_links, hand_frame
 KEPT_RGBA = Rgba(0.0, 0.0, 1.0, 1.0)
 
 
+def hand_bodies(station: Station, side: str) -> list:
+    """The bodies of the hand model (palm, finger links): exact primitives."""
+    plant = station.plant
+    return [plant.get_body(i) for i in plant.GetBodyIndices(station.hands[side])]
+
+
 def hand_parts(station: Station, side: str) -> list[tuple[list, str]]:
     """The bodies of the kinematic filter: the hand model's primitives and the
     forearm and wrist links (meshes, as their bounding boxes), all visual."""
-    plant = station.plant
-    hand = [plant.get_body(i) for i in plant.GetBodyIndices(station.hands[side])]
-    arm = [plant.GetBodyByName(link, station.icub) for link in forearm_links(side)]
-    return [(hand + arm, "visual")]
+    arm = [station.plant.GetBodyByName(link, station.icub) for link in forearm_links(side)]
+    return [(hand_bodies(station, side) + arm, "visual")]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +53,7 @@ class PerceptionSystems:
 
     acquisition: PointCloudAcquisition
     hand_shapes: HandShapesFromState
+    registration: HandRegistration
     cloud_filter: CloudFilter
 
 
@@ -82,30 +88,49 @@ def add_perception(
         )
     )
     shapes.set_name("perception.hand_shapes")
-    builder.Connect(station_system.GetOutputPort("icub.state"), shapes.get_input_port(0))
-    builder.Connect(station_system.GetOutputPort(f"{hand}.state"), shapes.get_input_port(1))
+    model_shapes = builder.AddSystem(
+        HandShapesFromState(
+            plant,
+            station.scene_graph.model_inspector(),
+            [station.icub, station.hands[first_hand]],
+            [(hand_bodies(station, first_hand), "visual")],
+            plant.GetFrameByName(hand_frame(first_hand), station.icub),
+        )
+    )
+    model_shapes.set_name("perception.hand_model_shapes")
+    for system in (shapes, model_shapes):
+        builder.Connect(station_system.GetOutputPort("icub.state"), system.get_input_port(0))
+        builder.Connect(station_system.GetOutputPort(f"{hand}.state"), system.get_input_port(1))
+    registration = builder.AddSystem(HandRegistration(config.registration))
+    registration.set_name("perception.hand_registration")
+    builder.Connect(acquisition.GetOutputPort("cloud"), registration.GetInputPort("cloud"))
+    builder.Connect(
+        model_shapes.GetOutputPort("hand_shapes"), registration.GetInputPort("hand_shapes")
+    )
     cloud_filter = builder.AddSystem(CloudFilter(config.cloud_filter, first_hand))
     cloud_filter.set_name("perception.cloud_filter")
-    builder.Connect(acquisition.GetOutputPort("cloud"), cloud_filter.GetInputPort("cloud"))
+    builder.Connect(registration.GetOutputPort("cloud"), cloud_filter.GetInputPort("cloud"))
     builder.Connect(shapes.GetOutputPort("hand_shapes"), cloud_filter.GetInputPort("hand_shapes"))
-    return PerceptionSystems(acquisition, shapes, cloud_filter)
+    return PerceptionSystems(acquisition, shapes, registration, cloud_filter)
 
 
 @dataclasses.dataclass
 class CloudRun:
     """One acquisition and filtering on the station, scored with the label image.
 
-    raw: the acquired blob in H1; filtered: after the coarse and hand filters;
+    raw: the acquired blob in H1; registered: the blob after the hand registration;
+    filtered: after the coarse and hand filters;
     coarse: how many raw points the coarse box kept; shapes: the hand's
     geometry in H1 (before any injected error); labels: the label image,
     row-major; X_WH1: the first hand's pose; seconds: wall time of the
-    acquisition and of the filtering (hand shapes included).
+    acquisition and of the registration and filtering (hand shapes included).
     """
 
     object: str
     first_hand: str
     method: str
     raw: CloudResult
+    registered: CloudResult
     filtered: CloudResult
     coarse: int
     scores: ObjectScores
@@ -125,6 +150,8 @@ class CloudRun:
             "reason": self.filtered.reason,
             "counts": {"raw": len(self.raw), "coarse": self.coarse, "filtered": len(self.filtered)},
             "stages": self.filtered.counts,
+            "hand_shift": [float(v) for v in self.filtered.hand_shift],
+            "registration_note": self.filtered.registration_note,
             "scores": dataclasses.asdict(self.scores),
             "seconds": self.seconds,
         }
@@ -151,6 +178,8 @@ def build_cloud_diagram(
         builder, station_system, station, scenario.perception, scenario.first_hand
     )
     builder.ExportOutput(systems.acquisition.GetOutputPort("cloud"), "perception.cloud")
+    builder.ExportOutput(
+        systems.registration.GetOutputPort("cloud"), "perception.registered_cloud")
     builder.ExportOutput(systems.hand_shapes.GetOutputPort("hand_shapes"), "perception.hand_shapes")
     builder.ExportOutput(
         systems.cloud_filter.GetOutputPort("filtered_cloud"), "perception.filtered_cloud"
@@ -170,10 +199,11 @@ def run_cloud(scenario: Scenario, meshcat: Meshcat | None = None) -> CloudRun:
     start = time.perf_counter()
     raw = diagram.GetOutputPort("perception.cloud").Eval(context)
     acquired = time.perf_counter()
+    registered = diagram.GetOutputPort("perception.registered_cloud").Eval(context)
     filtered = diagram.GetOutputPort("perception.filtered_cloud").Eval(context)
     done = time.perf_counter()
     labels = np.asarray(diagram.GetOutputPort("camera.label_image").Eval(context).data).reshape(-1)
-    coarse, scores = score(raw, filtered, scenario, labels, station.object_body_index)
+    coarse, scores = score(registered, filtered, scenario, labels, station.object_body_index)
     X_WH1 = diagram.GetOutputPort(f"{model_name(scenario.first_hand)}.X_WH").Eval(context)
     if meshcat is not None:
         diagram.ForcedPublish(context)
@@ -183,6 +213,7 @@ def run_cloud(scenario: Scenario, meshcat: Meshcat | None = None) -> CloudRun:
         first_hand=scenario.first_hand,
         method=scenario.perception.cloud_filter.method,
         raw=raw,
+        registered=registered,
         filtered=filtered,
         coarse=coarse,
         scores=scores,

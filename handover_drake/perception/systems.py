@@ -1,5 +1,5 @@
 """The Drake systems of paper Sec. 3.2, thin wrappers of :func:`acquire`,
-:func:`hand_shapes_from_plant` and :func:`filter_cloud`.
+:func:`hand_shapes_from_plant`, :func:`register_cloud` and :func:`filter_cloud`.
 
 Outputs are computed in calc functions that depend only on the input ports,
 so Drake caches them until an input changes.
@@ -19,6 +19,7 @@ from handover_drake.perception.cloud_filter import filter_cloud
 from handover_drake.perception.config import AcquisitionConfig, CloudFilterConfig
 from handover_drake.perception.hand_shapes import HandShapes
 from handover_drake.perception.plant_shapes import hand_shapes_from_plant
+from handover_drake.perception.registration import HandRegistrationConfig, register_cloud
 from handover_drake.perception.results import CloudResult
 
 
@@ -122,6 +123,35 @@ class HandShapesFromState(LeafSystem):
             for bodies, geometry in self._parts
         ]
         output.set_value(HandShapes.union(shapes))
+
+
+class HandRegistration(LeafSystem):
+    """The acquired cloud corrected by the hand registration (registration module).
+
+    Input "cloud": CloudResult in H1; input "hand_shapes": the hand's exact geometry in H1
+    (evaluated only when the config is enabled). Output "cloud": the CloudResult with the
+    correction added to its points (`hand_shift`), or as it came.
+    """
+
+    def __init__(self, config: HandRegistrationConfig):
+        super().__init__()
+        self._config = config
+        self._cloud = self.DeclareAbstractInputPort("cloud", AbstractValue.Make(CloudResult()))
+        self._hand_shapes = self.DeclareAbstractInputPort(
+            "hand_shapes", AbstractValue.Make(HandShapes())
+        )
+        self.DeclareAbstractOutputPort(
+            "cloud",
+            lambda: AbstractValue.Make(CloudResult()),
+            self._calc_cloud,
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
+
+    def _calc_cloud(self, context, output) -> None:
+        cloud = self._cloud.Eval(context)
+        if self._config.enabled:
+            cloud = register_cloud(cloud, self._hand_shapes.Eval(context), self._config)
+        output.set_value(cloud)
 
 
 class CloudFilter(LeafSystem):

@@ -86,6 +86,12 @@ def draw_noise(noise: NoiseConfig, seed: int, joints: int) -> NoiseDraws:
     return NoiseDraws(RigidTransform(R, translation), offsets, float(friction), float(mass))
 
 
+def believed_to_true(X_WC: RigidTransform, X_CCb: RigidTransform) -> RigidTransform:
+    """The map taking where perception puts a point (through the camera it believes, X_WC
+    X_CCb) to where the point truly is: X_WC X_CCb^-1 X_WC^-1, all in the world."""
+    return X_WC @ X_CCb.inverse() @ X_WC.inverse()
+
+
 def varied_object_sdf(sdf: Path, friction_scale: float, mass_scale: float) -> str:
     """The text of an object SDF (written by objects.write_sdf) with its friction and its mass
     and inertia scaled, mesh URIs made absolute so that it parses from a string."""

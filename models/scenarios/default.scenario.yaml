@@ -8,3 +8,8 @@ time_step: 0.002
 contact_model: hydroelastic_with_fallback
 discrete_contact_approximation: sap
 seed: 0
+# Hand removal by the hand's geometry (Sec. 5's future work) on the cloud the hand
+# registration has aligned with it; "color" is the paper's Eq. 2.
+perception:
+  cloud_filter:
+    method: kinematic

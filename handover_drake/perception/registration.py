@@ -1,0 +1,140 @@
+"""Hand registration: the camera-to-arm calibration error read off the first hand itself.
+
+The cloud is expressed in the first hand's frame H1 through the camera's calibrated pose
+X_WC and the arm's kinematics. A calibration error moves every point, the hand's and the
+object's alike, by about the same offset near the hand (Sec. 4's "errors in kinematics of
+the robot"). The hand's own geometry is known (:class:`HandShapes` from the joint angles), so
+the translation that puts the cloud's hand points back on the hand's surfaces measures that
+offset; adding it to every point corrects the object's points as well. The localization
+(Sec. 3.3) then sees the object where it is relative to the hand, whatever the calibration.
+
+The fit is a damped Gauss-Newton on the translation t minimizing the Huber loss of the
+signed distances sd(p_i + t) of the points within a band of the surfaces, the band shrinking
+over `bands` as the fit closes in. Directions the visible surfaces do not constrain stay at
+0 through the damping.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from handover_drake.errors import UserInputError
+from handover_drake.perception.hand_shapes import HandShapes
+from handover_drake.perception.results import CloudResult
+
+GRADIENT_STEP = 1e-4
+"""m: central-difference step of the signed distance's gradient."""
+
+
+@dataclasses.dataclass
+class HandRegistrationConfig:
+    """Knobs of the hand registration (m).
+
+    bands: successive half-widths of the band of points about the hand's surfaces that the
+    fit uses; the first must exceed the largest calibration offset expected (iCub eye-hand
+    calibration errors are about 1 cm), the last keeps out the held object's points a few mm
+    off the palm and the forearm's beside the wrist (ending at 5 mm instead of 2 left a 0.6
+    mm bias on the toy scene and a 8 mm error along the palm on the station).
+    iterations: Gauss-Newton steps per band.
+    huber: the loss is quadratic within this distance, linear beyond. damping: Levenberg
+    damping in units of the normal matrix's largest eigenvalue. min_points: fewer points in
+    the last band leave the cloud unregistered. max_shift: a longer correction is refused
+    as a bad fit; max_points: the fit uses at most this many of the points near the hand,
+    every k-th, for speed.
+    """
+
+    enabled: bool = True
+    bands: list[float] = dataclasses.field(default_factory=lambda: [0.015, 0.008, 0.004, 0.002])
+    iterations: int = 5
+    huber: float = 0.002
+    damping: float = 1e-3
+    min_points: int = 200
+    max_shift: float = 0.03
+    max_points: int = 1500
+
+    def validate(self) -> None:
+        checks = {
+            "bands": bool(self.bands) and all(b > 0 for b in self.bands),
+            "iterations": self.iterations > 0, "huber": self.huber > 0,
+            "damping": self.damping >= 0, "min_points": self.min_points > 0,
+            "max_shift": self.max_shift > 0, "max_points": self.max_points > 0,
+        }
+        for name, good in checks.items():
+            if not good:
+                raise UserInputError(
+                    f"registration.{name} = {getattr(self, name)}: must be positive "
+                    "(damping: >= 0; bands: a non-empty list of positive widths); fix it")
+
+
+@dataclasses.dataclass(frozen=True)
+class HandFit:
+    """The correction t (3,) to add to every cloud point, and how the fit went."""
+
+    shift: np.ndarray
+    inliers: int
+    ok: bool
+    reason: str = ""
+
+
+def _gradients(shapes: HandShapes, points: np.ndarray) -> np.ndarray:
+    """Central-difference gradients (N, 3) of the signed distance at `points`."""
+    steps = GRADIENT_STEP * np.eye(3)
+    return np.column_stack([
+        shapes.signed_distance(points + h) - shapes.signed_distance(points - h) for h in steps
+    ]) / (2.0 * GRADIENT_STEP)
+
+
+def register_hand(
+    points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig
+) -> HandFit:
+    """The translation that best puts the points near the hand on its surfaces.
+
+    `points` (N, 3) and `shapes` share one frame (H1). Returns a zero shift with ok=False and
+    the reason when fewer than config.min_points points lie in the last band or the shift
+    exceeds config.max_shift.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    points = points[np.abs(shapes.signed_distance(points)) < config.bands[0]]
+    points = points[:: max(1, -(-len(points) // config.max_points))]
+    t = np.zeros(3)
+    inliers = 0
+    for band in config.bands:
+        for _ in range(config.iterations):
+            moved = points + t
+            distance = shapes.signed_distance(moved)
+            near = np.abs(distance) < band
+            inliers = int(near.sum())
+            if inliers < 3:
+                break
+            r = distance[near]
+            J = _gradients(shapes, moved[near])
+            w = np.minimum(1.0, config.huber / np.maximum(np.abs(r), 1e-12))
+            H = J.T @ (w[:, None] * J)
+            H += config.damping * max(np.linalg.eigvalsh(H).max(), 1e-12) * np.eye(3)
+            t = t - np.linalg.solve(H, J.T @ (w * r))
+    if inliers < config.min_points:
+        return HandFit(np.zeros(3), inliers, False, (
+            f"{inliers} points within {1000 * config.bands[-1]:.0f} mm of the hand, fewer "
+            f"than registration.min_points = {config.min_points}"))
+    if np.linalg.norm(t) > config.max_shift:
+        return HandFit(np.zeros(3), inliers, False, (
+            f"the hand fit moved the cloud {1000 * np.linalg.norm(t):.0f} mm, more than "
+            f"registration.max_shift = {1000 * config.max_shift:.0f} mm"))
+    return HandFit(t, inliers, True)
+
+
+def register_cloud(
+    cloud: CloudResult, shapes: HandShapes, config: HandRegistrationConfig
+) -> CloudResult:
+    """The cloud with :func:`register_hand`'s shift added to every point (`hand_shift`), or
+    as it came when the fit fails (`registration_note` says why), is disabled or the cloud
+    is a failure. `shapes`: the hand's exact geometry in the cloud's frame."""
+    if not config.enabled or not cloud.ok:
+        return cloud
+    fit = register_hand(cloud.points, shapes, config)
+    result = dataclasses.replace(
+        cloud, points=cloud.points + fit.shift, counts=dict(cloud.counts),
+        hand_shift=fit.shift, registration_note=fit.reason,
+    )
+    result.counts["registration"] = fit.inliers
+    return result

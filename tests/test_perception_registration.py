@@ -1,0 +1,101 @@
+"""The hand registration: the calibration error read off the first hand's own geometry."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from handover_drake.errors import UserInputError
+from handover_drake.perception.registration import (
+    HandRegistrationConfig,
+    register_cloud,
+    register_hand,
+)
+from handover_drake.perception.results import CloudResult
+from handover_drake.perception.station_cloud import build_cloud_diagram, run_cloud
+from handover_drake.perception.synthetic import hand_and_box_scene
+from handover_drake.scenario import NoiseConfig, load_scenario
+from handover_drake.station.camera import X_head_camera
+from handover_drake.station.icub import controlled_joints
+from handover_drake.station.noise import believed_to_true, draw_noise
+
+OFFSET = np.array([0.006, -0.004, 0.007])
+"""How far the simulated calibration error moves the cloud off the hand (m)."""
+
+
+def shifted_scene():
+    """The toy hand holding a box 4 mm above its palm, every point moved by -OFFSET."""
+    scene = hand_and_box_scene(rng=np.random.default_rng(seed=0), gap=0.004)
+    return scene, scene.points - OFFSET
+
+
+class TestRegisterHand:
+    def test_recovers_the_offset_despite_the_held_box(self):
+        scene, points = shifted_scene()
+        fit = register_hand(points, scene.hand, HandRegistrationConfig())
+        assert fit.ok, fit.reason
+        assert np.linalg.norm(fit.shift - OFFSET) < 3e-4
+        assert fit.inliers >= HandRegistrationConfig().min_points
+
+    def test_too_few_hand_points_leave_the_cloud(self):
+        scene, points = shifted_scene()
+        config = HandRegistrationConfig(min_points=10**6)
+        fit = register_hand(points, scene.hand, config)
+        assert not fit.ok
+        np.testing.assert_array_equal(fit.shift, np.zeros(3))
+        assert "fewer than registration.min_points = 1000000" in fit.reason
+
+    def test_a_shift_beyond_max_shift_is_refused(self):
+        scene, points = shifted_scene()
+        fit = register_hand(points, scene.hand, HandRegistrationConfig(max_shift=0.005))
+        assert not fit.ok
+        np.testing.assert_array_equal(fit.shift, np.zeros(3))
+        assert "more than registration.max_shift = 5 mm" in fit.reason
+
+
+class TestRegisterCloud:
+    def test_every_point_moves_by_the_shift(self):
+        scene, points = shifted_scene()
+        cloud = CloudResult(ok=True, reason="", frame="H1", points=points, colors=scene.colors)
+        registered = register_cloud(cloud, scene.hand, HandRegistrationConfig())
+        np.testing.assert_allclose(registered.points, points + registered.hand_shift)
+        assert registered.registration_note == ""
+        assert registered.counts["registration"] > 0
+        np.testing.assert_array_equal(registered.indices, cloud.indices)
+
+    def test_disabled_or_failed_clouds_pass_unchanged(self):
+        scene, points = shifted_scene()
+        cloud = CloudResult(ok=True, reason="", frame="H1", points=points, colors=scene.colors)
+        off = HandRegistrationConfig(enabled=False)
+        assert register_cloud(cloud, scene.hand, off) is cloud
+        failed = CloudResult(reason="no blob")
+        assert register_cloud(failed, scene.hand, HandRegistrationConfig()) is failed
+
+    @pytest.mark.parametrize(("field", "value"), [
+        ("bands", []), ("bands", [0.01, 0.0]), ("iterations", 0), ("max_shift", -1.0),
+    ])
+    def test_bad_config_names_the_field(self, field, value):
+        config = dataclasses.replace(HandRegistrationConfig(), **{field: value})
+        with pytest.raises(UserInputError, match=f"registration.{field}"):
+            config.validate()
+
+
+class TestOnStation:
+    def test_the_shift_undoes_the_camera_calibration_error(self):
+        """With a camera-to-arm calibration error only, the cloud's hand lands on the
+        kinematic hand: the shift is where the error moved the hand's origin, to 1 mm."""
+        scenario = load_scenario(object="sugar_box", seed=4)
+        scenario.noise = NoiseConfig(calibration_translation_std=0.005,
+                                     calibration_rotation_std=0.0087)
+        run = run_cloud(scenario)
+        assert run.filtered.ok, run.filtered.reason
+        draws = draw_noise(scenario.noise, scenario.seed, len(controlled_joints()))
+        diagram, station = build_cloud_diagram(scenario)
+        context = station.plant.GetMyContextFromRoot(diagram.CreateDefaultContext())
+        head = station.plant.GetBodyByName("head", station.icub).body_frame()
+        X_WC = head.CalcPoseInWorld(context) @ X_head_camera(scenario.camera)
+        X_WH1 = run.X_WH1
+        origin_seen_at = X_WH1.inverse() @ (
+            believed_to_true(X_WC, draws.X_CCb) @ X_WH1.translation())
+        assert np.linalg.norm(origin_seen_at) > 0.005  # the error is worth correcting
+        assert np.linalg.norm(run.filtered.hand_shift - origin_seen_at) < 0.001
