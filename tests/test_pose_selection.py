@@ -1,6 +1,7 @@
 """Pose selection: candidates, Eq. 9 chain IK, Eq. 10-11 ranking, avoidance, system, CLI."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -385,6 +386,31 @@ class TestRetreatAndPinch:
         # from the pinch axis, and about 5 cm for the box pinched at its end.
         assert 0.03 < pinch.second_moment_arm <= best.moment_arm + 1e-12
         assert 0.025 < best.finger_spread < 0.035
+
+
+class TestChest:
+    def test_a_tilted_box_swung_into_the_chest_rejects_its_candidate(self):
+        """Table 5's pose (c) tilts the sugar box by -25 deg: on the way to one candidate's
+        handover the first arm would swing it into the chest (it did in the station)."""
+        engine = engine_for("sugar_box", "left")
+        X_H1O = object_pose_in_hand(
+            engine.model, HandConfig(), "left", "lateral", math.radians(-25.0))
+        selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+        chest = [c for c in selection.candidates if "meets the chest" in c.reason]
+        assert len(chest) >= 1
+        assert all(c.solved and not c.feasible for c in chest)
+        upright = object_pose_in_hand(engine.model, HandConfig(), "left", "lateral")
+        assert not any("chest" in c.reason for c in engine.select(
+            upright, HOME_ARM["first"], HOME_ARM["second"]).candidates)
+
+    def test_chest_box_lies_between_the_shoulders(self):
+        chain = engine_for("sugar_box", "left").chain
+        shoulders = [chain.plant.GetFrameByName(f"{p}_shoulder_1").CalcPoseInWorld(
+            chain.context).translation() for p in ("l", "r")]
+        center = chain.chest_box.centers[0]
+        assert np.all(chain.chest_box.half > 0.03)
+        # Midway between the shoulders across the body, to within a box half-width.
+        assert abs(center[1] - 0.5 * (shoulders[0][1] + shoulders[1][1])) < 0.02
 
 
 class TestWorkers:

@@ -125,7 +125,29 @@ class HandShapesFromState(LeafSystem):
         output.set_value(HandShapes.union(shapes))
 
 
-class HandRegistration(LeafSystem):
+class _CloudStage(LeafSystem):
+    """A stage from the cloud and the hand's shapes to a cloud: input "cloud" (CloudResult in
+    H1), input "hand_shapes" (HandShapes in H1, evaluated only when the stage needs it), output
+    `output` (CloudResult in H1, from :meth:`_result`)."""
+
+    def __init__(self, output: str):
+        super().__init__()
+        self._cloud = self.DeclareAbstractInputPort("cloud", AbstractValue.Make(CloudResult()))
+        self._hand_shapes = self.DeclareAbstractInputPort(
+            "hand_shapes", AbstractValue.Make(HandShapes())
+        )
+        self.DeclareAbstractOutputPort(
+            output,
+            lambda: AbstractValue.Make(CloudResult()),
+            lambda context, value: value.set_value(self._result(context)),
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
+
+    def _result(self, context) -> CloudResult:
+        raise NotImplementedError
+
+
+class HandRegistration(_CloudStage):
     """The acquired cloud corrected by the hand registration (registration module).
 
     Input "cloud": CloudResult in H1; input "hand_shapes": the hand's exact geometry in H1
@@ -134,27 +156,18 @@ class HandRegistration(LeafSystem):
     """
 
     def __init__(self, config: HandRegistrationConfig):
-        super().__init__()
+        config.validate()
+        super().__init__("cloud")
         self._config = config
-        self._cloud = self.DeclareAbstractInputPort("cloud", AbstractValue.Make(CloudResult()))
-        self._hand_shapes = self.DeclareAbstractInputPort(
-            "hand_shapes", AbstractValue.Make(HandShapes())
-        )
-        self.DeclareAbstractOutputPort(
-            "cloud",
-            lambda: AbstractValue.Make(CloudResult()),
-            self._calc_cloud,
-            prerequisites_of_calc={self.all_input_ports_ticket()},
-        )
 
-    def _calc_cloud(self, context, output) -> None:
+    def _result(self, context) -> CloudResult:
         cloud = self._cloud.Eval(context)
-        if self._config.enabled:
-            cloud = register_cloud(cloud, self._hand_shapes.Eval(context), self._config)
-        output.set_value(cloud)
+        if not self._config.enabled:
+            return cloud
+        return register_cloud(cloud, self._hand_shapes.Eval(context), self._config)
 
 
-class CloudFilter(LeafSystem):
+class CloudFilter(_CloudStage):
     """Coarse filter then hand filter ("color": Eq. 2, or "kinematic") on the acquired cloud.
 
     Input "cloud": CloudResult in H1. Input "hand_shapes": HandShapes in H1,
@@ -164,26 +177,15 @@ class CloudFilter(LeafSystem):
     """
 
     def __init__(self, config: CloudFilterConfig, first_hand: str):
-        super().__init__()
         config.validate()
         config.coarse.box(first_hand)
+        super().__init__("filtered_cloud")
         self._config = config
         self._first_hand = first_hand
-        self._cloud = self.DeclareAbstractInputPort("cloud", AbstractValue.Make(CloudResult()))
-        self._hand_shapes = self.DeclareAbstractInputPort(
-            "hand_shapes", AbstractValue.Make(HandShapes())
-        )
-        self.DeclareAbstractOutputPort(
-            "filtered_cloud",
-            lambda: AbstractValue.Make(CloudResult()),
-            self._calc_filtered_cloud,
-            prerequisites_of_calc={self.all_input_ports_ticket()},
-        )
 
-    def _calc_filtered_cloud(self, context, output) -> None:
+    def _result(self, context) -> CloudResult:
         shapes = self._hand_shapes.Eval(context) if self._config.method == "kinematic" else None
-        cloud: CloudResult = self._cloud.Eval(context)
-        output.set_value(filter_cloud(cloud, self._config, self._first_hand, shapes))
+        return filter_cloud(self._cloud.Eval(context), self._config, self._first_hand, shapes)
 
 
 def to_point_cloud(result: CloudResult) -> PointCloud:

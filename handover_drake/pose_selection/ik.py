@@ -67,12 +67,14 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, JacobianWrtVariable
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SolverOptions
 
+from handover_drake.pose_selection.avoidance import Boxes
 from handover_drake.station.icub import (
     SIDES,
     TORSO_JOINTS,
     arm_joints,
     arms_chain_urdf,
     hand_frame,
+    link_box,
 )
 
 CHAIN_DOF = 14
@@ -194,6 +196,11 @@ class TwoArmChain:
         self.upper = np.array([j.position_upper_limits()[0] for j in joints])
         self.frame_H1 = plant.GetFrameByName(hand_frame(first_hand))
         self.frame_H2 = plant.GetFrameByName(hand_frame(self.second_hand))
+        center, half = link_box("chest")
+        X_WChest = plant.GetFrameByName("chest").CalcPoseInWorld(self.context)
+        self.chest_box = Boxes(  # fixed: the torso is welded
+            (X_WChest @ center)[None], X_WChest.rotation().matrix()[None], half[None])
+        """The chest's collision box in the chain's world (the root link)."""
         self._solver = IpoptSolver()
         self._build_program()
         self._options = SolverOptions()

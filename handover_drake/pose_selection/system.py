@@ -350,17 +350,18 @@ class PoseSelectionEngine:
                 break
             best = results[selected]
             waypoint = self.chain.solve_waypoint(best.X_H1Oj_approach, best.q)
-            if waypoint.converged and not self._sweeps(
-                obstacles, self._boxes_H2, q_home, waypoint.q
-            ):
+            if not waypoint.converged:
+                best.reason = f"approach waypoint: {waypoint.reason}"
+            elif self._sweeps(obstacles, self._boxes_H2, q_home, waypoint.q):
+                best.reason = ("the joint-space move to the waypoint sweeps the second hand "
+                               "through the object or the first hand")
+            elif self._object_meets_chest(X_H1O, q_home, waypoint.q, best.q):
+                best.reason = ("the object meets the chest on the joint-space moves to the "
+                               "handover or back home")
+            else:
                 q_best, q_waypoint = best.q, waypoint.q
                 break
             best.feasible = False
-            best.reason = (
-                f"approach waypoint: {waypoint.reason}" if not waypoint.converged
-                else "the joint-space move to the waypoint sweeps the second hand through the "
-                "object or the first hand"
-            )
         for r, score in zip(results, ranking.score, strict=True):
             r.score = float(score)
         order = ranking.order
@@ -435,6 +436,28 @@ class PoseSelectionEngine:
         if inverse:
             path = np.linalg.inv(path)
         return bool(hands_collide(obstacles, moving, path).any())
+
+    def _object_meets_chest(
+        self, X_H1O: RigidTransform, q_home: np.ndarray, q_waypoint: np.ndarray,
+        q_final: np.ndarray,
+    ) -> bool:
+        """Whether the object's box meets the chest's on the supervisor's joint-space lines:
+        home to the waypoint and on to q_final in the first hand, then (the check) back home
+        in the second hand. The pose selection's avoidance checks only the hands."""
+        steps = self.config.avoidance.joint_path_steps
+        X_H2O = (self.chain.X_H1H2(q_final).inverse() @ X_H1O).GetAsMatrix4()
+        poses = [
+            self.chain.X_WH(q_a + s * (q_b - q_a))[hand].GetAsMatrix4() @ X_HO
+            for q_a, q_b, hand, X_HO in (
+                (q_home, q_waypoint, 0, X_H1O.GetAsMatrix4()),
+                (q_waypoint, q_final, 0, X_H1O.GetAsMatrix4()),
+                (q_final, q_home, 1, X_H2O),
+            )
+            for s in np.linspace(0.0, 1.0, steps)
+        ]
+        bounds = self.model.mesh.bounds
+        box_O = object_box(bounds[0], bounds[1], np.eye(4), self.config.avoidance.margin)
+        return bool(hands_collide(self.chain.chest_box, box_O, np.array(poses)).any())
 
     def gravity_moment_arm(self, j: int, q_postures: list[np.ndarray]) -> float:
         """Largest moment arm [m] of the object's weight about candidate j's pinch axis over

@@ -125,6 +125,17 @@ def _box_collision(link: ET.Element, visual: ET.Element, obj: Path) -> None:
     ET.SubElement(geometry, "box", size=" ".join(f"{s:.6f}" for s in upper - lower))
 
 
+def link_box(link: str) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and half extents (m) in the link frame of a link's collision box (the chest,
+    the arm links) in :func:`icub_urdf`."""
+    element = ET.parse(icub_urdf()).getroot().find(f"link[@name='{link}']/collision")
+    if element is None or element.find("geometry/box") is None:
+        raise ValueError(f"{ICUB_MODEL}: link {link!r} has no collision box")
+    center = [float(v) for v in element.find("origin").get("xyz").split()]
+    size = [float(v) for v in element.find("geometry/box").get("size").split()]
+    return np.array(center), 0.5 * np.array(size)
+
+
 def icub_urdf() -> Path:
     """The rewritten URDF in the cache (built on first use)."""
     out_dir = cache_dir(
