@@ -24,7 +24,7 @@ def main() -> None:
     args = parser.parse_args()
     rows = [
         f"Station real-time factor, {args.duration:g} s simulated with the object held "
-        f"(left hand, lateral grasp, 2 ms SAP point contact, {os.cpu_count()} cores)",
+        f"(left hand, lateral grasp, 2 ms SAP, default contact model, {os.cpu_count()} cores)",
         "",
         "| object | wall (s) | real-time factor | moved in hand (mm) | held |",
         "|---|---|---|---|---|",
