@@ -16,6 +16,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from handover_drake.grasp.gmm import GraspGMM
 from handover_drake.grasp.stabilizer import GraspStabilizerConfig, GraspStateMachine
 from handover_drake.grasp.tactile import TactileConfig, TactileReading, sense
+from handover_drake.station.contacts import ContactPairs
 
 
 def _body(plant: MultibodyPlant, body: BodyIndex | str) -> Body:
@@ -32,9 +33,8 @@ class TactileSensor(LeafSystem):
     the force of the object on each fingertip [N]), "force_magnitudes" (3),
     "contact_points" (9, [m]; zeros when not in contact), "in_contact" (3, 1 or 0).
 
-    Point contact forces (contact_force() acts on body B) and hydroelastic
-    forces (F_Ac_W acts on the body of id_M, applied at the surface
-    centroid) are both read. Noise and dropout draws are seeded by
+    Point and hydroelastic contact forces are both read
+    (station.contacts.ContactPairs). Noise and dropout draws are seeded by
     (config.seed, sample index), so readings are reproducible.
     """
 
@@ -50,8 +50,7 @@ class TactileSensor(LeafSystem):
             raise ValueError(f"fingertips: need 3 bodies (thumb, index, middle); got {fingertips}")
         self._config = config or TactileConfig()
         self._tips = [_body(plant, b).index() for b in fingertips]
-        self._geometries = [set(plant.GetCollisionGeometriesForBody(plant.get_body(b)))
-                            for b in self._tips]
+        self._contacts = ContactPairs(plant)
         self._reference = None if reference_body is None else _body(plant, reference_body).index()
         self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
         self._poses = None
@@ -74,23 +73,12 @@ class TactileSensor(LeafSystem):
         forces, moments = np.zeros((3, 3)), np.zeros((3, 3))
         weights = np.zeros(3)
         pairs = []
-        for i in range(results.num_point_pair_contacts()):
-            info = results.point_pair_contact_info(i)
-            f = info.contact_force()
+        for contact in self._contacts(results):
             for tip, body in enumerate(self._tips):
-                if info.bodyB_index() == body:
-                    pairs.append((tip, f, info.contact_point()))
-                elif info.bodyA_index() == body:
-                    pairs.append((tip, -f, info.contact_point()))
-        for i in range(results.num_hydroelastic_contacts()):
-            info = results.hydroelastic_contact_info(i)
-            surface = info.contact_surface()
-            f = info.F_Ac_W().translational()
-            for tip, geometries in enumerate(self._geometries):
-                if surface.id_M() in geometries:
-                    pairs.append((tip, f, surface.centroid()))
-                elif surface.id_N() in geometries:
-                    pairs.append((tip, -f, surface.centroid()))
+                if contact.body_b == body:
+                    pairs.append((tip, contact.force_W, contact.point_W))
+                elif contact.body_a == body:
+                    pairs.append((tip, -contact.force_W, contact.point_W))
         for tip, f, p in pairs:
             w = np.linalg.norm(f)
             forces[tip] += f

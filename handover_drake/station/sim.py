@@ -21,6 +21,7 @@ from pydrake.systems.primitives import AffineSystem, ConstantVectorSource
 
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station, build_station
+from handover_drake.station.contacts import ContactPairs
 from handover_drake.station.hands import (
     FINGERS,
     OPEN_EFFORT,
@@ -86,24 +87,11 @@ def fingertip_forces(station: Station, station_context: Context) -> dict[str, fl
     tips = {int(plant.GetBodyByName(fingertip_body(side, f)).index()): f for f in FINGERS}
     forces = dict.fromkeys(FINGERS, 0.0)
     contacts = station.diagram.GetOutputPort("contact_results").Eval(station_context)
-    inspector = station.scene_graph.model_inspector()
-
-    def body(geometry) -> int:
-        return int(plant.GetBodyFromFrameId(inspector.GetFrameId(geometry)).index())
-
-    pairs = []
-    for i in range(contacts.num_point_pair_contacts()):
-        info = contacts.point_pair_contact_info(i)
-        pairs.append((info.bodyA_index(), info.bodyB_index(), info.contact_force()))
-    for i in range(contacts.num_hydroelastic_contacts()):
-        info = contacts.hydroelastic_contact_info(i)
-        surface = info.contact_surface()
-        pairs.append((body(surface.id_M()), body(surface.id_N()), info.F_Ac_W().translational()))
-    for a, b, force in pairs:
-        bodies = {int(a), int(b)}
+    for contact in ContactPairs(plant)(contacts):
+        bodies = {int(contact.body_a), int(contact.body_b)}
         if station.object_body_index in bodies:
             for tip in bodies & tips.keys():
-                forces[tips[tip]] += float(np.linalg.norm(force))
+                forces[tips[tip]] += float(np.linalg.norm(contact.force_W))
     return forces
 
 
