@@ -11,12 +11,18 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
   20 mm and by 0 along z_O: 4 + 4 = 8. In the lateral first grasp y_O runs
   along the first hand's n, so the +-y_O end is the part protruding beyond
   the first hand's fingertips; in the top grasp it is the side along t;
-- mustard bottle (half turn about z only): the shifted side with two
-  orientations (4) and the bottom (the half turn maps bottom +f onto
-  bottom -f; 2): 6. Not the top: the palm finds no face on the narrow cap,
-  and the bottle, its centre of mass about 7 cm from the pinch, turned out
-  of the second hand at release in each of the three realistic-noise trials
-  that chose the cap (and at 11 N as at 22 N of grip with point contact);
+- mustard bottle (half turn about z only): the side shifted by 50 mm and
+  by 20 mm ("near" the centre of mass) with two orientations (4 + 4) and
+  the bottom (the half turn maps bottom +f onto bottom -f; 2): 10, with no
+  back-off (offset_z 0, the palm PALM_GAP off the bottle): the 0.6 kg
+  bottle needs the palm, and 15 mm off it the bottle turned out of the
+  fingertips at release (6 of 10 lateral realistic-noise trials; 5 of those
+  6 seeds succeed without the back-off). Held from below by the first hand,
+  the 50 mm side puts 0.28-0.38 N m of the weight on the pinch, over
+  PoseSelectionConfig.max_weight_moment, and the 20 mm side is chosen. Not
+  the top: the palm finds no face on the narrow cap, and the bottle, its
+  centre of mass about 7 cm from the pinch, turned out of the second hand at
+  release in each of the three realistic-noise trials that chose the cap;
 - little cup (8 samples about z): the side, pinched across the height z_O
   (62 mm), two orientations, as a fingertip grasp (depth 10 mm, no wrist
   turn): 16; in the lateral first grasp the radial position at the far end
@@ -36,6 +42,7 @@ import sys
 
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.candidates import (
+    CandidateConfig,
     Position,
     candidate_path,
     load_candidates,
@@ -61,14 +68,16 @@ def side(
 POSITIONS = {
     "sugar_box": [side(0.05, 1), TOP],
     "chocolate_pudding_box": [side(0.02, 1, depth=0.01), side(0.0, 1, depth=0.01, name="mid")],
-    "mustard_bottle": [side(0.05, 2), BOTTOM],
+    "mustard_bottle": [side(0.05, 2), side(0.02, 2, name="near"), BOTTOM],
     "little_cup": [side(0.0, 2, f_O=(0.0, 0.0, 1.0), depth=0.010)],
     "chips_can": [side(0.07, 1)],
 }
+CONFIGS = {"mustard_bottle": CandidateConfig(offset_z=0.0)}
+"""Objects whose candidates differ from the default CandidateConfig."""
 EXPECTED = {
     "sugar_box": 8,
     "chocolate_pudding_box": 8,
-    "mustard_bottle": 6,
+    "mustard_bottle": 10,
     "little_cup": 16,
     "chips_can": 24,
 }
@@ -78,7 +87,7 @@ def main(names: list[str]) -> int:
     for name in names or list(POSITIONS):
         model = load_object(name)
         for side in SIDES:
-            candidates = make_candidates(model, side, POSITIONS[name])
+            candidates = make_candidates(model, side, POSITIONS[name], config=CONFIGS.get(name))
             count = len(candidates.candidates)
             if count != EXPECTED[name]:
                 raise SystemExit(f"{name}: {count} candidates, expected {EXPECTED[name]}")

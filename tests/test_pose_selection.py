@@ -10,6 +10,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
 from handover_drake.cli import main
+from handover_drake.errors import UserInputError
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.avoidance import (
     Boxes,
@@ -94,7 +95,7 @@ class TestCandidates:
     @pytest.mark.parametrize("name", OBJECTS)
     def test_counts_and_symmetry_closure(self, name):
         model = load_object(name)
-        expected = {"little_cup": 16, "chips_can": 24, "mustard_bottle": 6}.get(name, 8)
+        expected = {"little_cup": 16, "chips_can": 24, "mustard_bottle": 10}.get(name, 8)
         for side in ("left", "right"):
             candidates = load_candidates(model, second_hand=side)
             poses = candidates.poses()
@@ -386,6 +387,33 @@ class TestRetreatAndPinch:
         # from the pinch axis, and about 5 cm for the box pinched at its end.
         assert 0.03 < pinch.second_moment_arm <= best.moment_arm + 1e-12
         assert 0.025 < best.finger_spread < 0.035
+
+
+class TestWeightMoment:
+    def test_the_bottle_held_from_below_is_taken_near_its_centre_of_mass(self):
+        """Held from below, the mustard bottle's 50 mm side candidates put more than
+        max_weight_moment of its weight on the second hand's pinch; the 20 mm ones win."""
+        engine = engine_for("mustard_bottle", "left")
+        X_H1O = object_pose_in_hand(engine.model, HandConfig(), "left", "bottom")
+        selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+        heavy = [c for c in selection.candidates if "max_weight_moment" in c.reason]
+        assert sorted(c.name for c in heavy) == ["side+f/0", "side+f/1", "side-f/0", "side-f/1"]
+        assert all(c.solved and not c.feasible for c in heavy)
+        assert selection.candidates[selection.selected].name.startswith("near")
+
+    def test_a_larger_limit_admits_them(self):
+        model = load_object("mustard_bottle")
+        engine = PoseSelectionEngine(
+            model, first_hand="left", config=PoseSelectionConfig(max_weight_moment=1.0))
+        X_H1O = object_pose_in_hand(model, HandConfig(), "left", "bottom")
+        selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+        assert not any("max_weight_moment" in c.reason for c in selection.candidates)
+        assert selection.candidates[selection.selected].name.startswith("side")
+
+    def test_a_limit_that_is_not_positive_is_refused(self):
+        with pytest.raises(UserInputError, match="max_weight_moment must be positive"):
+            PoseSelectionEngine(load_object("mustard_bottle"), first_hand="left",
+                                config=PoseSelectionConfig(max_weight_moment=0.0))
 
 
 class TestChest:

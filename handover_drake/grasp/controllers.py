@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 FINGERS = ("thumb", "index", "middle")
+GRAVITY = 9.81  # m/s^2
 
 
 def grip_strength(forces: np.ndarray) -> float:
@@ -35,7 +36,7 @@ def grip_strength(forces: np.ndarray) -> float:
 
 def required_grip_strength(
     mass: float, friction: float, moment_arm: float = 0.0, finger_spread: float = 1.0,
-    gravity: float = 9.81,
+    gravity: float = GRAVITY,
 ) -> float:
     """The least grip strength g [N] at which a pinch holds the object's weight and moment.
 

@@ -52,6 +52,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
 
+from handover_drake.errors import UserInputError
+from handover_drake.grasp.controllers import GRAVITY
 from handover_drake.objects import ObjectModel
 from handover_drake.pose_selection.avoidance import (
     AvoidanceConfig,
@@ -112,6 +114,14 @@ class PoseSelectionConfig:
     workers: int = 1
     first_retreat: float = 0.06
     """How far the open first hand backs off along its palm normal after the release (m)."""
+    max_weight_moment: float = 0.27
+    """The largest moment of the object's weight about the second hand's pinch axis (N m),
+    at the handover pose and with the second arm at its posture of the call, that a
+    candidate may ask of the second hand. The 0.6 kg mustard bottle held from below by the
+    first hand: its side candidates 50 mm up ask 0.28-0.38 N m at the nominal pose, those
+    20 mm up 0.14-0.20 N m; over the ten realistic-noise seeds of the campaign the limit
+    gave 6 successful handovers, against 4 without it (most failures: the bottle turned
+    out of the second hand at release). The sugar box's palm grasps ask 0.22-0.25 N m."""
 
 
 @dataclasses.dataclass
@@ -208,6 +218,10 @@ class PoseSelectionEngine:
         candidates: CandidateSet | None = None,
     ):
         self.config = config or PoseSelectionConfig()
+        if not self.config.max_weight_moment > 0.0:
+            raise UserInputError(
+                f"pose_selection.max_weight_moment must be positive (N m), got "
+                f"{self.config.max_weight_moment}; the default is 0.27")
         self.model = model
         self.chain = TwoArmChain(first_hand, self.config.ik)
         self.first_hand, self.second_hand = first_hand, self.chain.second_hand
@@ -329,6 +343,13 @@ class PoseSelectionEngine:
                     else "a finger of the second hand cannot reach the object"
                 )
                 reason = "; ".join(r for r in (why, reason) if r)
+            if feasible:
+                moment = self._weight_moment(j, [q, q_home])
+                if moment > self.config.max_weight_moment:
+                    feasible = False
+                    reason = (f"the weight's moment about the second hand's pinch axis, "
+                              f"{moment:.2f} N m, exceeds max_weight_moment "
+                              f"{self.config.max_weight_moment:.2f} N m")
             results.append(CandidateResult(
                 index=j, name=candidate.name, feasible=feasible, reason=reason, solved=solved,
                 position_error=position_error, orientation_error=rotation_error,
@@ -474,6 +495,10 @@ class PoseSelectionEngine:
             com = (X_WH2 @ X_H2O).multiply(self.model.center_of_mass)
             arms.append(abs(np.cross(com - tips[0], down) @ pinch_axis(tips)))
         return float(max(arms))
+
+    def _weight_moment(self, j: int, q_postures: list[np.ndarray]) -> float:
+        """Largest moment (N m) of the object's weight about candidate j's pinch axis."""
+        return self.model.spec.mass * GRAVITY * self.gravity_moment_arm(j, q_postures)
 
     def _second_touching_angles(self, X_OH2: RigidTransform) -> np.ndarray | None:
         """placement.touching_angles of the second hand on a scene built once (None: no reach)."""
