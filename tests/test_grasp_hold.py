@@ -5,7 +5,8 @@ import unittest
 import numpy as np
 
 from handover_drake.grasp.hold import hold_object
-from handover_drake.grasp.wiring import stabilizer_config
+from handover_drake.grasp.wiring import MIN_GRIP, automatic_grip_strength, stabilizer_config
+from handover_drake.objects import load_object
 from handover_drake.scenario import load_scenario
 from handover_drake.station.builder import build_station
 from handover_drake.station.hands import joint_names, proximal_selector
@@ -47,6 +48,13 @@ class TestStabilizerConfig(unittest.TestCase):
         second = stabilizer_config(scenario, station.object_model, scenario.second_hand)
         self.assertAlmostEqual(second.object_position.grip_strength, 3 * static)
         self.assertEqual(config.open_non_proximal, [scenario.distal_angle] * 3)
+
+    def test_a_light_object_gets_the_grip_floor(self):
+        cup = load_object("little_cup")  # 20 g: 0.12 N static minimum
+        self.assertEqual(automatic_grip_strength(cup, "first"), MIN_GRIP)
+        self.assertEqual(automatic_grip_strength(cup, "second"), MIN_GRIP)
+        box = load_object("chocolate_pudding_box")  # 187 g: above the floor
+        self.assertAlmostEqual(automatic_grip_strength(box, "first"), 2 * 0.187 * 9.81 / 1.6)
 
 
 class TestSugarBoxHandover(unittest.TestCase):

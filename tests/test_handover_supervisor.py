@@ -1,5 +1,6 @@
 """The handover supervisor on faked inputs: every path, and the release safety rule."""
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -107,6 +108,29 @@ class TestHappyPath:
         np.testing.assert_array_equal(segments[3].q_start, PLAN.q_final)
         np.testing.assert_array_equal(segments[3].q_end[FIRST_ARM], Q_HOME[FIRST_ARM])
         np.testing.assert_array_equal(segments[3].q_end[SECOND_ARM], Q_HOME[SECOND_ARM])
+
+    def test_the_second_hand_follows_the_approach_there_and_back(self) -> None:
+        """The final approach passes the plan's via points; backing off after a failed
+        second grasp passes them in reverse, the other joints at the waypoint's."""
+        via = []
+        for value in (0.13, 0.17):
+            q = PLAN.q_waypoint.copy()
+            q[SECOND_ARM] = value
+            via.append(q)
+        plan = Plan(PLAN.q_waypoint, PLAN.q_final, approach=tuple(via))
+        trace = run(supervisor(max_attempts=2), first_follows_command, lambda t, s: OPEN,
+                    lambda attempt: PerceptionResult(ok=True, plan=plan))
+        segments = trace[-1][1].segments
+        final = next(s for s in segments if np.array_equal(s.q_end, PLAN.q_final))
+        assert [q[SECOND_ARM][0] for q in final.via] == [0.13, 0.17]
+        back = segments[segments.index(final) + 1]
+        np.testing.assert_array_equal(back.q_end, PLAN.q_waypoint)
+        assert [q[SECOND_ARM][0] for q in back.via] == [0.17, 0.13]
+        assert all(np.array_equal(q[FIRST_ARM], PLAN.q_waypoint[FIRST_ARM]) for q in back.via)
+        # The abort after the last attempt backs off the same way.
+        abort = segments[-2]
+        np.testing.assert_array_equal(abort.q_end[SECOND_ARM], PLAN.q_waypoint[SECOND_ARM])
+        assert [q[SECOND_ARM][0] for q in abort.via] == [0.17, 0.13]
 
     def test_first_hand_backs_off_before_going_home(self) -> None:
         q_retreat = PLAN.q_final.copy()
@@ -301,6 +325,30 @@ class TestTrajectory:
         assert evaluate(segments, np.full(1, 9.0), -1.0)[0][0] == 9.0
         assert evaluate(segments, np.zeros(1), 1.5)[0][0] == 1.0
         assert evaluate(segments, np.zeros(1), 2.5)[0][0] == 2.0
+
+    def test_via_points_are_passed_without_stopping(self) -> None:
+        """Start (0, 0), via (1, 1), end (2, 0): two pieces of equal length, each half of the
+        minimum-jerk distance; the motion reaches the via point at mid-time at peak speed."""
+        segment = Segment(0.0, 2.0, np.zeros(2), np.array([2.0, 0.0]), via=(np.ones(2),))
+        q, v = segment.evaluate(1.0)
+        np.testing.assert_allclose(q, [1.0, 1.0])
+        length = 2.0 * math.sqrt(2.0)
+        # Peak speed 15/8 of the mean along the path, on the first piece's direction.
+        np.testing.assert_allclose(np.linalg.norm(v), 1.875 * length / 2.0)
+        for t in np.linspace(0.0, 2.0, 41):  # on the polyline: |q_x - 1| + q_y = 1
+            q, v = segment.evaluate(t)
+            assert abs(abs(q[0] - 1.0) + q[1] - 1.0) < 1e-12
+            h = 1e-6  # the velocity is the derivative of the position
+            if 0.0 < t < 2.0 and t != 1.0:  # not at the via point's kink
+                numeric = (segment.evaluate(t + h)[0] - segment.evaluate(t - h)[0]) / (2 * h)
+                np.testing.assert_allclose(v, numeric, atol=1e-5)
+        np.testing.assert_array_equal(segment.evaluate(0.0)[1], [0.0, 0.0])
+        np.testing.assert_allclose(segment.evaluate(2.0)[0], [2.0, 0.0])
+        np.testing.assert_allclose(segment.evaluate(2.0)[1], [0.0, 0.0], atol=1e-12)
+
+    def test_via_points_must_match_the_shape(self) -> None:
+        with pytest.raises(ValueError, match="same shape"):
+            Segment(0.0, 1.0, np.zeros(2), np.ones(2), via=(np.ones(3),))
 
     def test_segment_must_last(self) -> None:
         with pytest.raises(ValueError, match="segment must last"):

@@ -334,6 +334,36 @@ class TestWaypoint:
         assert np.all(q >= engine.chain.lower)
         assert np.all(q <= engine.chain.upper)
 
+    def test_the_approach_is_straight_through_its_via_points(self):
+        """Sugar box held by its top: the one joint-space interpolation from its selected
+        candidate's waypoint to its final pose strays 6.8 mm off the straight approach; through
+        the approach_path_steps - 1 via points (each on the line, solved from the next) the
+        second hand stays within 1.5 mm of it."""
+        engine = engine_for("sugar_box", "left")
+        X_H1O = object_pose_in_hand(engine.model, HandConfig(), "left", "top")
+        selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+        chain = engine.chain
+        assert selection.q_second_approach.shape == (engine.config.approach_path_steps - 1, 7)
+        points = [chain.chain_from_arms(selection.q_first, q) for q in (
+            selection.q_second_waypoint, *selection.q_second_approach, selection.q_second)]
+
+        def stray(q_a, q_b) -> float:
+            a, b = (chain.X_H1H2(q).translation() for q in (points[0], points[-1]))
+            worst = 0.0
+            for u in np.linspace(0.0, 1.0, 11):
+                p = chain.X_H1H2((1 - u) * q_a + u * q_b).translation()
+                w = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+                worst = max(worst, float(np.linalg.norm(p - (a + w * (b - a)))))
+            return worst
+
+        assert stray(points[0], points[-1]) > 0.005
+        assert max(stray(a, b) for a, b in zip(points[:-1], points[1:], strict=True)) < 0.0015
+
+    def test_approach_path_steps_must_be_positive(self):
+        with pytest.raises(UserInputError, match="approach_path_steps must be at least 1"):
+            PoseSelectionEngine(load_object("sugar_box"), first_hand="left",
+                                config=PoseSelectionConfig(approach_path_steps=0))
+
     def test_engine_touching_angles_match_placement(self, sugar):
         engine, _, _ = sugar
         for j, X in enumerate(engine.candidates.poses()):

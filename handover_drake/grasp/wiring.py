@@ -53,8 +53,11 @@ MOMENT_SAFETY = {"first": 1.0, "second": 1.5}
 48 mm, fingers 30 mm apart: 8.4 N needed) dropped it with 5.7 N and held it with 9.2 N. The
 first hand's lateral grasps have arms of 3-23 mm; the chips can (17 mm) turned out of a
 2.5 N grip while the arm moved; 1x keeps the sugar box's grip near the 2x that held it best."""
-MIN_GRIP = 0.5
-"""N: the automatic grip strength is at least this."""
+MIN_GRIP = 1.5
+"""N: the automatic grip strength is at least this. The 20 g little cup's weight alone asks
+0.4 N of the second hand; at the former 0.5 N floor it fell from the second hand's fingertip
+grasp in 2 of 10 realistic-noise trials of the campaign, at 1.5 N those two and the 6 others
+that had succeeded hold (the other objects ask more than 1.5 N anyway)."""
 
 
 def automatic_grip_strength(

@@ -124,6 +124,18 @@ class Plan:
     """None: no retreat, the first arm goes straight home."""
     second_grip_strength: float = 0.0
     """The second hand's grip strength g for the selected pose (N); 0: its config's."""
+    approach: tuple[np.ndarray, ...] = ()
+    """Targets on the straight approach between q_waypoint and q_final, from the waypoint on:
+    the second hand moves through them to the object and back."""
+
+    def back_off(self, q_reference: np.ndarray, second_arm: np.ndarray) -> tuple:
+        """The approach's via points in reverse, q_reference elsewhere than the second arm."""
+        via = []
+        for q in self.approach[::-1]:
+            point = np.array(q_reference, dtype=float)
+            point[second_arm] = q[second_arm]
+            via.append(point)
+        return tuple(via)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -213,8 +225,9 @@ class Supervisor:
         """Where the arms were last sent."""
         return state.segments[-1].q_end if state.segments else self.q_home
 
-    def _move(self, state: SupervisorState, t: float, q: np.ndarray, duration: float):
-        return state.segments + (Segment(t, t + duration, self._reference(state), q),)
+    def _move(self, state: SupervisorState, t: float, q: np.ndarray, duration: float,
+              via: tuple[np.ndarray, ...] = ()):
+        return state.segments + (Segment(t, t + duration, self._reference(state), q, via),)
 
     def _abort(self, state: SupervisorState, t: float, reason: str) -> SupervisorState:
         """Stop with the object in the first hand; the second hand opens and goes home,
@@ -223,9 +236,11 @@ class Supervisor:
         segments = state.segments
         at_object = state.stage in (Stage.APPROACH, Stage.SECOND_GRASP)
         if at_object and state.perception is not None and state.perception.plan is not None:
+            plan = state.perception.plan
             q = self._reference(state).copy()
-            q[self.second_arm] = state.perception.plan.q_waypoint[self.second_arm]
-            segments = self._move(state, t, q, self.config.final_duration)
+            q[self.second_arm] = plan.q_waypoint[self.second_arm]
+            segments = self._move(state, t, q, self.config.final_duration,
+                                  plan.back_off(q, self.second_arm))
             state = dataclasses.replace(state, segments=segments)
             t = segments[-1].t_end
         q = self._reference(state).copy()
@@ -290,7 +305,7 @@ class Supervisor:
             segments = self._move(state, t, result.plan.q_waypoint, c.approach_duration)
             final = Segment(
                 segments[-1].t_end, segments[-1].t_end + c.final_duration,
-                result.plan.q_waypoint, result.plan.q_final,
+                result.plan.q_waypoint, result.plan.q_final, result.plan.approach,
             )
             return self._goto(state, Stage.APPROACH, t, segments=segments + (final,))
         if state.stage == Stage.APPROACH:
@@ -308,9 +323,9 @@ class Supervisor:
                 state = dataclasses.replace(
                     state, retries=state.retries + ((t, "second grasp not stable"),)
                 )
-                back = self._move(
-                    state, t, state.perception.plan.q_waypoint, c.final_duration
-                )
+                plan = state.perception.plan
+                back = self._move(state, t, plan.q_waypoint, c.final_duration,
+                                  plan.back_off(plan.q_waypoint, self.second_arm))
                 state = dataclasses.replace(
                     state, second_command=GraspCommand.RELEASE, segments=back
                 )

@@ -63,8 +63,13 @@ def plan_from(selection: PoseSelection, q_home: np.ndarray, first: np.ndarray,
     q_final[second] = selection.q_second
     q_retreat = q_final.copy()
     q_retreat[first] = selection.q_first_retreat
+    approach = []
+    for q_second in selection.q_second_approach:
+        q = q_waypoint.copy()
+        q[second] = q_second
+        approach.append(q)
     return Plan(q_waypoint=q_waypoint, q_final=q_final, q_retreat=q_retreat,
-                second_grip_strength=second_grip_strength)
+                second_grip_strength=second_grip_strength, approach=tuple(approach))
 
 
 @dataclasses.dataclass(frozen=True)

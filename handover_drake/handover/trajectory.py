@@ -12,18 +12,24 @@ import numpy as np
 
 @dataclasses.dataclass(frozen=True)
 class Segment:
-    """A rest-to-rest minimum-jerk motion from q_start at t_start to q_end at t_end."""
+    """A rest-to-rest minimum-jerk motion from q_start at t_start to q_end at t_end.
+
+    With `via` configurations the motion runs along the polyline q_start, via..., q_end,
+    the minimum-jerk profile timing the distance along it (joint space): the approach
+    follows the straight Cartesian line its via points were solved on, without stopping.
+    """
 
     t_start: float
     t_end: float
     q_start: np.ndarray
     q_end: np.ndarray
+    via: tuple[np.ndarray, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.t_end > self.t_start:
             raise ValueError(f"segment must last: t_start {self.t_start}, t_end {self.t_end}")
-        if np.shape(self.q_start) != np.shape(self.q_end):
-            raise ValueError("q_start and q_end must have the same shape")
+        if any(np.shape(q) != np.shape(self.q_start) for q in (self.q_end, *self.via)):
+            raise ValueError("q_start, q_end and the via points must have the same shape")
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) at time t; clamped to the end points outside the segment."""
@@ -31,8 +37,19 @@ class Segment:
         s = float(np.clip((t - self.t_start) / duration, 0.0, 1.0))
         shape = 10 * s**3 - 15 * s**4 + 6 * s**5
         rate = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
-        delta = np.asarray(self.q_end) - np.asarray(self.q_start)
-        return np.asarray(self.q_start) + shape * delta, rate * delta
+        points = np.array([self.q_start, *self.via, self.q_end], dtype=float)
+        deltas = np.diff(points, axis=0)
+        lengths = np.linalg.norm(deltas, axis=1)
+        total = lengths.sum()
+        if len(points) == 2 or total == 0.0:
+            return points[0] + shape * deltas[0], rate * deltas[0]
+        ends = np.cumsum(lengths) / total  # fraction of the path at each piece's end
+        k = min(int(np.searchsorted(ends, shape)), len(deltas) - 1)
+        while lengths[k] == 0.0:  # a repeated point: the next piece that moves
+            k += 1
+        begin = ends[k - 1] if k > 0 else 0.0
+        direction = deltas[k] / lengths[k]
+        return (points[k] + (shape - begin) * total * direction, rate * total * direction)
 
 
 def evaluate(

@@ -71,7 +71,7 @@ from handover_drake.pose_selection.candidates import (
     approach_pose,
     candidates_for,
 )
-from handover_drake.pose_selection.ik import IkConfig, TwoArmChain, orientation_error
+from handover_drake.pose_selection.ik import IkConfig, IkSolution, TwoArmChain, orientation_error
 from handover_drake.pose_selection.ranking import rank_candidates
 from handover_drake.station.hands import FINGERS, HandConfig, HandDirections
 from handover_drake.station.placement import (
@@ -114,6 +114,12 @@ class PoseSelectionConfig:
     workers: int = 1
     first_retreat: float = 0.06
     """How far the open first hand backs off along its palm normal after the release (m)."""
+    approach_path_steps: int = 4
+    """The approach waypoint is solved in this many steps back along the straight approach
+    from the final pose, each warm-started at the last, and the second arm moves through
+    them: one joint-space interpolation between waypoint and final pose strayed up to 12 mm
+    off the straight line (sugar box, top grasp), where the open thumb then struck the box.
+    1: the waypoint alone."""
     max_weight_moment: float = 0.27
     """The largest moment of the object's weight about the second hand's pinch axis (N m),
     at the handover pose and with the second arm at its posture of the call, that a
@@ -168,6 +174,9 @@ class PoseSelection:
     """First arm joints (iKin order) with H1 backed off the object; q_first when none."""
     first_retreat: float = 0.0
     """The distance of that retreat (m); 0 when the first arm could not back off."""
+    q_second_approach: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 7)))
+    """Second arm joints (iKin order) on the straight approach between the waypoint and
+    q_second, from the waypoint on: (approach_path_steps - 1, 7); empty when none is feasible."""
     second_moment_arm: float = 0.0
     """The selected fingertip grasp's largest moment arm of the weight about its pinch axis,
     at q_j* or with the second arm at its posture of the call (m); 0 for a palm grasp."""
@@ -181,6 +190,7 @@ class PoseSelection:
             "q_second": [float(v) for v in self.q_second],
             "q_first_waypoint": [float(v) for v in self.q_first_waypoint],
             "q_second_waypoint": [float(v) for v in self.q_second_waypoint],
+            "q_second_approach": [[float(v) for v in q] for q in self.q_second_approach],
             "q_first_retreat": [float(v) for v in self.q_first_retreat],
             "first_retreat": float(self.first_retreat),
             "second_moment_arm": float(self.second_moment_arm),
@@ -218,6 +228,10 @@ class PoseSelectionEngine:
         candidates: CandidateSet | None = None,
     ):
         self.config = config or PoseSelectionConfig()
+        if self.config.approach_path_steps < 1:
+            raise UserInputError(
+                f"pose_selection.approach_path_steps must be at least 1, got "
+                f"{self.config.approach_path_steps}; the default is 4")
         if not self.config.max_weight_moment > 0.0:
             raise UserInputError(
                 f"pose_selection.max_weight_moment must be positive (N m), got "
@@ -367,10 +381,11 @@ class PoseSelectionEngine:
         while True:  # rank, then the waypoint of the best; re-rank if it is unreachable
             ranking = rank_candidates(distance, manipulability, [r.feasible for r in results])
             selected, q_best, q_waypoint, waypoint = ranking.selected, q_home, q_home, None
+            approach = np.zeros((0, len(q_home)))
             if selected < 0:
                 break
             best = results[selected]
-            waypoint = self.chain.solve_waypoint(best.X_H1Oj_approach, best.q)
+            waypoint, approach = self._solve_approach(best)
             if not waypoint.converged:
                 best.reason = f"approach waypoint: {waypoint.reason}"
             elif self._sweeps(obstacles, self._boxes_H2, q_home, waypoint.q):
@@ -388,6 +403,8 @@ class PoseSelectionEngine:
         order = ranking.order
         q_first_best, q_second_best = self.chain.arms_from_chain(q_best)
         q_first_waypoint, q_second_waypoint = self.chain.arms_from_chain(q_waypoint)
+        q_second_approach = np.array(
+            [self.chain.arms_from_chain(q)[1] for q in approach]).reshape(-1, 7)
         q_retreat, retreat, arm = q_best, 0.0, 0.0
         if selected >= 0:
             q_retreat, retreat = self._first_retreat(X_H1O, q_best, q_home)
@@ -398,6 +415,7 @@ class PoseSelectionEngine:
             seconds=time.perf_counter() - start, candidates=results,
             q_first=q_first_best, q_second=q_second_best,
             q_first_waypoint=q_first_waypoint, q_second_waypoint=q_second_waypoint,
+            q_second_approach=q_second_approach if selected >= 0 else np.zeros((0, 7)),
             waypoint_position_error=waypoint.position_error if selected >= 0 else float("nan"),
             waypoint_orientation_error=(
                 waypoint.orientation_error if selected >= 0 else float("nan")
@@ -405,6 +423,22 @@ class PoseSelectionEngine:
             q_first_retreat=self.chain.arms_from_chain(q_retreat)[0], first_retreat=retreat,
             second_moment_arm=arm,
         )
+
+    def _solve_approach(self, best: CandidateResult) -> tuple[IkSolution, np.ndarray]:
+        """The waypoint of `best`, solved approach_path_steps steps back along the straight
+        approach from best.q, each from the last (the arm's joints change continuously), and
+        the chain configurations between waypoint and final pose, from the waypoint on."""
+        steps = self.config.approach_path_steps
+        poses = approach_path(best.X_H1Oj.GetAsMatrix4()[None],
+                              best.X_H1Oj_approach.GetAsMatrix4()[None], steps + 1)[0]
+        q, path = best.q, []
+        for X in poses[-2::-1]:  # from next to the final pose back to the waypoint
+            solution = self.chain.solve_waypoint(RigidTransform(X), q)
+            if not solution.converged:
+                return solution, np.zeros((0, len(q)))
+            q = solution.q
+            path.append(q)
+        return solution, np.array(path[-2::-1]).reshape(-1, len(q))
 
     def _first_retreat(
         self, X_H1O: RigidTransform, q: np.ndarray, q_home: np.ndarray
