@@ -84,6 +84,12 @@ class CandidateConfig:
     approach_x: float = 0.0
     approach_z: float = 0.08
     max_pinch: float = 0.08
+    max_weight_moment: float = 0.27
+    """The largest moment of the object's weight about the second hand's pinch axis (N m),
+    at the handover pose and with the second arm home, that the pose selection lets a
+    candidate ask of the hand. The sugar box's palm grasps ask 0.23-0.25 N m and hold, their
+    flat faces on the palm; the mustard bottle's file sets 0.24 (its elliptic end gives the
+    palm a line: scripts/generate_candidates.py)."""
 
 
 @dataclasses.dataclass
@@ -337,6 +343,9 @@ def check_candidates(candidates: CandidateSet, model: ObjectModel, source: Path)
         raise bad(f"second_hand {candidates.second_hand!r} is not one of {SIDES}")
     if not candidates.candidates:
         raise bad("no candidates")
+    if not candidates.config.max_weight_moment > 0.0:
+        raise bad(f"config max_weight_moment {candidates.config.max_weight_moment} is not "
+                  "positive (N m)")
     rotations = symmetry_rotations(model.spec.symmetry)
     poses = candidates.poses()
     for j, c in enumerate(candidates.candidates):

@@ -120,14 +120,6 @@ class PoseSelectionConfig:
     them: one joint-space interpolation between waypoint and final pose strayed up to 12 mm
     off the straight line (sugar box, top grasp), where the open thumb then struck the box.
     1: the waypoint alone."""
-    max_weight_moment: float = 0.27
-    """The largest moment of the object's weight about the second hand's pinch axis (N m),
-    at the handover pose and with the second arm at its posture of the call, that a
-    candidate may ask of the second hand. The 0.6 kg mustard bottle held from below by the
-    first hand: its side candidates 50 mm up ask 0.28-0.38 N m at the nominal pose, those
-    20 mm up 0.14-0.20 N m; over the ten realistic-noise seeds of the campaign the limit
-    gave 6 successful handovers, against 4 without it (most failures: the bottle turned
-    out of the second hand at release). The sugar box's palm grasps ask 0.22-0.25 N m."""
 
 
 @dataclasses.dataclass
@@ -232,10 +224,6 @@ class PoseSelectionEngine:
             raise UserInputError(
                 f"pose_selection.approach_path_steps must be at least 1, got "
                 f"{self.config.approach_path_steps}; the default is 4")
-        if not self.config.max_weight_moment > 0.0:
-            raise UserInputError(
-                f"pose_selection.max_weight_moment must be positive (N m), got "
-                f"{self.config.max_weight_moment}; the default is 0.27")
         self.model = model
         self.chain = TwoArmChain(first_hand, self.config.ik)
         self.first_hand, self.second_hand = first_hand, self.chain.second_hand
@@ -359,11 +347,12 @@ class PoseSelectionEngine:
                 reason = "; ".join(r for r in (why, reason) if r)
             if feasible:
                 moment = self._weight_moment(j, [q, q_home])
-                if moment > self.config.max_weight_moment:
+                limit = self.candidates.config.max_weight_moment
+                if moment > limit:
                     feasible = False
                     reason = (f"the weight's moment about the second hand's pinch axis, "
-                              f"{moment:.2f} N m, exceeds max_weight_moment "
-                              f"{self.config.max_weight_moment:.2f} N m")
+                              f"{moment:.3f} N m, exceeds the candidates' max_weight_moment "
+                              f"{limit:.3f} N m")
             results.append(CandidateResult(
                 index=j, name=candidate.name, feasible=feasible, reason=reason, solved=solved,
                 position_error=position_error, orientation_error=rotation_error,
