@@ -16,16 +16,16 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
   the bottom (the half turn maps bottom +f onto bottom -f; 2): 10, with no
   back-off (offset_z 0, the palm PALM_GAP off the bottle): the 0.6 kg
   bottle needs the palm, and 15 mm off it the bottle turned out of the
-  fingertips at release (6 of 10 lateral realistic-noise trials; 5 of those
-  6 seeds succeed without the back-off). Held from below by the first hand,
-  the 50 mm side asks 0.25-0.38 N m of the pinch and the 20 mm side
-  0.11-0.20 N m (realistic noise): max_weight_moment 0.24 leaves the
-  20 mm side, and 8 of the campaign's 10 seeds succeed (4 at 0.27, where
-  the 50 mm side was chosen at 0.25-0.26 N m and turned out of the hand
-  at release in 4 of 5). Not
-  the top: the palm finds no face on the narrow cap, and the bottle, its
-  centre of mass about 7 cm from the pinch, turned out of the second hand at
-  release in each of the three realistic-noise trials that chose the cap;
+  fingertips at release in 6 of 10 lateral realistic-noise trials (without
+  the back-off all ten succeed). Held from below by the first hand, the
+  50 mm side asks 0.25-0.38 N m of the pinch and the 20 mm side 0.11-0.20
+  N m (realistic noise): max_weight_moment 0.24 leaves the 20 mm side, and
+  8 of the campaign's 10 seeds succeed (4 at 0.27, where the 50 mm side
+  was chosen at 0.25-0.26 N m and turned out of the hand at release in 4
+  of 5). Not the top: the palm finds no face on the narrow cap, and the
+  bottle, its centre of mass about 7 cm from the pinch, turned out of the
+  second hand at release in each of the three realistic-noise trials that
+  chose the cap;
 - little cup (8 samples about z): the side, pinched across the height z_O
   (62 mm), two orientations, as a fingertip grasp (depth 10 mm, no wrist
   turn): 16; in the lateral first grasp the radial position at the far end

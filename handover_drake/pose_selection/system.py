@@ -118,8 +118,8 @@ class PoseSelectionConfig:
     """The approach waypoint is solved in this many steps back along the straight approach
     from the final pose, each warm-started at the last, and the second arm moves through
     them: one joint-space interpolation between waypoint and final pose strayed up to 12 mm
-    off the straight line (sugar box, top grasp), where the open thumb then struck the box.
-    1: the waypoint alone."""
+    off the straight line that the finger avoidance checks (sugar box held by its top).
+    Each step costs a waypoint solve; 1: the waypoint alone."""
 
 
 @dataclasses.dataclass
