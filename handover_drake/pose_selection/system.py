@@ -320,6 +320,7 @@ class PoseSelectionEngine:
             finally:
                 solutions.update(zip(remote, self._pool.receive(), strict=True))
         results = []
+        weight_arm = np.full(len(self.candidates.candidates), np.nan)  # m, feasible ones
         for j, candidate in enumerate(self.candidates.candidates):
             X_target = RigidTransform(X_H1Oj[j])
             solved = bool(to_solve[j])
@@ -346,7 +347,8 @@ class PoseSelectionEngine:
                 )
                 reason = "; ".join(r for r in (why, reason) if r)
             if feasible:
-                moment = self._weight_moment(j, [q, q_home])
+                weight_arm[j] = self.gravity_moment_arm(j, [q, q_home])
+                moment = self.model.spec.mass * GRAVITY * weight_arm[j]
                 limit = self.candidates.config.max_weight_moment
                 if moment > limit:
                     feasible = False
@@ -398,7 +400,7 @@ class PoseSelectionEngine:
         if selected >= 0:
             q_retreat, retreat = self._first_retreat(X_H1O, q_best, q_home)
             if self.moment_arm[selected] > 0.0:
-                arm = self.gravity_moment_arm(selected, [q_best, q_home])
+                arm = float(weight_arm[selected])
         return PoseSelection(
             selected=selected, order=[int(j) for j in order],
             seconds=time.perf_counter() - start, candidates=results,
@@ -518,10 +520,6 @@ class PoseSelectionEngine:
             com = (X_WH2 @ X_H2O).multiply(self.model.center_of_mass)
             arms.append(abs(np.cross(com - tips[0], down) @ pinch_axis(tips)))
         return float(max(arms))
-
-    def _weight_moment(self, j: int, q_postures: list[np.ndarray]) -> float:
-        """Largest moment (N m) of the object's weight about candidate j's pinch axis."""
-        return self.model.spec.mass * GRAVITY * self.gravity_moment_arm(j, q_postures)
 
     def _second_touching_angles(self, X_OH2: RigidTransform) -> np.ndarray | None:
         """placement.touching_angles of the second hand on a scene built once (None: no reach)."""
