@@ -24,14 +24,9 @@ import open3d as o3d
 from scipy.spatial.transform import Rotation
 
 from handover_drake.localization import MemoryUnscentedParticleFilter, MeshDistanceModel, MupfConfig
+from handover_drake.localization.model import surface_samples
 from handover_drake.localization.mupf import AXIS_PERMUTATIONS
-from handover_drake.localization.views import (
-    add_s,
-    far_side_contacts,
-    random_pose,
-    render_view,
-    surface_samples,
-)
+from handover_drake.localization.views import add_s, far_side_contacts, random_pose, render_view
 from handover_drake.objects import load_object, registered_objects
 
 VOXEL = 0.005

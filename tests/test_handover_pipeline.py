@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 from browser import distinct_colours, rendered_scene
 from test_pose_selection_user_object import user_object
 
@@ -12,6 +13,7 @@ from handover_drake.grasp.wiring import automatic_grip_strength
 from handover_drake.handover.pipeline import build_handover, run_handover
 from handover_drake.objects import load_object
 from handover_drake.scenario import load_scenario
+from handover_drake.station.hands import HandDirections
 
 REPO = Path(__file__).resolve().parent.parent
 STAGES = [
@@ -31,6 +33,18 @@ class TestDiagram:
             "localizer", "pose_selector", "supervisor",
         ):
             assert name in names
+
+    def test_the_localizer_keeps_the_object_in_front_of_the_first_palm(self) -> None:
+        scenario = load_scenario(first_hand="right")
+        space = build_handover(scenario).localizer.free_space
+        n = HandDirections.of("right").n
+        face = scenario.hand.palm_half_extents[2]
+        np.testing.assert_allclose(
+            space.signed_distance(np.array([(face + 0.002) * n, (face - 0.005) * n])),
+            [0.002, -0.005], atol=1e-12,
+        )
+        scenario.localization.free_space = False
+        assert build_handover(scenario).localizer.free_space is None
 
 
 class TestSugarBoxHandover:

@@ -3,10 +3,13 @@
 import numpy as np
 import pytest
 import trimesh
+from held_bottle import held_bottle
 
+from handover_drake.errors import UserInputError
 from handover_drake.localization import (
     MemoryUnscentedParticleFilter,
     MeshDistanceModel,
+    MupfConfig,
     downsample,
     split_finite,
 )
@@ -15,6 +18,7 @@ from handover_drake.localization.euler import (
     matrix_to_euler_zyz,
     random_rotations,
 )
+from handover_drake.localization.model import surface_samples
 from handover_drake.localization.views import add_s, far_side_contacts, random_pose, render_view
 from handover_drake.objects import load_object, registered_objects
 
@@ -191,3 +195,42 @@ class TestTactileFusion:
         assert mupf.log_likelihood(state, far, np.array([1e-6])) < mupf.log_likelihood(
             state, far, np.array([1e-4])
         )
+
+
+class TestFreeSpace:
+    """The hand's free space (station.hands.behind_palm) in the refinement and its choice."""
+
+    @pytest.fixture(scope="class")
+    def mupf(self):
+        return MemoryUnscentedParticleFilter(MeshDistanceModel(load_object("mustard_bottle").mesh))
+
+    def test_cloud_biased_into_the_palm(self, mupf):
+        scene = held_bottle(bias=0.006)
+        samples = surface_samples(scene.obj.mesh)
+        for seed in range(2):
+            vision = mupf.localize(scene.cloud_H1, np.random.default_rng(seed))
+            assert scene.penetration(vision.X_CO, samples) > 0.004
+            fused = mupf.localize(
+                scene.cloud_H1, np.random.default_rng(seed), hand_C=scene.free_space
+            )
+            assert scene.penetration(fused.X_CO, samples) < 0.0005
+            position, angle = pose_errors(scene.obj, fused.X_CO, scene.X_H1O)
+            assert position < 0.0015
+            assert angle < 2.0
+
+    def test_no_effect_on_a_pose_out_of_the_free_space(self, mupf):
+        scene = held_bottle(bias=0.0)
+        vision = mupf.localize(scene.cloud_H1, np.random.default_rng(0))
+        fused = mupf.localize(scene.cloud_H1, np.random.default_rng(0), hand_C=scene.free_space)
+        # The bottle stands on the palm: the two estimates differ by a touch of the face, and
+        # by the spin about its axis that the view leaves nearly free.
+        np.testing.assert_allclose(fused.X_CO[:3, 3], vision.X_CO[:3, 3], atol=3e-4)
+        assert fused.X_CO[:3, 2] @ vision.X_CO[:3, 2] > np.cos(np.radians(0.5))
+
+    @pytest.mark.parametrize(
+        "setting", [{"hand_noise": 0.0}, {"hand_samples": 0}], ids=["noise", "samples"]
+    )
+    def test_bad_settings(self, setting):
+        mesh = load_object("sugar_box").mesh
+        with pytest.raises(UserInputError, match="localization.hand_noise"):
+            MemoryUnscentedParticleFilter(MeshDistanceModel(mesh), MupfConfig(**setting))

@@ -5,8 +5,10 @@ import json
 import numpy as np
 import open3d as o3d
 import pytest
+from held_bottle import held_bottle
 
 from handover_drake.cli import main
+from handover_drake.localization.model import surface_samples
 from handover_drake.localization.views import random_pose, render_view
 from handover_drake.objects import load_object
 
@@ -68,6 +70,18 @@ class TestJsonOutput:
         runs.append(json.loads(localize(capsys, *args, "--seed", "4", "--particles", "40")[1]))
         assert runs[0]["pose"] == runs[1]["pose"]
         assert runs[0]["particles"] == 40 and runs[0]["seed"] == 4
+
+    def test_held_by_keeps_the_estimate_in_front_of_the_palm(self, capsys, tmp_path):
+        scene = held_bottle(bias=0.006)
+        scene.obj.mesh.export(tmp_path / "bottle.obj")
+        np.save(tmp_path / "cloud.npy", scene.cloud_H1)
+        args = ["--mesh", str(tmp_path / "bottle.obj"), "--cloud", str(tmp_path / "cloud.npy")]
+        samples = surface_samples(scene.obj.mesh)
+        plain = json.loads(localize(capsys, *args, "--json")[1])
+        held = json.loads(localize(capsys, *args, "--held-by", "left", "--json")[1])
+        assert plain["held_by"] is None and held["held_by"] == "left"
+        assert scene.penetration(np.array(plain["pose"]), samples) > 0.004
+        assert scene.penetration(np.array(held["pose"]), samples) < 0.0005
 
     def test_nan_points_dropped_and_counted(self, capsys, files):
         folder = files[0]

@@ -4,12 +4,14 @@ import math
 
 import numpy as np
 import pytest
+from held_bottle import held_bottle
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource, VectorLogSink
 
+from handover_drake.localization.model import surface_samples
 from handover_drake.localization.system import InHandLocalizer, LocalizationEstimate
 from handover_drake.localization.views import far_side_contacts, random_pose, render_view
 from handover_drake.objects import load_object
@@ -89,6 +91,19 @@ class TestEstimate:
         localizer.GetInputPort("cloud").FixValue(context, scene[2])
         localizer.GetInputPort("contacts").FixValue(context, scene[3])
         assert localizer.GetOutputPort("estimate").Eval(context).num_measurements == 103
+
+    def test_free_space_keeps_the_estimate_in_front_of_the_palm(self):
+        scene = held_bottle(bias=0.006)
+        samples = surface_samples(scene.obj.mesh)
+        depths = []
+        for free_space in (None, scene.free_space):
+            system = InHandLocalizer(scene.obj.mesh, seed=0, free_space=free_space)
+            context = system.CreateDefaultContext()
+            system.GetInputPort("cloud").FixValue(context, scene.cloud_H1)
+            X = system.GetOutputPort("X_H1O").Eval(context).GetAsMatrix4()
+            depths.append(scene.penetration(X, samples))
+        assert depths[0] > 0.004
+        assert depths[1] < 0.0005
 
     def test_seeded(self, scene):
         poses = []

@@ -214,6 +214,14 @@ class TestHandShapes:
     def test_no_shape_is_infinitely_far(self):
         assert HandShapes().signed_distance(np.zeros((2, 3))).tolist() == [np.inf, np.inf]
 
+    def test_gradient_is_the_outward_normal_of_the_nearest_face(self):
+        shapes = HandShapes(box_poses=np.eye(4)[None], box_half_extents=[[0.2, 0.1, 0.05]])
+        points = np.array([[0.0, 0.0, 0.04], [0.0, -0.09, 0.0], [0.5, 0.0, 0.0]])
+        np.testing.assert_allclose(
+            shapes.gradient(points), [[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]],
+            atol=1e-9,
+        )
+
     def test_transformed_moves_distances_with_the_points(self):
         rng = np.random.default_rng(seed=2)
         X_AF = random_rigid_error(translation=0.3, rotation=1.0, rng=rng)

@@ -12,7 +12,7 @@ from handover_drake.errors import UserInputError
 from handover_drake.objects import registered_objects
 from handover_drake.scenario import load_scenario
 from handover_drake.station.builder import build_station
-from handover_drake.station.hands import FINGERS
+from handover_drake.station.hands import FINGERS, HandConfig, HandDirections, behind_palm
 from handover_drake.station.icub import SIDES, controlled_joints
 from handover_drake.station.sim import simulate_station
 
@@ -50,6 +50,28 @@ class TestBuild:
             "camera.X_WC",
         ):
             assert port in outputs
+
+
+class TestBehindPalm:
+    @pytest.mark.parametrize("side", SIDES)
+    def test_the_space_behind_the_palm_face(self, side: str) -> None:
+        hand = HandConfig()
+        n, f = HandDirections.of(side).n, HandDirections.of(side).f
+        face = hand.palm_half_extents[2]
+        space = behind_palm(hand, side, reach=0.2)
+        points = np.array([
+            (face + 0.003) * n,  # 3 mm in front of the palm
+            (face - 0.005) * n,  # 5 mm into the palm
+            (face - 0.005) * n + (hand.palm_half_extents[0] + 0.002) * f,  # beside the palm
+            (face - 0.25) * n,  # farther behind than the reach
+        ])
+        np.testing.assert_allclose(
+            space.signed_distance(points), [0.003, -0.005, 0.002, 0.05], atol=1e-12
+        )
+
+    def test_reach_must_be_positive(self) -> None:
+        with pytest.raises(ValueError, match="reach = 0.0 m"):
+            behind_palm(HandConfig(), "left", reach=0.0)
 
 
 class TestCamera:

@@ -30,6 +30,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--contacts", type=Path, help="optional fingertip contact points, .npy (K x 3)"
     )
+    parser.add_argument(
+        "--held-by",
+        choices=("left", "right"),
+        help=(
+            "the cloud is in this hand's frame H1 and the hand holds the object in front of "
+            "its palm: keep the estimate out of the space behind the palm (default: no hand)"
+        ),
+    )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--particles", type=int, help="number of particles N (default 80)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -106,9 +114,15 @@ def run(args: argparse.Namespace) -> int:
     config = MupfConfig()
     if args.particles is not None:
         config.num_particles = args.particles
-    mupf = MemoryUnscentedParticleFilter(MeshDistanceModel(mesh), config)
+    model = MeshDistanceModel(mesh)
+    mupf = MemoryUnscentedParticleFilter(model, config)
+    free_space = None
+    if args.held_by is not None:
+        from handover_drake.station.hands import HandConfig, behind_palm
+
+        free_space = behind_palm(HandConfig(), args.held_by, model.diameter)
     start = time.perf_counter()
-    estimate = mupf.localize(points, np.random.default_rng(args.seed), contacts)
+    estimate = mupf.localize(points, np.random.default_rng(args.seed), contacts, free_space)
     seconds = time.perf_counter() - start
     result = {
         "pose": estimate.X_CO.tolist(),
@@ -120,6 +134,7 @@ def run(args: argparse.Namespace) -> int:
         "num_measurements": estimate.num_measurements,
         "particles": config.num_particles,
         "seed": args.seed,
+        "held_by": args.held_by,
     }
     if args.json:
         print(json.dumps(result))

@@ -28,9 +28,9 @@ from handover_drake.grasp.wiring import (
 )
 from handover_drake.handover.supervisor import Stage, Supervisor, SupervisorState
 from handover_drake.handover.system import HandoverSupervisor
-from handover_drake.localization.model import MeshDistanceModel
+from handover_drake.localization.model import MeshDistanceModel, surface_samples
 from handover_drake.localization.system import InHandLocalizer
-from handover_drake.localization.views import add_s, surface_samples
+from handover_drake.localization.views import add_s
 from handover_drake.objects import ObjectModel
 from handover_drake.perception.results import CloudResult
 from handover_drake.perception.station_cloud import add_perception, show_clouds
@@ -38,7 +38,7 @@ from handover_drake.pose_selection.picture import publish_to_meshcat
 from handover_drake.pose_selection.system import PoseSelectionEngine, PoseSelector
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import Station, build_station
-from handover_drake.station.hands import model_name
+from handover_drake.station.hands import behind_palm, model_name
 from handover_drake.station.icub import arm_joints, controlled_joints
 from handover_drake.station.selectors import state_selector
 
@@ -127,8 +127,14 @@ def build_handover(
     builder.Connect(
         perception.cloud_filter.GetOutputPort("filtered_cloud"), points.get_input_port()
     )
+    free_space = (
+        behind_palm(scenario.hand, first, station.object_model.diameter)
+        if scenario.localization.free_space else None
+    )
     localizer = builder.AddSystem(
-        InHandLocalizer(station.object_model.mesh, scenario.localization, scenario.seed)
+        InHandLocalizer(
+            station.object_model.mesh, scenario.localization, scenario.seed, free_space
+        )
     )
     localizer.set_name("localizer")
     builder.Connect(points.get_output_port(), localizer.GetInputPort("cloud"))

@@ -12,6 +12,13 @@ import open3d as o3d
 import trimesh
 
 
+def surface_samples(mesh: trimesh.Trimesh, count: int = 2000) -> np.ndarray:
+    """Evenly spread surface points (at most `count`, 3) of the mesh, deterministic: for ADD-S
+    and the localizer's free-space term."""
+    points, _ = trimesh.sample.sample_surface_even(mesh, count, seed=0)
+    return np.asarray(points)
+
+
 class MeshDistanceModel:
     """Closest points and distances of points in the object frame O to the mesh surface."""
 
@@ -26,11 +33,13 @@ class MeshDistanceModel:
             vertices, faces = np.asarray(legacy.vertices), np.asarray(legacy.triangles)
         self.vertices = vertices
         self.faces = faces
+        self.mesh = trimesh.Trimesh(vertices, faces)
+        """The (decimated) mesh whose faces the distances are to."""
         self._scene = o3d.t.geometry.RaycastingScene()
         self._scene.add_triangles(
             o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(faces.astype(np.uint32))
         )
-        hull = trimesh.Trimesh(vertices, faces).convex_hull.vertices
+        hull = self.mesh.convex_hull.vertices
         self.diameter = float(np.max(np.linalg.norm(hull[:, None] - hull[None], axis=-1)))
 
     def closest_points(self, p_O: np.ndarray) -> np.ndarray:

@@ -37,6 +37,16 @@ each of the 24 rotations that permute the object's axes, is refined by damped
 Gauss-Newton on the exact distances (the same measurements and likelihood),
 keeping the most likely result. Without it (refine_candidates = 0) the output
 is the MAP particle of Eq. 8.
+
+Ours, the hand's free space (the paper's future work: what the robot knows of its
+hand, fused into the localization): given the space the object held in the hand
+cannot take (:func:`handover_drake.station.hands.behind_palm`, in the cloud
+frame), each of the object's surface samples that a pose puts there counts as one
+more measurement, at its depth with the variance `hand_noise`, in the refinement
+and in its choice of the most likely result. On clouds recorded in realistic-noise
+handovers, vision alone put the object 3-22 mm into the palm's space (the mustard
+bottle held from below, the little cup, the sugar box held by its top), the true
+poses at most 1.3 mm; the bottle's cloud fitted best 4-6 mm into the palm.
 """
 
 import dataclasses
@@ -45,13 +55,15 @@ import math
 
 import numpy as np
 
+from handover_drake.errors import UserInputError
 from handover_drake.localization.euler import (
     euler_zyz_to_matrix,
     matrix_to_euler_zyz,
     random_rotations,
     wrap_angle,
 )
-from handover_drake.localization.model import MeshDistanceModel
+from handover_drake.localization.model import MeshDistanceModel, surface_samples
+from handover_drake.perception.hand_shapes import HandShapes
 
 STATE_DIM = 6
 MIN_POINTS = 10
@@ -113,6 +125,16 @@ class MupfConfig:
     after the filter; 0 disables the refinement."""
     refine_iterations: int = 10
     """Ours: Gauss-Newton iterations per refined start."""
+    free_space: bool = True
+    """Ours: in the handover pipeline, keep the object out of the space behind the first hand's
+    palm (station.hands.behind_palm, given to :meth:`localize` as hand_C); False: vision
+    alone."""
+    hand_noise: float = 1e-6
+    """Ours: sigma^2 (m^2) of the free-space measurements, one per object surface sample in
+    the hand's space at its depth (sigma = 1 mm: the palm does not yield)."""
+    hand_samples: int = 1500
+    """Ours: object surface samples of the free-space term (evenly spread, about 6 mm apart
+    on the mustard bottle)."""
 
     @classmethod
     def paper(cls) -> "MupfConfig":
@@ -206,22 +228,23 @@ def _gauss_newton_step(
     weights: np.ndarray,
     damping: float = 1e-3,
 ) -> np.ndarray:
-    """One damped Gauss-Newton step on the weighted squared distances for a batch of poses.
+    """One damped Gauss-Newton step on the weighted squared distances for a batch of K poses.
 
     With closest model points c of the measurements y and the directions n from c to y
-    (both in C; the face normal for a point on the surface), the distances n . (y - c) are
+    (all (K, M, 3) in C; the face normal for a point on the surface) and weights (K, M),
+    the distances n . (y - c) are
     linearized in a small motion of the object (a rotation w about the centroid mu of the
     closest points, a translation v) and the 6x6 normal equations solved. Levenberg-Marquardt
     damping (relative to the mean diagonal of each block) keeps the step small along motions
     a view leaves free: a solid of revolution spinning about its axis, a face sliding on
     itself.
     """
-    w = weights / weights.sum()
-    centre = np.einsum("m,kmi->ki", w, closest_C)
+    w = weights / weights.sum(axis=1, keepdims=True)
+    centre = np.einsum("km,kmi->ki", w, closest_C)
     lever = closest_C - centre[:, None]
     residual = np.einsum("kmi,kmi->km", normals_C, points - closest_C)
     jacobian = np.concatenate([np.cross(lever, normals_C), normals_C], axis=-1)
-    weighted = jacobian * w[None, :, None]
+    weighted = jacobian * w[..., None]
     hessian = np.swapaxes(weighted, 1, 2) @ jacobian
     diagonal = np.diagonal(hessian, axis1=1, axis2=2)
     blocks = np.repeat(diagonal.reshape(-1, 2, 3).mean(-1), 3, axis=1)
@@ -255,6 +278,12 @@ class MemoryUnscentedParticleFilter:
         self._wm[0] = lam / self._spread
         self._wc = self._wm.copy()
         self._wc[0] += 1.0 - c.alpha**2 + c.beta
+        if c.hand_noise <= 0.0 or c.hand_samples < 1:
+            raise UserInputError(
+                f"localization.hand_noise = {c.hand_noise}, hand_samples = {c.hand_samples}: "
+                "give a positive variance and at least one sample"
+            )
+        self._samples_O = surface_samples(model.mesh, c.hand_samples)
 
     def _to_object(self, states: np.ndarray, points: np.ndarray) -> np.ndarray:
         """p_O = R_CO^T (y - p_CO) for states (..., 6) and points (..., M, 3) -> (..., M, 3)."""
@@ -293,11 +322,14 @@ class MemoryUnscentedParticleFilter:
         points_C: np.ndarray,
         rng: np.random.Generator,
         contacts_C: np.ndarray | None = None,
+        hand_C: HandShapes | None = None,
     ) -> MupfEstimate:
         """Estimate X_CO from finite cloud points (N >= 1, 3) and optional contacts (K, 3).
 
         The cloud is down-sampled to L points; contacts, when given, are processed first
-        with their own noise and stay in every memory window.
+        with their own noise and stay in every memory window. `hand_C`, when given, is the
+        space in C that the object held in the hand cannot take; the refinement keeps the
+        object out of it (the free-space term).
         """
         c = self.config
         if len(points_C) == 0:
@@ -336,7 +368,7 @@ class MemoryUnscentedParticleFilter:
                 )
                 log_weights = np.full(c.num_particles, -math.log(c.num_particles))
         order = np.argsort(-self._log_posterior(states, log_memory, *previous))
-        best = self._refine(states[order], measurements, variances)
+        best = self._refine(states[order], measurements, variances, hand_C)
         best_ll = float(self.log_likelihood(best, measurements, variances))
         distance = self.model.distances(self._to_object(best, measurements))
         return MupfEstimate(
@@ -388,12 +420,48 @@ class MemoryUnscentedParticleFilter:
         log_kernel = _log_gaussian(delta, np.broadcast_to(previous_roots, delta.shape + (6,)))
         return log_memory + np.logaddexp.reduce(log_kernel + previous_log_weights, axis=1)
 
-    def _refine(self, ranked: np.ndarray, points: np.ndarray, variances: np.ndarray) -> np.ndarray:
+    def _free_space(
+        self, transforms: np.ndarray, hand_C: HandShapes
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The free-space measurements of K poses (4x4 X_CO): the object's surface samples
+        s (K, S, 3) in C, the hand's outward normals g at them, the points s - d g on the
+        hand's surface (d < 0 the signed distance) and weights 1 / hand_noise inside, 0
+        outside; as closest points, normals, measurements and weights of a Gauss-Newton step."""
+        samples_C = self._samples_O @ np.swapaxes(transforms[:, :3, :3], 1, 2)
+        samples_C += transforms[:, None, :3, 3]
+        flat = samples_C.reshape(-1, 3)
+        depth = np.minimum(hand_C.signed_distance(flat), 0.0)
+        normals = np.zeros_like(flat)
+        inside = depth < 0.0
+        if inside.any():
+            gradient = hand_C.gradient(flat[inside])
+            normals[inside] = gradient / np.linalg.norm(gradient, axis=1, keepdims=True)
+        surface = flat - depth[:, None] * normals
+        weights = inside / self.config.hand_noise
+        shape = samples_C.shape
+        return samples_C, normals.reshape(shape), surface.reshape(shape), weights.reshape(shape[:2])
+
+    def _hand_log_likelihood(self, states: np.ndarray, hand_C: HandShapes | None) -> np.ndarray:
+        """The log likelihood (K,) of the free-space measurements of states (K, 6), up to a
+        constant: -1/2 sum of squared depths inside the hand over hand_noise; 0 without hand."""
+        if hand_C is None:
+            return np.zeros(len(states))
+        transforms = np.stack([state_to_transform(s) for s in states])
+        samples, _, surface, weights = self._free_space(transforms, hand_C)
+        return -0.5 * (weights * ((samples - surface) ** 2).sum(-1)).sum(-1)
+
+    def _refine(
+        self,
+        ranked: np.ndarray,
+        points: np.ndarray,
+        variances: np.ndarray,
+        hand_C: HandShapes | None = None,
+    ) -> np.ndarray:
         """Ours: Gauss-Newton ICP on the exact distances (Eq. 7) from the best
         distinct particles, each also turned by the 24 rotations that permute the object's axes (the
         discrete modes a partial view leaves open: a bottle upside down, a box with two
-        similar sides swapped); the most likely state (Eqs. 6-7) afterwards. Without
-        refinement, the MAP particle (Eq. 8)."""
+        similar sides swapped); the most likely state (Eqs. 6-7, with the free-space term
+        when `hand_C` is given) afterwards. Without refinement, the MAP particle (Eq. 8)."""
         c = self.config
         if c.refine_candidates == 0:
             return ranked[0]
@@ -416,14 +484,22 @@ class MemoryUnscentedParticleFilter:
             normals_C = np.where(
                 distance > 1e-7, offset / np.maximum(distance, 1e-7), face_normals_C
             )
-            transforms = _gauss_newton_step(
-                transforms, closest_C, normals_C, points[None], 1.0 / variances
-            )
+            measured = np.broadcast_to(points, closest_C.shape)
+            weights = np.broadcast_to(1.0 / variances, closest_C.shape[:2])
+            if hand_C is not None:
+                rows = zip((closest_C, normals_C, measured, weights),
+                           self._free_space(transforms, hand_C), strict=True)
+                closest_C, normals_C, measured, weights = (
+                    np.concatenate(pair, axis=1) for pair in rows
+                )
+            transforms = _gauss_newton_step(transforms, closest_C, normals_C, measured, weights)
         states = np.concatenate(
             [transforms[:, :3, 3], matrix_to_euler_zyz(transforms[:, :3, :3])], axis=1
         )
         candidates = np.vstack([ranked[:1], states])
-        return candidates[int(np.argmax(self.log_likelihood(candidates, points, variances)))]
+        score = self.log_likelihood(candidates, points, variances)
+        score += self._hand_log_likelihood(candidates, hand_C)
+        return candidates[int(np.argmax(score))]
 
 
 def _systematic_resample(log_weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -12,6 +12,10 @@ Output ports:
               NaN while not ok.
   "estimate"  AbstractValue of a :class:`LocalizationEstimate` (pose, likelihood, ok, reason).
 
+Given `free_space`, the space in H1 that the held object cannot take (the pipeline gives
+station.hands.behind_palm; constant, the palm is welded to H1), the filter's refinement keeps
+the object out of it (localization.mupf, the free space).
+
 The estimate is a deterministic function of the input contents (the filter's generator is
 re-seeded from `seed` for every acquisition), so it is computed once per distinct cloud and
 contacts and reused, however often the outputs are evaluated. Bad clouds (fewer than
@@ -35,6 +39,7 @@ from handover_drake.localization.mupf import (
     MupfConfig,
     split_finite,
 )
+from handover_drake.perception.hand_shapes import HandShapes
 
 
 @dataclasses.dataclass
@@ -55,10 +60,17 @@ class LocalizationEstimate:
 class InHandLocalizer(LeafSystem):
     """Estimates X_H1O from the filtered cloud (and contacts) once per acquisition."""
 
-    def __init__(self, mesh: trimesh.Trimesh, config: MupfConfig | None = None, seed: int = 0):
+    def __init__(
+        self,
+        mesh: trimesh.Trimesh,
+        config: MupfConfig | None = None,
+        seed: int = 0,
+        free_space: HandShapes | None = None,
+    ):
         super().__init__()
         self._mupf = MemoryUnscentedParticleFilter(MeshDistanceModel(mesh), config)
         self._seed = seed
+        self._free_space = free_space
         self._last: tuple[bytes, LocalizationEstimate] | None = None
         self.num_localizations = 0
         """How many times the filter has run (for tests and logs)."""
@@ -72,6 +84,11 @@ class InHandLocalizer(LeafSystem):
         self.DeclareAbstractOutputPort(
             "estimate", lambda: AbstractValue.Make(LocalizationEstimate()), self._calc_estimate
         )
+
+    @property
+    def free_space(self) -> HandShapes | None:
+        """The space in H1 that the estimate keeps the object out of; None: vision alone."""
+        return self._free_space
 
     @staticmethod
     def _points(port, context: Context) -> np.ndarray:
@@ -101,7 +118,9 @@ class InHandLocalizer(LeafSystem):
         if contacts is not None:
             contacts, _ = split_finite(contacts)
         self.num_localizations += 1
-        found = self._mupf.localize(points, np.random.default_rng(self._seed), contacts)
+        found = self._mupf.localize(
+            points, np.random.default_rng(self._seed), contacts, self._free_space
+        )
         X_H1O = RigidTransform(RotationMatrix(found.X_CO[:3, :3]), found.X_CO[:3, 3])
         return LocalizationEstimate(
             X_H1O=X_H1O,

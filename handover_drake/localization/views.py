@@ -64,12 +64,6 @@ def far_side_contacts(
     return candidates[rng.choice(len(candidates), size=count, replace=False)]
 
 
-def surface_samples(mesh: trimesh.Trimesh, count: int = 2000) -> np.ndarray:
-    """Evenly spread surface points of the mesh (deterministic), for ADD-S."""
-    points, _ = trimesh.sample.sample_surface_even(mesh, count, seed=0)
-    return np.asarray(points)
-
-
 def add_s(
     model: MeshDistanceModel,
     samples_O: np.ndarray,

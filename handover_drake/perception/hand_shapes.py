@@ -63,6 +63,16 @@ class HandShapes:
             distances.append(_sphere_distance(points_F, self.sphere_centers, self.sphere_radii))
         return np.min(distances, axis=0)
 
+    def gradient(self, points_F: np.ndarray, step: float = 1e-4) -> np.ndarray:
+        """Central-difference gradients (N, 3) of :meth:`signed_distance` at `points_F` (N, 3):
+        the outward normal of the nearest surface, for points off the shapes' medial axes."""
+        points_F = np.asarray(points_F, dtype=float).reshape(-1, 3)
+        steps = step * np.eye(3)
+        return np.column_stack([
+            self.signed_distance(points_F + h) - self.signed_distance(points_F - h)
+            for h in steps
+        ]) / (2.0 * step)
+
     def transformed(self, X_AF: np.ndarray, frame: str | None = None) -> "HandShapes":
         """The same shapes expressed in frame A, given the 4x4 pose X_AF of F in A."""
         X_AF = np.asarray(X_AF, dtype=float)

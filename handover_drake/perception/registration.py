@@ -22,9 +22,6 @@ from handover_drake.errors import UserInputError
 from handover_drake.perception.hand_shapes import HandShapes
 from handover_drake.perception.results import CloudResult
 
-GRADIENT_STEP = 1e-4
-"""m: central-difference step of the signed distance's gradient."""
-
 
 @dataclasses.dataclass
 class HandRegistrationConfig:
@@ -76,14 +73,6 @@ class HandFit:
     reason: str = ""
 
 
-def _gradients(shapes: HandShapes, points: np.ndarray) -> np.ndarray:
-    """Central-difference gradients (N, 3) of the signed distance at `points`."""
-    steps = GRADIENT_STEP * np.eye(3)
-    return np.column_stack([
-        shapes.signed_distance(points + h) - shapes.signed_distance(points - h) for h in steps
-    ]) / (2.0 * GRADIENT_STEP)
-
-
 def register_hand(
     points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig
 ) -> HandFit:
@@ -107,7 +96,7 @@ def register_hand(
             if inliers < 3:
                 break
             r = distance[near]
-            J = _gradients(shapes, moved[near])
+            J = shapes.gradient(moved[near])
             w = np.minimum(1.0, config.huber / np.maximum(np.abs(r), 1e-12))
             H = J.T @ (w[:, None] * J)
             H += config.damping * max(np.linalg.eigvalsh(H).max(), 1e-12) * np.eye(3)

@@ -28,6 +28,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
 from pydrake.systems.primitives import AffineSystem
 
+from handover_drake.perception.hand_shapes import HandShapes
 from handover_drake.station.icub import hand_frame, prefix
 from handover_drake.station.selectors import state_selector
 
@@ -120,6 +121,23 @@ def finger_base(config: HandConfig, side: str, finger: str) -> np.ndarray:
         return d.to_H(config.thumb_base_f, 0.0, palm_top)
     t = 0.5 * config.finger_spacing_t * (1.0 if finger == "index" else -1.0)
     return d.to_H(config.finger_base_f, t, palm_top)
+
+
+def behind_palm(config: HandConfig, side: str, reach: float) -> HandShapes:
+    """The palm of `side` and the space behind it, in H: the palm's outline, from its face
+    `reach` deep away from n (the back of the hand and the wrist). An object held by the
+    fingertips in front of the palm (every in-hand grasp here, station.placement) has no point
+    there when `reach` is at least its diameter: the localizer's free space
+    (localization.mupf). Beside the palm a long object may tilt behind the face's plane."""
+    if reach <= 0.0:
+        raise ValueError(f"behind_palm: reach = {reach} m; give a positive length")
+    d = HandDirections.of(side)
+    palm = np.array(config.palm_half_extents)
+    X_HB = np.eye(4)
+    X_HB[:3, :3] = np.column_stack([d.f, d.t, np.cross(d.f, d.t)])
+    X_HB[:3, 3] = (palm[2] - 0.5 * reach) * d.n
+    half = np.array([palm[0], palm[1], 0.5 * reach])
+    return HandShapes(frame="H", box_poses=X_HB[None], box_half_extents=half[None])
 
 
 def flexion_axis(side: str, finger: str) -> np.ndarray:
