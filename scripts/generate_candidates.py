@@ -18,11 +18,11 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
   bottle needs the palm, and 15 mm off it the bottle turned out of the
   fingertips at release in 6 of 10 lateral realistic-noise trials (without
   the back-off all ten succeed). Held from below by the first hand, the
-  50 mm side asks 0.25-0.38 N m of the pinch and the 20 mm side 0.11-0.20
-  N m (realistic noise): max_weight_moment 0.24 leaves the 20 mm side, and
-  8 of the campaign's 10 seeds succeed (4 at 0.27, where the 50 mm side
-  was chosen at 0.25-0.26 N m and turned out of the hand at release in 4
-  of 5). Not the top: the palm finds no face on the narrow cap, and the
+  50 mm side asks 0.23-0.38 N m of the pinch and the 20 mm side 0.07-0.20
+  N m (realistic noise): max_weight_moment 0.22 leaves the 20 mm side (at
+  0.27 the 50 mm side was chosen at 0.25-0.26 N m and turned out of the
+  hand at release in 4 of 5 trials; at 0.24, once at 0.232 N m, dropped at
+  release). Not the top: the palm finds no face on the narrow cap, and the
   bottle, its centre of mass about 7 cm from the pinch, turned out of the
   second hand at release in each of the three realistic-noise trials that
   chose the cap;
@@ -75,7 +75,7 @@ POSITIONS = {
     "little_cup": [side(0.0, 2, f_O=(0.0, 0.0, 1.0), depth=0.010)],
     "chips_can": [side(0.07, 1)],
 }
-CONFIGS = {"mustard_bottle": CandidateConfig(offset_z=0.0, max_weight_moment=0.24)}
+CONFIGS = {"mustard_bottle": CandidateConfig(offset_z=0.0, max_weight_moment=0.22)}
 """Objects whose candidates differ from the default CandidateConfig."""
 EXPECTED = {
     "sugar_box": 8,

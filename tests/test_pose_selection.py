@@ -422,10 +422,10 @@ class TestRetreatAndPinch:
 class TestWeightMoment:
     def test_the_bottle_held_from_below_is_taken_near_its_centre_of_mass(self):
         """Held from below, the mustard bottle's side candidates 50 mm up put more than its
-        candidates' max_weight_moment (0.24 N m) of its weight on the second hand's pinch;
+        candidates' max_weight_moment (0.22 N m) of its weight on the second hand's pinch;
         the 20 mm ones win."""
         engine = engine_for("mustard_bottle", "left")
-        assert engine.candidates.config.max_weight_moment == 0.24
+        assert engine.candidates.config.max_weight_moment == 0.22
         X_H1O = object_pose_in_hand(engine.model, HandConfig(), "left", "bottom")
         selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
         heavy = [c for c in selection.candidates if "max_weight_moment" in c.reason]
@@ -447,7 +447,7 @@ class TestWeightMoment:
         model = load_object("mustard_bottle")
         text = candidate_path("mustard_bottle", "right").read_text()
         path = tmp_path / "mustard_bottle.right.yaml"
-        path.write_text(text.replace("max_weight_moment: 0.24", "max_weight_moment: 0.0"))
+        path.write_text(text.replace("max_weight_moment: 0.22", "max_weight_moment: 0.0"))
         with pytest.raises(UserInputError, match="max_weight_moment 0.0 is not positive"):
             load_candidates(model, "right", path)
 

@@ -88,7 +88,7 @@ class CandidateConfig:
     """The largest moment of the object's weight about the second hand's pinch axis (N m),
     at the handover pose and with the second arm home, that the pose selection lets a
     candidate ask of the hand. The sugar box's palm grasps ask 0.23-0.25 N m and hold, their
-    flat faces on the palm; the mustard bottle's file sets 0.24 (its elliptic end gives the
+    flat faces on the palm; the mustard bottle's file sets 0.22 (its elliptic end gives the
     palm a line: scripts/generate_candidates.py)."""
 
 
