@@ -197,12 +197,13 @@ class TestTactileFusion:
         )
 
 
+@pytest.fixture(scope="module")
+def mupf():
+    return MemoryUnscentedParticleFilter(MeshDistanceModel(load_object("mustard_bottle").mesh))
+
+
 class TestFreeSpace:
     """The hand's free space (station.hands.behind_palm) in the refinement and its choice."""
-
-    @pytest.fixture(scope="class")
-    def mupf(self):
-        return MemoryUnscentedParticleFilter(MeshDistanceModel(load_object("mustard_bottle").mesh))
 
     def test_cloud_biased_into_the_palm(self, mupf):
         scene = held_bottle(bias=0.006)
