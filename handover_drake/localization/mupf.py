@@ -43,10 +43,10 @@ hand, fused into the localization): given the space the object held in the hand
 cannot take (:func:`handover_drake.station.hands.behind_palm`, in the cloud
 frame), each of the object's surface samples that a pose puts there counts as one
 more measurement, at its depth with the variance `hand_noise`, in the refinement
-and in its choice of the most likely result. On clouds recorded in realistic-noise
-handovers, vision alone put the object 3-22 mm into the palm's space (the mustard
-bottle held from below, the little cup, the sugar box held by its top), the true
-poses at most 1.3 mm; the bottle's cloud fitted best 4-6 mm into the palm.
+and in its choice of the most likely result. On the station's clouds under
+realistic noise (scripts/bench_free_space.py), vision alone put the object up to
+12 mm into the palm's space (the mustard bottle held from below), the true poses
+at most 2.4 mm (the little cup, pressed into the palm).
 """
 
 import dataclasses
