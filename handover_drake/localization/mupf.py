@@ -126,9 +126,9 @@ class MupfConfig:
     refine_iterations: int = 10
     """Ours: Gauss-Newton iterations per refined start."""
     free_space: bool = True
-    """Ours: in the handover pipeline, keep the object out of the space behind the first hand's
-    palm (station.hands.behind_palm, given to :meth:`localize` as hand_C); False: vision
-    alone."""
+    """Ours: in the handover pipeline, keep the object out of the first hand's palm and the
+    space behind it (station.hands.behind_palm, given to :meth:`localize` as hand_C); False:
+    vision alone."""
     hand_noise: float = 1e-6
     """Ours: sigma^2 (m^2) of the free-space measurements, one per object surface sample in
     the hand's space at its depth (sigma = 1 mm: the palm does not yield)."""
