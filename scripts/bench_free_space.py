@@ -61,8 +61,7 @@ def first_acquisition(spec: TrialSpec) -> dict:
     space = localizer.free_space
 
     def depth(X: np.ndarray) -> float:
-        points = samples @ X[:3, :3].T + X[:3, 3]
-        return float(max(0.0, -space.signed_distance(points).min()))
+        return space.penetration(samples @ X[:3, :3].T + X[:3, 3])
 
     row = {"spec": spec, "reason": "", "truth_depth": depth(X_true)}
     for name, hand in (("vision", None), ("free_space", space)):

@@ -31,8 +31,7 @@ class HeldBottle:
 
     def penetration(self, X_H1O: np.ndarray, samples_O: np.ndarray) -> float:
         """The deepest point (m, >= 0) of the surface samples posed at X_H1O in the free space."""
-        points = samples_O @ X_H1O[:3, :3].T + X_H1O[:3, 3]
-        return float(max(0.0, -self.free_space.signed_distance(points).min()))
+        return self.free_space.penetration(samples_O @ X_H1O[:3, :3].T + X_H1O[:3, 3])
 
 
 def held_bottle(bias: float, seed: int = 0) -> HeldBottle:

@@ -222,6 +222,12 @@ class TestHandShapes:
             atol=1e-9,
         )
 
+    def test_penetration_is_the_deepest_point_inside(self):
+        shapes = HandShapes(box_poses=np.eye(4)[None], box_half_extents=[[0.2, 0.1, 0.05]])
+        points = np.array([[0.0, 0.0, 0.04], [0.0, 0.0, 0.02], [0.5, 0.0, 0.0]])
+        assert shapes.penetration(points) == pytest.approx(0.03)
+        assert shapes.penetration(points[2:]) == 0.0
+
     def test_transformed_moves_distances_with_the_points(self):
         rng = np.random.default_rng(seed=2)
         X_AF = random_rigid_error(translation=0.3, rotation=1.0, rng=rng)

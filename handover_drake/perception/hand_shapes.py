@@ -63,6 +63,10 @@ class HandShapes:
             distances.append(_sphere_distance(points_F, self.sphere_centers, self.sphere_radii))
         return np.min(distances, axis=0)
 
+    def penetration(self, points_F: np.ndarray) -> float:
+        """How deep (m, >= 0) the deepest of `points_F` (N, 3) lies inside the shapes."""
+        return float(max(0.0, -self.signed_distance(points_F).min()))
+
     def gradient(self, points_F: np.ndarray, step: float = 1e-4) -> np.ndarray:
         """Central-difference gradients (N, 3) of :meth:`signed_distance` at `points_F` (N, 3):
         the outward normal of the nearest surface, for points off the shapes' medial axes."""
