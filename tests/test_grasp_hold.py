@@ -5,7 +5,12 @@ import unittest
 import numpy as np
 
 from handover_drake.grasp.hold import hold_object
-from handover_drake.grasp.wiring import MIN_GRIP, automatic_grip_strength, stabilizer_config
+from handover_drake.grasp.wiring import (
+    MAX_FIRST_GRIP,
+    MIN_GRIP,
+    automatic_grip_strength,
+    stabilizer_config,
+)
 from handover_drake.objects import load_object
 from handover_drake.scenario import load_scenario
 from handover_drake.station.builder import build_station
@@ -55,6 +60,19 @@ class TestStabilizerConfig(unittest.TestCase):
         self.assertEqual(automatic_grip_strength(cup, "second"), MIN_GRIP)
         box = load_object("chocolate_pudding_box")  # 187 g: above the floor
         self.assertAlmostEqual(automatic_grip_strength(box, "first"), 2 * 0.187 * 9.81 / 1.6)
+
+    def test_the_first_hand_grip_is_capped(self):
+        # The sugar box held by its top: the moment formula asks 17.7 N of the first hand.
+        scenario = load_scenario(grasp="top")
+        model = load_object("sugar_box")
+        config = stabilizer_config(scenario, model, scenario.first_hand)
+        self.assertEqual(config.object_position.grip_strength, MAX_FIRST_GRIP)
+        # The cap is the first hand's: the second hand's grip for the same pinch is not cut.
+        arm, spread = 0.05, 0.03
+        static = 0.514 * 9.81 / 1.6
+        self.assertEqual(automatic_grip_strength(model, "first", arm, spread), MAX_FIRST_GRIP)
+        self.assertAlmostEqual(automatic_grip_strength(model, "second", arm, spread),
+                               1.5 * static * (1 + 4 * arm / spread))
 
 
 class TestSugarBoxHandover(unittest.TestCase):

@@ -58,6 +58,13 @@ MIN_GRIP = 1.5
 0.4 N of the second hand; at the former 0.5 N floor it fell from the second hand's fingertip
 grasp in 2 of 10 realistic-noise trials of the campaign, at 1.5 N those two and the 6 others
 that had succeeded hold (the other objects ask more than 1.5 N anyway)."""
+MAX_FIRST_GRIP = 15.0
+"""N: the first hand's automatic grip strength is at most this. Holding the sugar box by its top
+(the moment formula asks 17.7 N), the squeeze pressed the box's top face onto the palm harder
+and harder (the palm's push grew from 0.5 to 21 N in 5 s) until the push slid it out of the
+pinch: 3 of 10 realistic-noise trials lost it as the second hand came. At 15 N the palm's push
+stayed near 3 N and those 10 seeds succeeded; the other grasps ask less, except the mustard
+bottle held from below (15.6 N), which succeeded as often at 15 N."""
 
 
 def automatic_grip_strength(
@@ -69,13 +76,15 @@ def automatic_grip_strength(
     whose weight has a moment arm `moment_arm` [m] about the pinch axis
     (fingers `finger_spread` [m] apart), at least MOMENT_SAFETY[role] times
     :func:`~handover_drake.grasp.controllers.required_grip_strength` with that
-    moment; never below MIN_GRIP.
+    moment; never below MIN_GRIP, and for the first hand never above MAX_FIRST_GRIP.
     """
     mass, friction = model.spec.mass, model.spec.friction
     g = GRIP_SAFETY[role] * required_grip_strength(mass, friction)
     if moment_arm > 0.0:
         g = max(g, MOMENT_SAFETY[role] * required_grip_strength(
             mass, friction, moment_arm, finger_spread))
+    if role == "first":
+        g = min(g, MAX_FIRST_GRIP)
     return max(MIN_GRIP, g)
 
 
