@@ -303,6 +303,36 @@ class TestReleaseSafety:
                     assert all(touch.holds(CONFIG_FORCE) for touch in window)
 
 
+class TestLongestRun:
+    """SupervisorConfig.longest_run bounds a run that takes every timeout and retry."""
+
+    def test_the_slowest_success_ends_just_within_it(self) -> None:
+        config = SupervisorConfig()
+        q_retreat = PLAN.q_final.copy()
+        q_retreat[FIRST_ARM] = 0.3
+        plan = Plan(PLAN.q_waypoint, PLAN.q_final, q_retreat=q_retreat)
+        late = 0.05  # each hand starts holding this long before its timeout would abort
+
+        def first(t: float, state: SupervisorState) -> Touch:
+            held = t >= config.first_grasp_timeout - config.settle - late
+            return HOLDING if held and state.first_command == GraspCommand.GRASP else OPEN
+
+        def second(t: float, state: SupervisorState) -> Touch:
+            if state.stage in (Stage.RELEASE, Stage.RETRACT, Stage.CHECK):
+                return HOLDING
+            hold_from = config.second_grasp_timeout - config.stable_duration - late
+            last = state.attempt == config.max_attempts
+            grasping = state.stage == Stage.SECOND_GRASP and t - state.stage_start >= hold_from
+            return HOLDING if last and grasping else OPEN
+
+        trace = run(Supervisor(config, Q_HOME, FIRST_ARM, SECOND_ARM), first, second,
+                    lambda attempt: PerceptionResult(ok=True, plan=plan), until=60.0)
+        t_end, final, _ = trace[-1]
+        assert final.stage == Stage.DONE
+        assert [reason for _, reason in final.retries] == ["second grasp not stable"] * 2
+        assert config.longest_run() - 0.5 < t_end <= config.longest_run()
+
+
 class TestTrajectory:
     def test_minimum_jerk_rest_to_rest(self) -> None:
         segment = Segment(1.0, 3.0, np.zeros(2), np.array([1.0, -2.0]))

@@ -36,8 +36,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--scenario", help="scenario YAML every trial starts from "
                         "(default: handover_drake/experiments/realistic.scenario.yaml)")
     parser.add_argument("--grasp-model", type=Path, help="GMM of stable grasps (YAML)")
-    parser.add_argument("--max-time", type=float, default=30.0,
-                        help="simulated seconds at most per trial")
+    parser.add_argument("--max-time", type=float,
+                        help="simulated seconds at most per trial (default: the supervisor's "
+                             "longest run, all retries included)")
     parser.add_argument("--seed", type=int, default=0, help="base seed of the trials' seeds")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing; rewrite the tables from DIR/results.csv")
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from handover_drake.objects import load_object
     from handover_drake.scenario import load_scenario
 
-    if not args.max_time > 0:
+    if args.max_time is not None and not args.max_time > 0:
         raise UserInputError(f"--max-time must be positive, got {args.max_time}")
     if args.address and args.backend != "ray":
         raise UserInputError("--address needs --backend ray")

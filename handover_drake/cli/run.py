@@ -25,14 +25,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_grasp_options(parser)
     parser.add_argument("--initial-pose", choices=INITIAL_POSES,
                         help="initial in-hand pose of Table 5 (default: the scenario's, a)")
-    parser.add_argument("--max-time", type=float, default=30.0, help="simulated seconds at most")
+    parser.add_argument("--max-time", type=float,
+                        help="simulated seconds at most (default: the supervisor's longest run, "
+                             "all retries included)")
     add_meshcat_options(parser)
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.max_time > 0:
+    if args.max_time is not None and not args.max_time > 0:
         raise UserInputError(f"--max-time must be positive, got {args.max_time}")
     scenario = scenario_from(args)
     if args.initial_pose is not None:

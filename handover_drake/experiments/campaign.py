@@ -60,8 +60,9 @@ class CampaignSettings:
     stabilization and seed)."""
     grasp_model: str = ""
     """GMM of stable grasps (YAML); empty: models/grasp/grasp_gmm.yaml if present."""
-    max_time: float = 30.0
-    """Simulated seconds at most per trial (as `handover run --max-time`)."""
+    max_time: float | None = None
+    """Simulated seconds at most per trial (as `handover run --max-time`); None: the
+    supervisor's longest run."""
     base_seed: int = 0
     """Mixed into every trial's seed: another base seed is another campaign."""
 

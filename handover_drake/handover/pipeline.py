@@ -269,9 +269,12 @@ def run_handover(
     meshcat: Meshcat | None = None,
     record: Path | None = None,
     gmm: GraspGMM | None = None,
-    max_time: float = 30.0,
+    max_time: float | None = None,
 ) -> HandoverResult:
-    """Simulate one handover to its end (or `max_time`); success as in Table 3."""
+    """Simulate one handover to its end (or `max_time` simulated seconds; None: the
+    supervisor's longest run and one second more); success as in Table 3."""
+    if max_time is None:
+        max_time = scenario.supervisor.longest_run() + 1.0
     if record is not None and meshcat is None:
         meshcat = Meshcat()
     setup = build_handover(scenario, meshcat, gmm)

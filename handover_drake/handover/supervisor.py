@@ -85,6 +85,19 @@ class SupervisorConfig:
     """Touch may flicker this long during the check before the object counts as lost."""
     max_attempts: int = 3
 
+    def longest_run(self) -> float:
+        """The longest a handover can take to DONE or ABORTED by these timings [s]: the first
+        grasp up to its timeout, then max_attempts - 1 attempts whose second grasp times out
+        and backs off home, and a last one that holds only at its timeout and goes on to the
+        check. The supervisor's update period adds a little to each stage."""
+        look = 2.0 * self.gaze_duration  # the neck's move, then the rest before acquiring
+        arrive = self.approach_duration + self.final_duration + self.arrive_settle
+        back_home = self.final_duration + self.approach_duration
+        hand_over = self.release_duration + self.retreat_duration + self.check_duration
+        attempt = look + arrive + self.second_grasp_timeout
+        return (self.first_grasp_timeout + (self.max_attempts - 1) * (attempt + back_home)
+                + attempt + hand_over)
+
 
 @dataclasses.dataclass
 class PerceptionGate:
