@@ -116,11 +116,12 @@ class IkConfig:
     acceptable_tol: float = 1e-4
     constr_viol_tol: float = 1e-7
     max_iter: int = 400
-    waypoint_max_iter: int = 80
+    waypoint_max_iter: int = 160
     """Ipopt iterations for the approach waypoint from q_j* and for confirming a pre-solved
     pose: a reachable waypoint converges in a few tens; an unreachable one would otherwise
     spend all of max_iter (the little cup's estimated pose in the default handover needs
-    between 40 and 80)."""
+    between 40 and 80; in one realistic-noise trial the only candidate clear of the first
+    hand needed between 120 and 160, and at 80 the trial ended with no feasible candidate)."""
     nlp_scaling_method: str = "none"
     mu_oracle: str = "loqo"
     bound_push: float = 1e-4
