@@ -61,7 +61,7 @@ that had succeeded hold (the other objects ask more than 1.5 N anyway)."""
 MAX_FIRST_GRIP = 15.0
 """N: the first hand's automatic grip strength is at most this. Holding the sugar box by its top
 (the moment formula asks 17.7 N), the squeeze pressed the box's top face onto the palm harder
-and harder (the palm's push grew from 0.5 to 21 N in 5 s) until the push slid it out of the
+and harder (the palm's push grew from 0.5 to 21 N in 4.5 s) until the push slid it out of the
 pinch: 3 of 10 realistic-noise trials lost it as the second hand came. At 15 N the palm's push
 stayed near 3 N and those 10 seeds succeeded; the other grasps ask less, except the mustard
 bottle held from below (15.6 N), which succeeded as often at 15 N."""
