@@ -244,6 +244,10 @@ class TestCli:
         assert "--address needs --backend ray" in capsys.readouterr().err
         assert main(["experiments", "--objects", "teapot", "--out", str(tmp_path)]) == 2
         assert "unknown object 'teapot'" in capsys.readouterr().err
+        assert main(["experiments", "--max-time", "0", "--out", str(tmp_path)]) == 2
+        assert "--max-time must be positive, got 0.0" in capsys.readouterr().err
+        assert main(["run", "--max-time", "-1"]) == 2
+        assert "--max-time must be positive, got -1.0" in capsys.readouterr().err
 
 
 class TestRealTrial:
