@@ -7,10 +7,12 @@ from pathlib import Path
 
 import numpy as np
 from browser import distinct_colours, rendered_scene
+from pydrake.systems.analysis import Simulator
 from test_pose_selection_user_object import user_object
 
-from handover_drake.grasp.wiring import automatic_grip_strength
+from handover_drake.grasp.wiring import automatic_grip_strength, set_grasp_start
 from handover_drake.handover.pipeline import build_handover, run_handover
+from handover_drake.localization.model import MeshDistanceModel
 from handover_drake.objects import load_object
 from handover_drake.scenario import load_scenario
 from handover_drake.station.hands import HandDirections
@@ -45,6 +47,29 @@ class TestDiagram:
         )
         scenario.localization.free_space = False
         assert build_handover(scenario).localizer.free_space is None
+
+    def test_tactile_contacts_reach_the_localizer_when_asked(self) -> None:
+        scenario = load_scenario()
+        setup = build_handover(scenario)
+        names = {system.get_name() for system in setup.diagram.GetSystems()}
+        assert "first_hand_contacts" not in names
+        scenario.localization.tactile = True
+        setup = build_handover(scenario)
+        simulator = Simulator(setup.diagram)
+        context = simulator.get_mutable_context()
+        set_grasp_start(setup.station, setup.station.plant.GetMyMutableContextFromRoot(context),
+                        jitter=0.0)
+        simulator.AdvanceTo(1.0)  # the first hand has closed on the box
+        localizer_context = setup.localizer.GetMyContextFromRoot(context)
+        contacts = setup.localizer.GetInputPort("contacts").Eval(localizer_context)
+        assert contacts.shape == (3, 3)
+        # In H1, on the box where it truly is.
+        station_context = setup.station_system.GetMyContextFromRoot(context)
+        X_WH1 = setup.station_system.GetOutputPort("left_hand.X_WH").Eval(station_context)
+        X_WO = setup.station_system.GetOutputPort("object.X_WO").Eval(station_context)
+        p_O = (X_WO.inverse() @ X_WH1).multiply(contacts.T).T
+        model = MeshDistanceModel(setup.station.object_model.mesh)
+        assert np.all(model.distances(p_O) < 1e-3)
 
 
 class TestSugarBoxHandover:

@@ -12,7 +12,11 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource, VectorLogSink
 
 from handover_drake.localization.model import surface_samples
-from handover_drake.localization.system import InHandLocalizer, LocalizationEstimate
+from handover_drake.localization.system import (
+    InHandLocalizer,
+    LocalizationEstimate,
+    TouchedPoints,
+)
 from handover_drake.localization.views import far_side_contacts, random_pose, render_view
 from handover_drake.objects import load_object
 
@@ -42,6 +46,19 @@ class TestPorts:
         assert inputs == ["cloud", "contacts"]
         assert outputs == ["X_H1O", "likelihood", "estimate"]
         assert localizer.GetOutputPort("likelihood").size() == 1
+
+
+class TestTouchedPoints:
+    def test_only_the_fingertips_in_contact(self):
+        system = TouchedPoints()
+        context = system.CreateDefaultContext()
+        points = np.arange(9.0)
+        system.GetInputPort("contact_points").FixValue(context, points)
+        system.GetInputPort("in_contact").FixValue(context, [1.0, 0.0, 1.0])
+        touched = system.GetOutputPort("points").Eval(context)
+        np.testing.assert_array_equal(touched, [[0.0, 1.0, 2.0], [6.0, 7.0, 8.0]])
+        system.GetInputPort("in_contact").FixValue(context, np.zeros(3))
+        assert system.GetOutputPort("points").Eval(context).shape == (0, 3)
 
 
 class TestWithoutCloud:

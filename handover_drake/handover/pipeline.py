@@ -2,8 +2,9 @@
 
 Station (plant, camera), per hand a TactileSensor and GraspStabilizer
 (Sec. 3.1), the giver's support of the first grasp, the perception systems
-(Sec. 3.2), the InHandLocalizer (Sec. 3.3), the PoseSelector (Sec. 3.4) and
-the HandoverSupervisor (Sec. 3.5) that drives the arms and both hands.
+(Sec. 3.2), the InHandLocalizer (Sec. 3.3; with localization.tactile, also fed the
+first hand's fingertip contacts), the PoseSelector (Sec. 3.4) and the
+HandoverSupervisor (Sec. 3.5) that drives the arms and both hands.
 """
 
 import dataclasses
@@ -29,7 +30,7 @@ from handover_drake.grasp.wiring import (
 from handover_drake.handover.supervisor import Stage, Supervisor, SupervisorState
 from handover_drake.handover.system import HandoverSupervisor
 from handover_drake.localization.model import MeshDistanceModel, surface_samples
-from handover_drake.localization.system import InHandLocalizer
+from handover_drake.localization.system import InHandLocalizer, TouchedPoints
 from handover_drake.localization.views import add_s
 from handover_drake.objects import ObjectModel
 from handover_drake.perception.results import CloudResult
@@ -138,6 +139,13 @@ def build_handover(
     )
     localizer.set_name("localizer")
     builder.Connect(points.get_output_port(), localizer.GetInputPort("cloud"))
+    if scenario.localization.tactile:
+        touched = builder.AddSystem(TouchedPoints())
+        touched.set_name("first_hand_contacts")
+        for port in ("contact_points", "in_contact"):
+            builder.Connect(controllers[first].tactile.GetOutputPort(port),
+                            touched.GetInputPort(port))
+        builder.Connect(touched.get_output_port(), localizer.GetInputPort("contacts"))
     engine = PoseSelectionEngine(station.object_model, first, scenario.pose_selection)
     selector = builder.AddSystem(PoseSelector(engine))
     selector.set_name("pose_selector")

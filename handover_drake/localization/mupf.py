@@ -129,6 +129,13 @@ class MupfConfig:
     """Ours: in the handover pipeline, keep the object out of the first hand's palm and the
     space behind it (station.hands.behind_palm, given to :meth:`localize` as hand_C); False:
     vision alone."""
+    tactile: bool = False
+    """Ours: in the handover pipeline, also fuse the first hand's fingertip contacts (its
+    TactileSensor's points in H1, localization.system.TouchedPoints) as measurements with
+    contact_noise. Off by default, as in the campaign: in the one realistic-noise trial
+    measured (the little cup, its estimate 7 mm off after a poor hand registration) the
+    three contacts among the cloud's points moved the estimate by at most 0.5 mm, for
+    contact_noise from 1e-4 to 1e-6."""
     hand_noise: float = 1e-6
     """Ours: sigma^2 (m^2) of the free-space measurements, one per object surface sample in
     the hand's space at its depth (sigma = 1 mm: the palm does not yield)."""

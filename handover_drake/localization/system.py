@@ -5,7 +5,8 @@ Input ports:
               frame H1 (the perception stage's xyz output; colours are not used). Unconnected
               or empty: no acquisition yet.
   "contacts"  AbstractValue of a (K, 3) numpy array of fingertip contacts in H1; optional,
-              leave it unconnected for vision only.
+              leave it unconnected for vision only (:class:`TouchedPoints` makes it of a
+              TactileSensor's outputs).
 Output ports:
   "X_H1O"     AbstractValue of a RigidTransform: the object O in H1 (identity while not ok).
   "likelihood" BasicVector(1): the log proximity likelihood of the measurements (Eqs. 6-7),
@@ -55,6 +56,34 @@ class LocalizationEstimate:
     """Non-finite cloud points dropped before the filter."""
     num_measurements: int = 0
     """Down-sampled cloud points plus contacts that the filter used."""
+
+
+def touched_points(contact_points: np.ndarray, in_contact: np.ndarray) -> np.ndarray:
+    """The (K, 3) contact points of the fingertips that touch: rows of the TactileSensor's
+    `contact_points` (9, finger order) whose `in_contact` flag (3) is set."""
+    points = np.asarray(contact_points, dtype=float).reshape(3, 3)
+    return points[np.asarray(in_contact) > 0.5]
+
+
+class TouchedPoints(LeafSystem):
+    """The first hand's fingertip contacts as the localizer's "contacts" (the paper's future
+    work: tactile points fused into the localization).
+
+    Inputs "contact_points" (9) and "in_contact" (3), a TactileSensor's outputs in the hand
+    frame H1; output "points", AbstractValue of the (K, 3) array of :func:`touched_points`.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self._points = self.DeclareVectorInputPort("contact_points", 9)
+        self._in_contact = self.DeclareVectorInputPort("in_contact", 3)
+        self.DeclareAbstractOutputPort(
+            "points", lambda: AbstractValue.Make(np.zeros((0, 3))), self._calc
+        )
+
+    def _calc(self, context: Context, output: AbstractValue) -> None:
+        output.set_value(touched_points(self._points.Eval(context),
+                                        self._in_contact.Eval(context)))
 
 
 class InHandLocalizer(LeafSystem):
