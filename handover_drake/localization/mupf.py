@@ -132,10 +132,8 @@ class MupfConfig:
     tactile: bool = False
     """Ours: in the handover pipeline, also fuse the first hand's fingertip contacts (its
     TactileSensor's points in H1, localization.system.TouchedPoints) as measurements with
-    contact_noise. Off by default, as in the campaign: in the one realistic-noise trial
-    measured (the little cup, its estimate 7 mm off after a poor hand registration) the
-    three contacts among the cloud's points moved the estimate by at most 0.5 mm, for
-    contact_noise from 1e-4 to 1e-6."""
+    contact_noise. Off by default: with it, the realistic-noise campaign's 80 trials of
+    Table 3's cells with stabilization succeeded in 73, against 75 without (README)."""
     hand_noise: float = 1e-6
     """Ours: sigma^2 (m^2) of the free-space measurements, one per object surface sample in
     the hand's space at its depth (sigma = 1 mm: the palm does not yield)."""
