@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from handover_drake.errors import UserInputError
+from handover_drake.perception.color import saturation
 from handover_drake.perception.config import (
     CoarseBox,
     CoarseFilterConfig,
@@ -15,7 +16,6 @@ from handover_drake.perception.filters import (
     coarse_box_filter,
     kinematic_hand_filter,
     neighbourhood_mean,
-    saturation,
     saturation_hand_filter,
     voxel_neighbourhood_mean,
 )

@@ -13,7 +13,7 @@ from handover_drake.perception.registration import (
 )
 from handover_drake.perception.results import CloudResult
 from handover_drake.perception.station_cloud import build_cloud_diagram, run_cloud
-from handover_drake.perception.synthetic import hand_and_box_scene
+from handover_drake.perception.synthetic import HAND, OBJECT_RGB, hand_and_box_scene
 from handover_drake.scenario import NoiseConfig, load_scenario
 from handover_drake.station.camera import X_head_camera
 from handover_drake.station.icub import controlled_joints
@@ -36,6 +36,15 @@ class TestRegisterHand:
         assert fit.ok, fit.reason
         assert np.linalg.norm(fit.shift - OFFSET) < 3e-4
         assert fit.inliers >= HandRegistrationConfig().min_points
+
+    def test_an_offset_beyond_the_first_band_is_recovered(self):
+        """25.6 mm, beyond the 15 mm first band: one fit from 0 stopped 15 mm off; the grid's
+        best starts reach it."""
+        scene = hand_and_box_scene(rng=np.random.default_rng(seed=0), gap=0.004)
+        offset = np.array([0.020, -0.012, 0.010])
+        fit = register_hand(scene.points - offset, scene.hand, HandRegistrationConfig())
+        assert fit.ok, fit.reason
+        assert np.linalg.norm(fit.shift - offset) < 3e-4
 
     def test_too_few_hand_points_leave_the_cloud(self):
         scene, points = shifted_scene()
@@ -63,6 +72,21 @@ class TestRegisterCloud:
         assert registered.counts["registration"] > 0
         np.testing.assert_array_equal(registered.indices, cloud.indices)
 
+    def test_only_grey_points_are_fitted(self):
+        """A red copy of the hand's points 8 mm off pulls the fit of every point, not that of
+        the grey ones (max_saturation 25: the red's saturation is 107)."""
+        scene, points = shifted_scene()
+        hand = scene.labels == HAND
+        red = np.tile(np.array(OBJECT_RGB, dtype=np.uint8), (hand.sum(), 1))
+        cloud = CloudResult(
+            ok=True, reason="", frame="H1",
+            points=np.concatenate([points, points[hand] + np.array([0.0, 0.0, 0.008])]),
+            colors=np.concatenate([scene.colors, red]))
+        grey = register_cloud(cloud, scene.hand, HandRegistrationConfig())
+        assert np.linalg.norm(grey.hand_shift - OFFSET) < 3e-4
+        every = register_cloud(cloud, scene.hand, HandRegistrationConfig(max_saturation=170.0))
+        assert np.linalg.norm(every.hand_shift - OFFSET) > 1e-3
+
     def test_disabled_or_failed_clouds_pass_unchanged(self):
         scene, points = shifted_scene()
         cloud = CloudResult(ok=True, reason="", frame="H1", points=points, colors=scene.colors)
@@ -73,6 +97,7 @@ class TestRegisterCloud:
 
     @pytest.mark.parametrize(("field", "value"), [
         ("bands", []), ("bands", [0.01, 0.0]), ("iterations", 0), ("max_shift", -1.0),
+        ("max_saturation", 0.0), ("starts", 0), ("search_points", 0),
     ])
     def test_bad_config_names_the_field(self, field, value):
         config = dataclasses.replace(HandRegistrationConfig(), **{field: value})

@@ -12,6 +12,7 @@ Each returns the mask of the points to keep.
 import numpy as np
 from scipy.spatial import cKDTree
 
+from handover_drake.perception.color import saturation
 from handover_drake.perception.config import CoarseBox, SaturationFilterConfig
 from handover_drake.perception.hand_shapes import HandShapes
 
@@ -21,16 +22,6 @@ def coarse_box_filter(points_H: np.ndarray, box: CoarseBox) -> np.ndarray:
     points_H = np.asarray(points_H, dtype=float).reshape(-1, 3)
     lower, upper = np.asarray(box.lower, dtype=float), np.asarray(box.upper, dtype=float)
     return np.all((points_H >= lower) & (points_H <= upper), axis=1)
-
-
-def saturation(colors: np.ndarray) -> np.ndarray:
-    """The per-point saturation measure of Eq. 2, (|R-G| + |R-B| + |B-G|) / 3, for RGB 0-255.
-
-    It equals 2/3 (max - min) of the channels: 0 for any grey, 170 for pure red.
-    """
-    rgb = np.asarray(colors, dtype=float).reshape(-1, 3)
-    r, g, b = rgb.T
-    return (np.abs(r - g) + np.abs(r - b) + np.abs(b - g)) / 3.0
 
 
 def neighbourhood_sums(points: np.ndarray, r: float, *columns: np.ndarray) -> list[np.ndarray]:

@@ -72,10 +72,9 @@ class HandShapes:
         the outward normal of the nearest surface, for points off the shapes' medial axes."""
         points_F = np.asarray(points_F, dtype=float).reshape(-1, 3)
         steps = step * np.eye(3)
-        return np.column_stack([
-            self.signed_distance(points_F + h) - self.signed_distance(points_F - h)
-            for h in steps
-        ]) / (2.0 * step)
+        probes = np.concatenate([points_F[None] + steps[:, None], points_F[None] - steps[:, None]])
+        distances = self.signed_distance(probes.reshape(-1, 3)).reshape(2, 3, len(points_F))
+        return (distances[0] - distances[1]).T / (2.0 * step)
 
     def transformed(self, X_AF: np.ndarray, frame: str | None = None) -> "HandShapes":
         """The same shapes expressed in frame A, given the 4x4 pose X_AF of F in A."""

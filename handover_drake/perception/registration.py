@@ -11,7 +11,14 @@ offset; adding it to every point corrects the object's points as well. The local
 The fit is a damped Gauss-Newton on the translation t minimizing the Huber loss of the
 signed distances sd(p_i + t) of the points within a band of the surfaces, the band shrinking
 over `bands` as the fit closes in. Directions the visible surfaces do not constrain stay at
-0 through the damping.
+0 through the damping. One fit reaches about the first band: from a shift of 0 it stopped 15
+mm off an error of 25 mm, or one finger's pitch off (the fingers repeat across the hand). So
+it runs from the few shifts of a coarse grid that best put the points near the surfaces,
+and keeps the one ending with the most points in the last band.
+
+The iCub's hand is grey and the objects are coloured, so only the points whose own
+saturation (Eq. 2's measure) says grey are fitted: the object's points within the band
+would otherwise pull the fit towards the object.
 """
 
 import dataclasses
@@ -19,6 +26,7 @@ import dataclasses
 import numpy as np
 
 from handover_drake.errors import UserInputError
+from handover_drake.perception.color import saturation
 from handover_drake.perception.hand_shapes import HandShapes
 from handover_drake.perception.results import CloudResult
 
@@ -28,16 +36,21 @@ class HandRegistrationConfig:
     """Knobs of the hand registration (m).
 
     bands: successive half-widths of the band of points about the hand's surfaces that the
-    fit uses; the first must exceed the largest calibration offset expected (iCub eye-hand
-    calibration errors are about 1 cm), the last keeps out the held object's points a few mm
-    off the palm and the forearm's beside the wrist (ending at 5 mm instead of 2 left a 0.6
-    mm bias on the toy scene and a 8 mm error along the palm on the station).
-    iterations: Gauss-Newton steps per band.
-    huber: the loss is quadratic within this distance, linear beyond. damping: Levenberg
-    damping in units of the normal matrix's largest eigenvalue. min_points: fewer points in
-    the last band leave the cloud unregistered. max_shift: a longer correction is refused
-    as a bad fit; max_points: the fit uses at most this many of the points near the hand,
-    every k-th, for speed.
+    fit uses; the last keeps out the held object's points a few mm off the palm and the
+    forearm's beside the wrist (ending at 5 mm instead of 2 left a 0.6 mm bias on the toy
+    scene and a 8 mm error along the palm on the station). iterations: Gauss-Newton steps
+    per band. huber: the loss is quadratic within this distance, linear beyond. damping:
+    Levenberg damping in units of the normal matrix's largest eigenvalue.
+    starts: the fit runs from this many shifts of a grid over +-max_shift in steps of
+    bands[0], those that put most points near the surfaces (scored on at most search_points
+    of them), and keeps the fit within max_shift with the most points in the last band.
+    min_points: fewer points in the last band leave the cloud unregistered. max_shift: a
+    longer correction is refused as a bad fit (iCub eye-hand calibration errors are about 1
+    cm). max_points: each fit uses at most this many of the points near the hand, every
+    k-th, for speed.
+    max_saturation: only the points of at most this saturation (Eq. 2's measure, 0-170) are
+    fitted, the hand's grey ones; 25 is the colour filter's mu. 170 fits every point (an
+    object as grey as the hand).
     """
 
     enabled: bool = True
@@ -47,7 +60,10 @@ class HandRegistrationConfig:
     damping: float = 1e-3
     min_points: int = 200
     max_shift: float = 0.03
-    max_points: int = 1500
+    max_points: int = 500
+    max_saturation: float = 25.0
+    starts: int = 8
+    search_points: int = 300
 
     def validate(self) -> None:
         checks = {
@@ -55,6 +71,8 @@ class HandRegistrationConfig:
             "iterations": self.iterations > 0, "huber": self.huber > 0,
             "damping": self.damping >= 0, "min_points": self.min_points > 0,
             "max_shift": self.max_shift > 0, "max_points": self.max_points > 0,
+            "max_saturation": self.max_saturation > 0, "starts": self.starts > 0,
+            "search_points": self.search_points > 0,
         }
         for name, good in checks.items():
             if not good:
@@ -83,24 +101,9 @@ def register_hand(
     exceeds config.max_shift.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
-    points = points[np.abs(shapes.signed_distance(points)) < config.bands[0]]
-    points = points[:: max(1, -(-len(points) // config.max_points))]
-    t = np.zeros(3)
-    inliers = 0
-    for band in config.bands:
-        for _ in range(config.iterations):
-            moved = points + t
-            distance = shapes.signed_distance(moved)
-            near = np.abs(distance) < band
-            inliers = int(near.sum())
-            if inliers < 3:
-                break
-            r = distance[near]
-            J = shapes.gradient(moved[near])
-            w = np.minimum(1.0, config.huber / np.maximum(np.abs(r), 1e-12))
-            H = J.T @ (w[:, None] * J)
-            H += config.damping * max(np.linalg.eigvalsh(H).max(), 1e-12) * np.eye(3)
-            t = t - np.linalg.solve(H, J.T @ (w * r))
+    points = points[np.abs(shapes.signed_distance(points)) < config.bands[0] + config.max_shift]
+    fits = [_gauss_newton(points, shapes, config, t) for t in _starts(points, shapes, config)]
+    t, inliers = max(fits, key=lambda fit: (np.linalg.norm(fit[0]) <= config.max_shift, fit[1]))
     if inliers < config.min_points:
         return HandFit(np.zeros(3), inliers, False, (
             f"{inliers} points within {1000 * config.bands[-1]:.0f} mm of the hand, fewer "
@@ -112,15 +115,55 @@ def register_hand(
     return HandFit(t, inliers, True)
 
 
+def _starts(points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig) -> np.ndarray:
+    """The config.starts (3,) shifts, of a grid over +-max_shift in steps of bands[0], that
+    put most points near the surfaces (a triangular kernel of half-width bands[0] over the
+    signed distances of every k-th point, at most config.search_points)."""
+    n = int(config.max_shift // config.bands[0])
+    axis = config.bands[0] * np.arange(-n, n + 1)
+    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+    sample = points[:: max(1, -(-len(points) // config.search_points))]
+    distance = shapes.signed_distance((sample[None] + grid[:, None]).reshape(-1, 3))
+    score = np.maximum(0.0, 1.0 - np.abs(distance) / config.bands[0]).reshape(len(grid), -1)
+    return grid[np.argsort(-score.sum(axis=1), kind="stable")[: config.starts]]
+
+
+def _gauss_newton(
+    points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig, t: np.ndarray
+) -> tuple[np.ndarray, int]:
+    """The damped Gauss-Newton fit from the shift t over the bands, on every k-th of the points
+    within bands[0] of the surfaces at t (at most config.max_points): the shift, and how many
+    of all the points it puts within the last band."""
+    fitted = points[np.abs(shapes.signed_distance(points + t)) < config.bands[0]]
+    fitted = fitted[:: max(1, -(-len(fitted) // config.max_points))]
+    for band in config.bands:
+        for _ in range(config.iterations):
+            moved = fitted + t
+            distance = shapes.signed_distance(moved)
+            near = np.abs(distance) < band
+            if near.sum() < 3:
+                break
+            r = distance[near]
+            J = shapes.gradient(moved[near])
+            w = np.minimum(1.0, config.huber / np.maximum(np.abs(r), 1e-12))
+            H = J.T @ (w[:, None] * J)
+            H += config.damping * max(np.linalg.eigvalsh(H).max(), 1e-12) * np.eye(3)
+            t = t - np.linalg.solve(H, J.T @ (w * r))
+    inliers = int((np.abs(shapes.signed_distance(points + t)) < config.bands[-1]).sum())
+    return t, inliers
+
+
 def register_cloud(
     cloud: CloudResult, shapes: HandShapes, config: HandRegistrationConfig
 ) -> CloudResult:
     """The cloud with :func:`register_hand`'s shift added to every point (`hand_shift`), or
     as it came when the fit fails (`registration_note` says why), is disabled or the cloud
-    is a failure. `shapes`: the hand's exact geometry in the cloud's frame."""
+    is a failure. `shapes`: the hand's exact geometry in the cloud's frame. Only the points of
+    saturation at most config.max_saturation are fitted."""
     if not config.enabled or not cloud.ok:
         return cloud
-    fit = register_hand(cloud.points, shapes, config)
+    grey = saturation(cloud.colors) <= config.max_saturation
+    fit = register_hand(cloud.points[grey], shapes, config)
     result = dataclasses.replace(
         cloud, points=cloud.points + fit.shift, counts=dict(cloud.counts),
         hand_shift=fit.shift, registration_note=fit.reason,
