@@ -452,6 +452,45 @@ class TestWeightMoment:
             load_candidates(model, "right", path)
 
 
+class TestOpenFingertips:
+    # A campaign trial's estimate of the bottle held from below (realistic noise, seed
+    # 941262927) and its arms, at its first pose selection.
+    X_H1O = RigidTransform(np.array([
+        [0.996518, -0.080544, -0.021576, -0.001961],
+        [-0.076821, -0.987443, 0.138042, -0.002972],
+        [-0.032424, -0.135904, -0.990191, -0.111413],
+        [0.0, 0.0, 0.0, 1.0],
+    ]))
+    Q_FIRST = np.array([-0.45637, 0.175011, 0.009428, 1.528769, -0.034362, 0.073701, 0.180672])
+    Q_SECOND = np.array([-0.289573, 0.490376, 0.00241, 0.994221, 0.000357, 0.000379, 0.00111])
+
+    def test_a_candidate_reached_turned_whose_thumb_strikes_is_rejected(self):
+        """Candidate 5 is reached 24 deg off its orientation; on its joint-space approach the
+        open thumb's sphere enters the bottle (in that trial it struck it with 17 N)."""
+        engine = engine_for("mustard_bottle", "left")
+        selection = engine.select(self.X_H1O, self.Q_FIRST, self.Q_SECOND)
+        turned = selection.candidates[5]
+        assert math.degrees(math.acos(1.0 - turned.orientation_error / 4.0)) > 20.0
+        assert not turned.feasible
+        assert turned.reason == (
+            "the open second hand's fingertips meet the object on the approach from the "
+            "waypoint")
+        assert selection.selected != 5
+        # The strike, computed apart: the thumb's sphere on the approach polyline.
+        waypoint, approach = engine._solve_approach(turned)
+        path = [waypoint.q, *approach, turned.q]
+        hand = engine.config.hand
+        thumb_H2 = fingertip_centers(hand, "right", FINGERS[0], np.array([-0.3]), 0.3)[0]
+        thumb_O = [
+            (self.X_H1O.inverse() @ engine.chain.X_H1H2(a + s * (b - a))).multiply(thumb_H2)
+            for a, b in zip(path[:-1], path[1:], strict=True) for s in np.linspace(0, 1, 9)
+        ]
+        assert signed_distance(engine.model, np.array(thumb_O)).min() < hand.fingertip_radius
+        # Candidates reached exactly keep their designed approach.
+        assert not any("fingertips meet" in c.reason for c in selection.candidates
+                       if c.orientation_error <= 1e-4)
+
+
 class TestChest:
     def test_a_tilted_box_swung_into_the_chest_rejects_its_candidate(self):
         """Table 5's pose (c) tilts the sugar box by -25 deg: on the way to one candidate's

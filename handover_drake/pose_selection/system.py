@@ -10,7 +10,13 @@ X_H1O and the current arm postures:
    for X_H1Oj_approach with the first arm held at q_first*, warm-started
    from q_j* (:meth:`.ik.TwoArmChain.solve_waypoint`), so that only the
    second arm moves between waypoint and final pose. If that solve fails
-   the candidate becomes infeasible and the ranking is redone without it.
+   the candidate becomes infeasible and the ranking is redone without it,
+   as it is when the moves to the waypoint sweep the hand through the
+   object or the first hand, or carry the object into the chest. For a
+   candidate the IK reaches off its orientation (Eq. 9 minimises that error,
+   it does not bound it), the open second hand's fingertips must also keep
+   off the object on the joint-space approach from the waypoint to q_j*: a
+   hand turned 24 deg off the bottle's candidate struck it with its thumb.
 6. the first hand's retreat (ours): the first arm's joints that back H1
    off the object, straight back along its palm normal or back and
    sideways, the second arm held at q_j*, found by the pre-solve's Newton
@@ -245,6 +251,11 @@ class PoseSelectionEngine:
             self.config.hand, self.first_hand, np.full(3, avoid.second_proximal),
             np.full(3, avoid.second_distal), avoid.margin,
         )
+        self._open_tips_H2 = np.concatenate([
+            fingertip_centers(self.config.hand, self.second_hand, finger,
+                              np.array([avoid.second_proximal]), avoid.second_distal)
+            for finger in FINGERS
+        ])
         self._pool = (
             _SolverWorker(first_hand, self.config.ik) if self.config.workers > 1 else None
         )
@@ -385,6 +396,10 @@ class PoseSelectionEngine:
             elif self._object_meets_chest(X_H1O, q_home, waypoint.q, best.q):
                 best.reason = ("the object meets the chest on the joint-space moves to the "
                                "handover or back home")
+            elif (best.orientation_error > SAME_POSE_ORIENTATION_ERROR
+                  and self._open_tips_strike(X_H1O, [waypoint.q, *approach, best.q])):
+                best.reason = ("the open second hand's fingertips meet the object on the "
+                               "approach from the waypoint")
             else:
                 q_best, q_waypoint = best.q, waypoint.q
                 break
@@ -466,6 +481,24 @@ class PoseSelectionEngine:
             if fallback[1] == 0.0:
                 fallback = (q_retreat, distance)
         return fallback
+
+    def _open_tips_strike(self, X_H1O: RigidTransform, path: list[np.ndarray]) -> bool:
+        """Whether the open second hand's fingertip spheres meet the object at any of
+        avoidance.approach_steps poses spaced evenly along the joint-space polyline `path`
+        (chain configurations, waypoint first). Touching, not within avoidance.margin: the
+        bottle's exact candidates held from below pass its open index fingertip 1 mm from
+        it, and succeed."""
+        steps = self.config.avoidance.approach_steps
+        s = np.linspace(0.0, len(path) - 1, steps)
+        k = np.minimum(s.astype(int), len(path) - 2)
+        path = np.asarray(path)
+        X_OH1 = X_H1O.inverse()
+        tips_O = []
+        for q in path[k] + (s - k)[:, None] * (path[k + 1] - path[k]):
+            X_OH2 = X_OH1 @ self.chain.X_H1H2(q)
+            tips_O.append(self._open_tips_H2 @ X_OH2.rotation().matrix().T + X_OH2.translation())
+        clearance = self._distance(np.array(tips_O)) - self.config.hand.fingertip_radius
+        return bool((clearance < 0.0).any())
 
     def _sweeps(
         self, obstacles: Boxes, moving: Boxes, q_start: np.ndarray, q_end: np.ndarray,
