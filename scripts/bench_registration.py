@@ -3,11 +3,13 @@
 For each object and seed: the station at home with the realistic calibration error only
 (experiments/realistic.scenario.yaml's calibration_translation_std and
 calibration_rotation_std, drawn from the seed), one acquisition and registration
-(`run_cloud`). The error is where the cloud puts the first hand's origin, from the drawn
-X_CCb; the residual is that error minus the registration's shift. Times are wall clock of
-register_cloud alone. Prints a markdown table and writes it to out/bench_registration.md.
+(`run_cloud`). With --gaze the head first turns as the handover's GAZE stage turns it, to
+look at the object's nominal place in the first hand. The error is where the cloud puts
+the first hand's origin, from the drawn X_CCb; the residual is that error minus the
+registration's shift. Times are wall clock of register_cloud alone. Prints a markdown
+table and writes it to out/bench_registration.md.
 
-Run: .venv/bin/python scripts/bench_registration.py [--seeds 5]
+Run: .venv/bin/python scripts/bench_registration.py [--seeds 5] [--gaze] [--objects ...]
 """
 
 import argparse
@@ -23,13 +25,16 @@ from handover_drake.objects import registered_objects
 from handover_drake.perception.registration import register_cloud
 from handover_drake.perception.station_cloud import build_cloud_diagram
 from handover_drake.scenario import NoiseConfig, load_scenario
-from handover_drake.station.camera import X_head_camera
+from handover_drake.station.camera import X_head_camera, gaze_neck_angles
 from handover_drake.station.hands import model_name
 from handover_drake.station.icub import controlled_joints
 from handover_drake.station.noise import believed_to_true, draw_noise
 
+TAIL = 0.005
+"""m: a residual beyond this is counted (the localization's 5 mm ADD-S mark)."""
 
-def one(name: str, seed: int) -> tuple[float, float, float]:
+
+def one(name: str, seed: int, gaze: bool = False) -> tuple[float, float, float]:
     """Calibration error at the hand, residual after registration (m), registration wall (s)."""
     realistic = load_scenario(REALISTIC_SCENARIO).noise
     scenario = load_scenario(object=name, seed=seed)
@@ -39,6 +44,11 @@ def one(name: str, seed: int) -> tuple[float, float, float]:
     )
     diagram, station = build_cloud_diagram(scenario)
     context = diagram.CreateDefaultContext()
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    X_WH1 = diagram.GetOutputPort(f"{model_name(scenario.first_hand)}.X_WH").Eval(context)
+    if gaze:
+        gaze_neck_angles(station.plant, plant_context,
+                         X_WH1 @ station.X_H1O_start.translation(), scenario.camera)
     acquired = diagram.GetSubsystemByName("perception.acquisition")
     cloud = acquired.GetOutputPort("cloud").Eval(acquired.GetMyContextFromRoot(context))
     shapes_system = diagram.GetSubsystemByName("perception.hand_model_shapes")
@@ -47,10 +57,8 @@ def one(name: str, seed: int) -> tuple[float, float, float]:
     start = time.perf_counter()
     registered = register_cloud(cloud, shapes, scenario.perception.registration)
     seconds = time.perf_counter() - start
-    plant_context = station.plant.GetMyContextFromRoot(context)
     head = station.plant.GetBodyByName("head", station.icub).body_frame()
     X_WC = head.CalcPoseInWorld(plant_context) @ X_head_camera(scenario.camera)
-    X_WH1 = diagram.GetOutputPort(f"{model_name(scenario.first_hand)}.X_WH").Eval(context)
     X_CCb = draw_noise(scenario.noise, seed, len(controlled_joints())).X_CCb
     seen_at = X_WH1.inverse() @ (believed_to_true(X_WC, X_CCb) @ X_WH1.translation())
     residual = float(np.linalg.norm(seen_at - registered.hand_shift))
@@ -60,22 +68,28 @@ def one(name: str, seed: int) -> tuple[float, float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--gaze", action="store_true",
+                        help="turn the head to look at the object first, as GAZE does")
+    parser.add_argument("--objects", nargs="+", default=registered_objects())
     parser.add_argument("--out", type=Path, default=Path("out/bench_registration.md"))
     args = parser.parse_args()
+    head = "gazing at the object" if args.gaze else "at home"
     rows = [
-        f"Hand registration, left hand at home, realistic calibration error, seeds 0-"
-        f"{args.seeds - 1}, {os.cpu_count()} cores (load average {os.getloadavg()[0]:.1f})",
+        f"Hand registration, left hand at home, head {head}, realistic calibration error, "
+        f"seeds 0-{args.seeds - 1}, {os.cpu_count()} cores "
+        f"(load average {os.getloadavg()[0]:.1f})",
         "",
         "| object | error at the hand, median (max) (mm) | residual, median (max) (mm) | "
-        "median wall (s) |",
-        "|---|---|---|---|",
+        f"residual > {1000 * TAIL:.0f} mm | median wall (s) |",
+        "|---|---|---|---|---|",
     ]
-    for name in registered_objects():
-        errors, residuals, walls = zip(*(one(name, seed) for seed in range(args.seeds)),
-                                       strict=True)
+    for name in args.objects:
+        errors, residuals, walls = zip(
+            *(one(name, seed, args.gaze) for seed in range(args.seeds)), strict=True)
         rows.append(
             f"| {name} | {1000 * statistics.median(errors):.1f} ({1000 * max(errors):.1f}) | "
             f"{1000 * statistics.median(residuals):.1f} ({1000 * max(residuals):.1f}) | "
+            f"{sum(r > TAIL for r in residuals)} of {len(residuals)} | "
             f"{statistics.median(walls):.2f} |"
         )
         print(rows[-1], flush=True)
