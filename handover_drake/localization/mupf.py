@@ -133,7 +133,8 @@ class MupfConfig:
     """Ours: in the handover pipeline, also fuse the first hand's fingertip contacts (its
     TactileSensor's points in H1, localization.system.TouchedPoints) as measurements with
     contact_noise. Off by default: with it, the realistic-noise campaign's 80 trials of
-    Table 3's cells with stabilization succeeded in 73, against 75 without (README)."""
+    Table 3's cells with stabilization succeeded in 73, against 75 without, with the hand
+    registration of commit 972b18e (README)."""
     hand_noise: float = 1e-6
     """Ours: sigma^2 (m^2) of the free-space measurements, one per object surface sample in
     the hand's space at its depth (sigma = 1 mm: the palm does not yield)."""
