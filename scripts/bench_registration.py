@@ -3,9 +3,9 @@
 For each object and seed: the station at home with the realistic calibration error only
 (experiments/realistic.scenario.yaml's calibration_translation_std and
 calibration_rotation_std, drawn from the seed), one acquisition and registration
-(`run_cloud`). With --gaze the head first turns as the handover's GAZE stage turns it, to
-look at the object's nominal place in the first hand. The error is where the cloud puts
-the first hand's origin, from the drawn X_CCb; the residual is that error minus the
+(`registration_case`). With --gaze the head first turns as the handover's GAZE stage turns
+it, to look at the object's nominal place in the first hand. The error is where the cloud
+puts the first hand's origin, from the drawn X_CCb; the residual is that error minus the
 registration's shift. Times are wall clock of register_cloud alone. Prints a markdown
 table and writes it to out/bench_registration.md.
 
@@ -23,12 +23,8 @@ import numpy as np
 from handover_drake.experiments.campaign import REALISTIC_SCENARIO
 from handover_drake.objects import registered_objects
 from handover_drake.perception.registration import register_cloud
-from handover_drake.perception.station_cloud import build_cloud_diagram
+from handover_drake.perception.station_cloud import registration_case
 from handover_drake.scenario import NoiseConfig, load_scenario
-from handover_drake.station.camera import X_head_camera, gaze_neck_angles
-from handover_drake.station.hands import model_name
-from handover_drake.station.icub import controlled_joints
-from handover_drake.station.noise import believed_to_true, draw_noise
 
 TAIL = 0.005
 """m: a residual beyond this is counted (the localization's 5 mm ADD-S mark)."""
@@ -42,27 +38,12 @@ def one(name: str, seed: int, gaze: bool = False) -> tuple[float, float, float]:
         calibration_translation_std=realistic.calibration_translation_std,
         calibration_rotation_std=realistic.calibration_rotation_std,
     )
-    diagram, station = build_cloud_diagram(scenario)
-    context = diagram.CreateDefaultContext()
-    plant_context = station.plant.GetMyMutableContextFromRoot(context)
-    X_WH1 = diagram.GetOutputPort(f"{model_name(scenario.first_hand)}.X_WH").Eval(context)
-    if gaze:
-        gaze_neck_angles(station.plant, plant_context,
-                         X_WH1 @ station.X_H1O_start.translation(), scenario.camera)
-    acquired = diagram.GetSubsystemByName("perception.acquisition")
-    cloud = acquired.GetOutputPort("cloud").Eval(acquired.GetMyContextFromRoot(context))
-    shapes_system = diagram.GetSubsystemByName("perception.hand_model_shapes")
-    shapes = shapes_system.GetOutputPort("hand_shapes").Eval(
-        shapes_system.GetMyContextFromRoot(context))
+    case = registration_case(scenario, gaze)
     start = time.perf_counter()
-    registered = register_cloud(cloud, shapes, scenario.perception.registration)
+    registered = register_cloud(case.cloud, case.shapes, scenario.perception.registration)
     seconds = time.perf_counter() - start
-    head = station.plant.GetBodyByName("head", station.icub).body_frame()
-    X_WC = head.CalcPoseInWorld(plant_context) @ X_head_camera(scenario.camera)
-    X_CCb = draw_noise(scenario.noise, seed, len(controlled_joints())).X_CCb
-    seen_at = X_WH1.inverse() @ (believed_to_true(X_WC, X_CCb) @ X_WH1.translation())
-    residual = float(np.linalg.norm(seen_at - registered.hand_shift))
-    return float(np.linalg.norm(seen_at)), residual, seconds
+    residual = float(np.linalg.norm(case.seen_at - registered.hand_shift))
+    return float(np.linalg.norm(case.seen_at)), residual, seconds
 
 
 def main() -> None:

@@ -6,18 +6,16 @@ import numpy as np
 import pytest
 
 from handover_drake.errors import UserInputError
+from handover_drake.experiments.campaign import REALISTIC_SCENARIO
 from handover_drake.perception.registration import (
     HandRegistrationConfig,
     register_cloud,
     register_hand,
 )
 from handover_drake.perception.results import CloudResult
-from handover_drake.perception.station_cloud import build_cloud_diagram, run_cloud
+from handover_drake.perception.station_cloud import registration_case
 from handover_drake.perception.synthetic import HAND, OBJECT_RGB, hand_and_box_scene
 from handover_drake.scenario import NoiseConfig, load_scenario
-from handover_drake.station.camera import X_head_camera
-from handover_drake.station.icub import controlled_joints
-from handover_drake.station.noise import believed_to_true, draw_noise
 
 OFFSET = np.array([0.006, -0.004, 0.007])
 """How far the simulated calibration error moves the cloud off the hand (m)."""
@@ -38,8 +36,8 @@ class TestRegisterHand:
         assert fit.inliers >= HandRegistrationConfig().min_points
 
     def test_an_offset_beyond_the_first_band_is_recovered(self):
-        """25.6 mm, beyond the 15 mm first band: one fit from 0 stopped 15 mm off; the grid's
-        best starts reach it."""
+        """25.6 mm, beyond the 15 mm first band: one fit from 0 stopped 15 mm off; the fits
+        from the start grid reach it."""
         scene = hand_and_box_scene(rng=np.random.default_rng(seed=0), gap=0.004)
         offset = np.array([0.020, -0.012, 0.010])
         fit = register_hand(scene.points - offset, scene.hand, HandRegistrationConfig())
@@ -97,7 +95,8 @@ class TestRegisterCloud:
 
     @pytest.mark.parametrize(("field", "value"), [
         ("bands", []), ("bands", [0.01, 0.0]), ("iterations", 0), ("max_shift", -1.0),
-        ("max_saturation", 0.0), ("starts", 0), ("search_points", 0),
+        ("max_saturation", 0.0), ("start_reach", 0), ("screen_bands", 0), ("screen_bands", 5),
+        ("screen_points", 0), ("screen_sample", 0), ("refine", 0),
     ])
     def test_bad_config_names_the_field(self, field, value):
         config = dataclasses.replace(HandRegistrationConfig(), **{field: value})
@@ -106,21 +105,31 @@ class TestRegisterCloud:
 
 
 class TestOnStation:
+    @staticmethod
+    def residual(seed: int, gaze: bool, translation_std: float, rotation_std: float) -> float:
+        """How far (m) the registration's shift is from where the drawn calibration error
+        moved the first hand's origin, the sugar box held, the head at home or gazing."""
+        scenario = load_scenario(object="sugar_box", seed=seed)
+        scenario.noise = NoiseConfig(calibration_translation_std=translation_std,
+                                     calibration_rotation_std=rotation_std)
+        case = registration_case(scenario, gaze)
+        registered = register_cloud(case.cloud, case.shapes, scenario.perception.registration)
+        assert registered.registration_note == ""
+        assert np.linalg.norm(case.seen_at) > 0.005  # the error is worth correcting
+        return float(np.linalg.norm(case.seen_at - registered.hand_shift))
+
     def test_the_shift_undoes_the_camera_calibration_error(self):
         """With a camera-to-arm calibration error only, the cloud's hand lands on the
         kinematic hand: the shift is where the error moved the hand's origin, to 1 mm."""
-        scenario = load_scenario(object="sugar_box", seed=4)
-        scenario.noise = NoiseConfig(calibration_translation_std=0.005,
-                                     calibration_rotation_std=0.0087)
-        run = run_cloud(scenario)
-        assert run.filtered.ok, run.filtered.reason
-        draws = draw_noise(scenario.noise, scenario.seed, len(controlled_joints()))
-        diagram, station = build_cloud_diagram(scenario)
-        context = station.plant.GetMyContextFromRoot(diagram.CreateDefaultContext())
-        head = station.plant.GetBodyByName("head", station.icub).body_frame()
-        X_WC = head.CalcPoseInWorld(context) @ X_head_camera(scenario.camera)
-        X_WH1 = run.X_WH1
-        origin_seen_at = X_WH1.inverse() @ (
-            believed_to_true(X_WC, draws.X_CCb) @ X_WH1.translation())
-        assert np.linalg.norm(origin_seen_at) > 0.005  # the error is worth correcting
-        assert np.linalg.norm(run.filtered.hand_shift - origin_seen_at) < 0.001
+        assert self.residual(seed=4, gaze=False, translation_std=0.005,
+                             rotation_std=0.0087) < 0.001
+
+    @pytest.mark.parametrize("seed", [17, 26])
+    def test_no_alias_at_the_gaze_posture(self, seed):
+        """The realistic calibration error of these draws, the head gazing: ranking the
+        grid's shifts by their points near the surfaces before any fit left the fit 33 mm
+        off (the +x alias, one finger's pitch); the screening fits do not."""
+        realistic = load_scenario(REALISTIC_SCENARIO).noise
+        assert self.residual(
+            seed=seed, gaze=True, translation_std=realistic.calibration_translation_std,
+            rotation_std=realistic.calibration_rotation_std) < 0.002

@@ -13,8 +13,11 @@ signed distances sd(p_i + t) of the points within a band of the surfaces, the ba
 over `bands` as the fit closes in. Directions the visible surfaces do not constrain stay at
 0 through the damping. One fit reaches about the first band: from a shift of 0 it stopped 15
 mm off an error of 25 mm, or one finger's pitch off (the fingers repeat across the hand). So
-it runs from the few shifts of a coarse grid that best put the points near the surfaces,
-and keeps the one ending with the most points in the last band.
+it runs from every shift of a coarse grid about 0, each first over the wide bands on a few
+points (the screening), then again to the last band from the best of them; the fit ending
+with the most points in the last band wins. Ranking the grid's shifts before any fit, by how
+many points they put near the surfaces, chose an alias one finger's pitch off the true shift
+at the gaze posture: the node nearest the true shift lies up to half a step off it.
 
 The iCub's hand is grey and the objects are coloured, so only the points whose own
 saturation (Eq. 2's measure) says grey are fitted: the object's points within the band
@@ -41,9 +44,13 @@ class HandRegistrationConfig:
     scene and a 8 mm error along the palm on the station). iterations: Gauss-Newton steps
     per band. huber: the loss is quadratic within this distance, linear beyond. damping:
     Levenberg damping in units of the normal matrix's largest eigenvalue.
-    starts: the fit runs from this many shifts of a grid over +-max_shift in steps of
-    bands[0], those that put most points near the surfaces (scored on at most search_points
-    of them), and keeps the fit within max_shift with the most points in the last band.
+    start_reach: the fit starts from every shift of a grid of step bands[0] within this many
+    steps of 0 along each axis, (2 start_reach + 1)^3 of them. screen_bands: each start is
+    first fitted over this many of the bands, on at most screen_points of the points near
+    the hand at the start, drawn from at most screen_sample of them (every k-th); the fits
+    are ranked by how many of the screen_sample lie in the last band. refine: this many of
+    the best screened shifts, each more than bands[-1] from the others, are fitted again
+    from the last screened band to the last band, on max_points.
     min_points: fewer points in the last band leave the cloud unregistered. max_shift: a
     longer correction is refused as a bad fit (iCub eye-hand calibration errors are about 1
     cm). max_points: each fit uses at most this many of the points near the hand, every
@@ -62,8 +69,11 @@ class HandRegistrationConfig:
     max_shift: float = 0.03
     max_points: int = 500
     max_saturation: float = 25.0
-    starts: int = 8
-    search_points: int = 300
+    start_reach: int = 1
+    screen_bands: int = 2
+    screen_points: int = 100
+    screen_sample: int = 1000
+    refine: int = 2
 
     def validate(self) -> None:
         checks = {
@@ -71,14 +81,17 @@ class HandRegistrationConfig:
             "iterations": self.iterations > 0, "huber": self.huber > 0,
             "damping": self.damping >= 0, "min_points": self.min_points > 0,
             "max_shift": self.max_shift > 0, "max_points": self.max_points > 0,
-            "max_saturation": self.max_saturation > 0, "starts": self.starts > 0,
-            "search_points": self.search_points > 0,
+            "max_saturation": self.max_saturation > 0, "start_reach": self.start_reach > 0,
+            "screen_bands": 0 < self.screen_bands <= len(self.bands),
+            "screen_points": self.screen_points > 0, "screen_sample": self.screen_sample > 0,
+            "refine": self.refine > 0,
         }
         for name, good in checks.items():
             if not good:
                 raise UserInputError(
                     f"registration.{name} = {getattr(self, name)}: must be positive "
-                    "(damping: >= 0; bands: a non-empty list of positive widths); fix it")
+                    "(damping: >= 0; bands: a non-empty list of positive widths; "
+                    "screen_bands: at most len(bands)); fix it")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,8 +115,10 @@ def register_hand(
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     points = points[np.abs(shapes.signed_distance(points)) < config.bands[0] + config.max_shift]
-    fits = [_gauss_newton(points, shapes, config, t) for t in _starts(points, shapes, config)]
-    t, inliers = max(fits, key=lambda fit: (np.linalg.norm(fit[0]) <= config.max_shift, fit[1]))
+    t, inliers = max(
+        (_gauss_newton(points, shapes, config, t, config.bands[config.screen_bands - 1:],
+                       config.max_points) for t in _screened(points, shapes, config)),
+        key=lambda fit: (np.linalg.norm(fit[0]) <= config.max_shift, fit[1]))
     if inliers < config.min_points:
         return HandFit(np.zeros(3), inliers, False, (
             f"{inliers} points within {1000 * config.bands[-1]:.0f} mm of the hand, fewer "
@@ -115,28 +130,35 @@ def register_hand(
     return HandFit(t, inliers, True)
 
 
-def _starts(points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig) -> np.ndarray:
-    """The config.starts (3,) shifts, of a grid over +-max_shift in steps of bands[0], that
-    put most points near the surfaces (a triangular kernel of half-width bands[0] over the
-    signed distances of every k-th point, at most config.search_points)."""
-    n = int(config.max_shift // config.bands[0])
-    axis = config.bands[0] * np.arange(-n, n + 1)
+def _screened(points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig
+) -> list[np.ndarray]:
+    """The config.refine best (3,) shifts, more than bands[-1] apart, of the screening fits
+    from every node of the start grid (see :class:`HandRegistrationConfig`)."""
+    axis = config.bands[0] * np.arange(-config.start_reach, config.start_reach + 1)
     grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
-    sample = points[:: max(1, -(-len(points) // config.search_points))]
-    distance = shapes.signed_distance((sample[None] + grid[:, None]).reshape(-1, 3))
-    score = np.maximum(0.0, 1.0 - np.abs(distance) / config.bands[0]).reshape(len(grid), -1)
-    return grid[np.argsort(-score.sum(axis=1), kind="stable")[: config.starts]]
+    sample = points[:: max(1, -(-len(points) // config.screen_sample))]
+    fits = sorted(
+        (_gauss_newton(sample, shapes, config, t, config.bands[: config.screen_bands],
+                       config.screen_points) for t in grid),
+        key=lambda fit: (np.linalg.norm(fit[0]) <= config.max_shift, fit[1]), reverse=True)
+    chosen: list[np.ndarray] = []
+    for t, _ in fits:
+        if len(chosen) < config.refine and all(
+                np.linalg.norm(t - u) > config.bands[-1] for u in chosen):
+            chosen.append(t)
+    return chosen
 
 
 def _gauss_newton(
-    points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig, t: np.ndarray
+    points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig, t: np.ndarray,
+    bands: list[float], max_points: int,
 ) -> tuple[np.ndarray, int]:
-    """The damped Gauss-Newton fit from the shift t over the bands, on every k-th of the points
-    within bands[0] of the surfaces at t (at most config.max_points): the shift, and how many
-    of all the points it puts within the last band."""
-    fitted = points[np.abs(shapes.signed_distance(points + t)) < config.bands[0]]
-    fitted = fitted[:: max(1, -(-len(fitted) // config.max_points))]
-    for band in config.bands:
+    """The damped Gauss-Newton fit from the shift t over `bands`, on every k-th of the points
+    within bands[0] of the surfaces at t (at most max_points): the shift, and how many of
+    all the points it puts within config.bands[-1]."""
+    fitted = points[np.abs(shapes.signed_distance(points + t)) < bands[0]]
+    fitted = fitted[:: max(1, -(-len(fitted) // max_points))]
+    for band in bands:
         for _ in range(config.iterations):
             moved = fitted + t
             distance = shapes.signed_distance(moved)

@@ -2,7 +2,8 @@
 
 :func:`add_perception` wires the perception systems to a built station's
 exported ports; :func:`run_cloud` evaluates them once at the station's
-default (home) state and scores the filtered cloud with the label image.
+default (home) state and scores the filtered cloud with the label image;
+:func:`registration_case` gives the hand registration's inputs and right answer.
 """
 
 import dataclasses
@@ -28,8 +29,10 @@ from handover_drake.perception.systems import (
 )
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import Station, build_station
+from handover_drake.station.camera import X_head_camera, gaze_neck_angles
 from handover_drake.station.hands import model_name
-from handover_drake.station.icub import forearm_links, hand_frame
+from handover_drake.station.icub import controlled_joints, forearm_links, hand_frame
+from handover_drake.station.noise import believed_to_true, draw_noise
 
 KEPT_RGBA = Rgba(0.0, 0.0, 1.0, 1.0)
 
@@ -49,10 +52,12 @@ def hand_parts(station: Station, side: str) -> list[tuple[list, str]]:
 
 @dataclasses.dataclass(frozen=True)
 class PerceptionSystems:
-    """The perception systems wired to a station in a builder."""
+    """The perception systems wired to a station in a builder: hand_shapes, the kinematic
+    filter's (hand model and forearm); registration_shapes, the hand model's alone."""
 
     acquisition: PointCloudAcquisition
     hand_shapes: HandShapesFromState
+    registration_shapes: HandShapesFromState
     registration: HandRegistration
     cloud_filter: CloudFilter
 
@@ -111,7 +116,7 @@ def add_perception(
     cloud_filter.set_name("perception.cloud_filter")
     builder.Connect(registration.GetOutputPort("cloud"), cloud_filter.GetInputPort("cloud"))
     builder.Connect(shapes.GetOutputPort("hand_shapes"), cloud_filter.GetInputPort("hand_shapes"))
-    return PerceptionSystems(acquisition, shapes, registration, cloud_filter)
+    return PerceptionSystems(acquisition, shapes, model_shapes, registration, cloud_filter)
 
 
 @dataclasses.dataclass
@@ -182,6 +187,8 @@ def build_cloud_diagram(
         systems.registration.GetOutputPort("cloud"), "perception.registered_cloud")
     builder.ExportOutput(systems.hand_shapes.GetOutputPort("hand_shapes"), "perception.hand_shapes")
     builder.ExportOutput(
+        systems.registration_shapes.GetOutputPort("hand_shapes"), "perception.hand_model_shapes")
+    builder.ExportOutput(
         systems.cloud_filter.GetOutputPort("filtered_cloud"), "perception.filtered_cloud"
     )
     for i in range(station.diagram.num_output_ports()):
@@ -222,6 +229,40 @@ def run_cloud(scenario: Scenario, meshcat: Meshcat | None = None) -> CloudRun:
         object_label=station.object_body_index,
         X_WH1=X_WH1,
         seconds={"acquisition": acquired - start, "filter": done - acquired},
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class RegistrationCase:
+    """The hand registration's inputs on the station, and its right answer.
+
+    cloud: the acquired blob in H1, not registered; shapes: the hand model's geometry in H1
+    at the measured joint angles; seen_at (3,): where the scenario's drawn camera-to-arm
+    calibration error puts the first hand's origin in H1, the shift an exact registration
+    returns (near the hand, where the error's rotation moves points alike)."""
+
+    cloud: CloudResult
+    shapes: HandShapes
+    seen_at: np.ndarray
+
+
+def registration_case(scenario: Scenario, gaze: bool = False) -> RegistrationCase:
+    """The station at home, or with the head turned as the handover's GAZE turns it to the
+    object's nominal place in the first hand (`gaze`)."""
+    diagram, station = build_cloud_diagram(scenario)
+    context = diagram.CreateDefaultContext()
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    X_WH1 = diagram.GetOutputPort(f"{model_name(scenario.first_hand)}.X_WH").Eval(context)
+    if gaze:
+        gaze_neck_angles(station.plant, plant_context,
+                         X_WH1 @ station.X_H1O_start.translation(), scenario.camera)
+    head = station.plant.GetBodyByName("head", station.icub).body_frame()
+    X_WC = head.CalcPoseInWorld(plant_context) @ X_head_camera(scenario.camera)
+    X_CCb = draw_noise(scenario.noise, scenario.seed, len(controlled_joints())).X_CCb
+    return RegistrationCase(
+        cloud=diagram.GetOutputPort("perception.cloud").Eval(context),
+        shapes=diagram.GetOutputPort("perception.hand_model_shapes").Eval(context),
+        seen_at=X_WH1.inverse() @ (believed_to_true(X_WC, X_CCb) @ X_WH1.translation()),
     )
 
 
