@@ -48,9 +48,11 @@ class HandRegistrationConfig:
     steps of 0 along each axis, (2 start_reach + 1)^3 of them. screen_bands: each start is
     first fitted over this many of the bands, on at most screen_points of the points near
     the hand at the start, drawn from at most screen_sample of them (every k-th); the fits
-    are ranked by how many of the screen_sample lie in the last band. refine: this many of
-    the best screened shifts, each more than bands[-1] from the others, are fitted again
-    from the last screened band to the last band, on max_points.
+    are ranked by how many of the screen_sample lie in the last band (ranked by the 8 mm
+    band's count instead, the alias a finger's pitch off won on most sugar-box draws at the
+    gaze posture). refine: this many of the best screened shifts, each more than bands[-1]
+    from the others, are fitted again from the last screened band to the last band, on
+    max_points (1 did as well on the cached clouds measured, 0.05 s faster).
     min_points: fewer points in the last band leave the cloud unregistered. max_shift: a
     longer correction is refused as a bad fit (iCub eye-hand calibration errors are about 1
     cm). max_points: each fit uses at most this many of the points near the hand, every
