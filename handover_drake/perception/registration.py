@@ -132,7 +132,8 @@ def register_hand(
     return HandFit(t, inliers, True)
 
 
-def _screened(points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig
+def _screened(
+    points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig
 ) -> list[np.ndarray]:
     """The config.refine best (3,) shifts, more than bands[-1] apart, of the screening fits
     from every node of the start grid (see :class:`HandRegistrationConfig`)."""
