@@ -45,8 +45,8 @@ frame), each of the object's surface samples that a pose puts there counts as on
 more measurement, at its depth with the variance `hand_noise`, in the refinement
 and in its choice of the most likely result. On the station's clouds under
 realistic noise (scripts/bench_free_space.py), vision alone put the object up to
-16 mm into the palm's space (the sugar box, held laterally), the true poses at most
-2.4 mm (the little cup).
+13 mm into the palm's space (the mustard bottle, held from below), the true poses at
+most 2.4 mm (the little cup).
 """
 
 import dataclasses
