@@ -205,6 +205,25 @@ class TestPresolve:
         assert q is not None
         np.testing.assert_array_equal(q[:7], q_home[:7])
 
+    def test_reach_position_only_puts_h1_in_h2_and_leaves_it_turned(self, sugar):
+        """Only the first arm moves; H1's origin lands 3 cm along H2's z from where it was,
+        and the 2 rad turn the target asks is not sought."""
+        engine, _, _ = sugar
+        chain = engine.chain
+        q_home = chain.chain_from_arms(HOME_ARM["first"], HOME_ARM["second"])
+        X_H2H1 = chain.X_H1H2(q_home).inverse()
+        wanted = X_H2H1.translation() + np.array([0.0, 0.0, 0.03])
+        target = RigidTransform(RotationMatrix.MakeXRotation(2.0) @ X_H2H1.rotation(),
+                                wanted).inverse()
+        free = np.arange(14) < 7
+        q = chain.reach(target, q_home, free=free, position_only=True)
+        assert q is not None
+        reached = chain.X_H1H2(q).inverse()
+        assert np.linalg.norm(reached.translation() - wanted) <= 0.1 * engine.config.ik.epsilon
+        turn = (target.inverse().rotation().inverse() @ reached.rotation()).matrix()
+        assert orientation_error(turn) > 1.0
+        np.testing.assert_array_equal(q[7:], q_home[7:])
+
     @pytest.mark.parametrize("name", ["sugar_box", "chips_can"])
     def test_presolve_keeps_every_candidate_solvable_and_no_worse_where_exact(self, name):
         """With or without the pre-solve, each candidate converges; where Ipopt alone reaches
@@ -401,6 +420,40 @@ class TestRetreatAndPinch:
             chain.chain_from_arms(selection.q_first_retreat, selection.q_second))[1]
         np.testing.assert_allclose(X_W2_after.GetAsMatrix4(), X_W2_before.GetAsMatrix4(),
                                    atol=1e-12)
+
+    def test_a_retreat_turning_the_hand_when_none_is_reachable_exactly(self):
+        """The cup's estimate and arms of a campaign trial (realistic noise, seed
+        1372621318): two of the first arm's joints on their limits at candidate 5, no retreat
+        keeps H1's orientation; without one the open first hand stayed against the cup and
+        struck it out of the second hand on the way home."""
+        engine = engine_for("little_cup", "left")
+        X_H1O = RigidTransform(np.array([
+            [-0.295702, -0.951741, -0.082157, -0.003363],
+            [0.048165, 0.07104, -0.99631, -0.004447],
+            [0.954065, -0.298568, 0.024834, -0.039577],
+            [0.0, 0.0, 0.0, 1.0],
+        ]))
+        q_first = np.array([-0.463927, 0.174176, 0.007606, 1.533637, -0.03747, 0.072267,
+                            0.179176])
+        q_second = np.array([-0.289482, 0.490428, 0.002406, 0.99422, 0.000354, 0.000379,
+                             0.001109])
+        selection = engine.select(X_H1O, q_first, q_second)
+        assert selection.selected == 5
+        chain = engine.chain
+        q = chain.chain_from_arms(selection.q_first, selection.q_second)
+        X_H1H2 = chain.X_H1H2(q)
+        d = HandDirections.of("left")
+        for factor in (1.0, 1.5, 2.0):  # straight back along -n, as _first_retreat tries
+            target = RigidTransform(factor * engine.config.first_retreat * d.n) @ X_H1H2
+            assert chain.reach(target, q, free=np.arange(14) < 7) is None
+        assert selection.first_retreat > 0.0
+        after = chain.X_H1H2(chain.chain_from_arms(selection.q_first_retreat, selection.q_second))
+        # H1's origin moved by first_retreat times a tried factor; the hand may turn.
+        moved = after.inverse().translation() - X_H1H2.inverse().translation()
+        assert np.linalg.norm(moved) == pytest.approx(selection.first_retreat, abs=1e-4)
+        assert np.linalg.norm(chain.X_WH(chain.chain_from_arms(
+            selection.q_first_retreat, selection.q_second))[1].translation()
+            - chain.X_WH(q)[1].translation()) < 1e-12
 
     def test_moment_arm_only_for_fingertip_pinches(self, sugar):
         _, _, selection = sugar

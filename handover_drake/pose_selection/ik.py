@@ -344,18 +344,21 @@ class TwoArmChain:
         return self._solve(X_H1Oj, q_start, lower, upper, options)
 
     def reach(
-        self, X_H1Oj: RigidTransform, q_start: np.ndarray, free: np.ndarray | None = None
+        self, X_H1Oj: RigidTransform, q_start: np.ndarray, free: np.ndarray | None = None,
+        position_only: bool = False,
     ) -> np.ndarray | None:
         """Damped Newton steps from q_start onto X_H1H2 = X_H1Oj, moving only the `free` joints.
 
         Returns q (chain order) when the pose is reached exactly (position
         within epsilon / 10, Eq. 9 cost below 1e-10) inside the joint and cable
-        limits, else None.
+        limits, else None. `position_only`: only where H1's origin lies in H2 is sought (X_H1Oj's
+        inverse's translation), H1's orientation left free, for moves where the hand may turn.
         """
         free = np.ones(CHAIN_DOF, bool) if free is None else np.asarray(free, bool)
         q = np.clip(np.asarray(q_start, float), self.lower, self.upper)
         R_target, p_target = X_H1Oj.rotation(), X_H1Oj.translation()
-        damping = self.config.presolve_damping ** 2 * np.eye(6)
+        damping = self.config.presolve_damping ** 2 * np.eye(3 if position_only else 6)
+        p_H2H1_target = X_H1Oj.inverse().translation()
         residuals = []
         for iteration in range(self.config.presolve_iterations + 1):
             X_H1H2 = self.X_H1H2(q)  # sets q in the context: the Jacobian below reuses it
@@ -363,14 +366,21 @@ class TwoArmChain:
             error = np.concatenate([
                 rotation.axis() * rotation.angle(), p_target - X_H1H2.translation()
             ])  # spatial velocity order: angular, then translational (in H1)
-            position = np.linalg.norm(error[3:])
+            turn = rotation.angle()
+            if position_only:  # H1's origin in H2, whatever H1's orientation
+                R, p = X_H1H2.rotation().matrix(), X_H1H2.translation()
+                error = p_H2H1_target + R.T @ p
+                turn = 0.0
+            position = np.linalg.norm(error[-3:])
             if (position <= 0.1 * self.config.epsilon
-                    and 4.0 * (1.0 - np.cos(rotation.angle())) <= 1e-10):
+                    and 4.0 * (1.0 - np.cos(turn)) <= 1e-10):
                 return q if self._within_cables(q) else None
-            residuals.append(rotation.angle() + position / STALL_LENGTH)
+            residuals.append(turn + position / STALL_LENGTH)
             if iteration >= 2 * STALL_WINDOW and residuals[-1] > 0.5 * residuals[-1 - STALL_WINDOW]:
                 return None  # not converging: joint limits in the way, or a singularity
             J = self._jacobian_at_set()
+            if position_only:  # d/dt (-R^T p) = -R^T (p x w + v), w and v in H1
+                J = -R.T @ (np.cross(p, J[:3].T).T + J[3:])
             moving = free.copy()
             for _ in range(CHAIN_DOF):  # joints on a limit that the step pushes out: hold them
                 Jm = J[:, moving]

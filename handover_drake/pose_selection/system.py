@@ -469,17 +469,21 @@ class PoseSelectionEngine:
             for side in (d.f, -d.f, d.t, -d.t) for k in (1.5, 2.0)
         ]
         fallback = (q, 0.0)
-        for direction, factor in tries:
-            distance = factor * self.config.first_retreat
-            # H1' = H1 moved by distance * direction, so X_H1'H2 = Translation(-...) X_H1H2.
-            target = RigidTransform(-distance * direction) @ X_H1H2
-            q_retreat = self.chain.reach(target, q, free=free)
-            if q_retreat is None:
-                continue
-            if not self._sweeps(obstacle, self._boxes_H1_open, q_retreat, q_end, inverse=True):
-                return q_retreat, distance
-            if fallback[1] == 0.0:
-                fallback = (q_retreat, distance)
+        for position_only in (False, True):
+            for direction, factor in tries:
+                distance = factor * self.config.first_retreat
+                # H1' = H1 moved by distance * direction, so X_H1'H2 = Translation(-...) X_H1H2.
+                target = RigidTransform(-distance * direction) @ X_H1H2
+                q_retreat = self.chain.reach(target, q, free=free, position_only=position_only)
+                if q_retreat is None:
+                    continue
+                if not self._sweeps(obstacle, self._boxes_H1_open, q_retreat, q_end,
+                                    inverse=True):
+                    return q_retreat, distance
+                if fallback[1] == 0.0:
+                    fallback = (q_retreat, distance)
+            if fallback[1] > 0.0:
+                return fallback
         return fallback
 
     def _open_tips_strike(self, X_H1O: RigidTransform, path: list[np.ndarray]) -> bool:
