@@ -455,7 +455,9 @@ class PoseSelectionEngine:
         back and sideways (-n +- f, -n +- t, normalised) by 1.5 and 2 times it; the first
         retreat the arm reaches from which the joint-space move of both arms to q_home keeps
         the open first hand's boxes off the object's (carried by the second hand) wins, else
-        the first reachable one (0 when none is).
+        the first reachable one. When none keeping H1's orientation is reachable, the same
+        moves are tried for H1's origin alone, the hand free to turn (the little cup at its
+        nominal pose: two first-arm joints on their limits); 0 when none is reachable at all.
         """
         d = HandDirections.of(self.first_hand)
         X_H1H2 = self.chain.X_H1H2(q)
