@@ -120,7 +120,7 @@ def register_hand(
     t, inliers = max(
         (_gauss_newton(points, shapes, config, t, config.bands[config.screen_bands - 1:],
                        config.max_points) for t in _screened(points, shapes, config)),
-        key=lambda fit: (np.linalg.norm(fit[0]) <= config.max_shift, fit[1]))
+        key=lambda fit: _preference(fit, config))
     if inliers < config.min_points:
         return HandFit(np.zeros(3), inliers, False, (
             f"{inliers} points within {1000 * config.bands[-1]:.0f} mm of the hand, fewer "
@@ -130,6 +130,11 @@ def register_hand(
             f"the hand fit moved the cloud {1000 * np.linalg.norm(t):.0f} mm, more than "
             f"registration.max_shift = {1000 * config.max_shift:.0f} mm"))
     return HandFit(t, inliers, True)
+
+
+def _preference(fit: tuple[np.ndarray, int], config: HandRegistrationConfig) -> tuple:
+    """How a fit (shift, inliers) ranks: within max_shift first, then by its inliers."""
+    return np.linalg.norm(fit[0]) <= config.max_shift, fit[1]
 
 
 def _screened(
@@ -143,7 +148,7 @@ def _screened(
     fits = sorted(
         (_gauss_newton(sample, shapes, config, t, config.bands[: config.screen_bands],
                        config.screen_points) for t in grid),
-        key=lambda fit: (np.linalg.norm(fit[0]) <= config.max_shift, fit[1]), reverse=True)
+        key=lambda fit: _preference(fit, config), reverse=True)
     chosen: list[np.ndarray] = []
     for t, _ in fits:
         if len(chosen) < config.refine and all(
