@@ -362,15 +362,15 @@ class TwoArmChain:
         residuals = []
         for iteration in range(self.config.presolve_iterations + 1):
             X_H1H2 = self.X_H1H2(q)  # sets q in the context: the Jacobian below reuses it
-            rotation = (R_target @ X_H1H2.rotation().inverse()).ToAngleAxis()
-            error = np.concatenate([
-                rotation.axis() * rotation.angle(), p_target - X_H1H2.translation()
-            ])  # spatial velocity order: angular, then translational (in H1)
-            turn = rotation.angle()
             if position_only:  # H1's origin in H2, whatever H1's orientation
                 R, p = X_H1H2.rotation().matrix(), X_H1H2.translation()
-                error = p_H2H1_target + R.T @ p
-                turn = 0.0
+                error, turn = p_H2H1_target + R.T @ p, 0.0
+            else:
+                rotation = (R_target @ X_H1H2.rotation().inverse()).ToAngleAxis()
+                error = np.concatenate([
+                    rotation.axis() * rotation.angle(), p_target - X_H1H2.translation()
+                ])  # spatial velocity order: angular, then translational (in H1)
+                turn = rotation.angle()
             position = np.linalg.norm(error[-3:])
             if (position <= 0.1 * self.config.epsilon
                     and 4.0 * (1.0 - np.cos(turn)) <= 1e-10):
