@@ -421,11 +421,12 @@ class TestRetreatAndPinch:
         np.testing.assert_allclose(X_W2_after.GetAsMatrix4(), X_W2_before.GetAsMatrix4(),
                                    atol=1e-12)
 
-    def test_a_retreat_turning_the_hand_when_none_is_reachable_exactly(self):
+    def test_a_candidate_whose_first_hand_cannot_back_off_clear_gives_way(self):
         """The cup's estimate and arms of a campaign trial (realistic noise, seed
-        1372621318): two of the first arm's joints on their limits at candidate 5, no retreat
-        keeps H1's orientation; without one the open first hand stayed against the cup and
-        struck it out of the second hand on the way home."""
+        1372621318). At candidate 5, the best ranked, two of the first arm's joints are on
+        their limits: no retreat keeps H1's orientation, and the one turning the hand swept
+        the open thumb into the cup and knocked it out of the second hand. The candidate is
+        passed over for the next, whose retreat keeps the open fingertips off the cup."""
         engine = engine_for("little_cup", "left")
         X_H1O = RigidTransform(np.array([
             [-0.295702, -0.951741, -0.082157, -0.003363],
@@ -438,22 +439,50 @@ class TestRetreatAndPinch:
         q_second = np.array([-0.289482, 0.490428, 0.002406, 0.99422, 0.000354, 0.000379,
                              0.001109])
         selection = engine.select(X_H1O, q_first, q_second)
-        assert selection.selected == 5
         chain = engine.chain
-        q = chain.chain_from_arms(selection.q_first, selection.q_second)
-        X_H1H2 = chain.X_H1H2(q)
+        passed_over = selection.candidates[5]
+        feasible_but_5 = [c.feasible or c.index == 5 for c in selection.candidates]
+        assert rank_candidates([c.distance for c in selection.candidates],
+                               [c.manipulability for c in selection.candidates],
+                               feasible_but_5).selected == 5
+        assert not passed_over.feasible
+        assert passed_over.reason == (
+            "the open first hand finds no retreat off the object that keeps its fingertips "
+            "clear of it")
+        X_H1H2 = chain.X_H1H2(passed_over.q)
         d = HandDirections.of("left")
         for factor in (1.0, 1.5, 2.0):  # straight back along -n, as _first_retreat tries
             target = RigidTransform(factor * engine.config.first_retreat * d.n) @ X_H1H2
-            assert chain.reach(target, q, free=np.arange(14) < 7) is None
+            assert chain.reach(target, passed_over.q, free=np.arange(14) < 7) is None
+        assert selection.selected == 4
         assert selection.first_retreat > 0.0
-        after = chain.X_H1H2(chain.chain_from_arms(selection.q_first_retreat, selection.q_second))
-        # H1's origin moved by first_retreat times a tried factor; the hand may turn.
-        moved = after.inverse().translation() - X_H1H2.inverse().translation()
-        assert np.linalg.norm(moved) == pytest.approx(selection.first_retreat, abs=1e-4)
-        assert np.linalg.norm(chain.X_WH(chain.chain_from_arms(
-            selection.q_first_retreat, selection.q_second))[1].translation()
-            - chain.X_WH(q)[1].translation()) < 1e-12
+        # The retreat's path, computed apart: the open fingertips' spheres stay off the cup.
+        q = chain.chain_from_arms(selection.q_first, selection.q_second)
+        q_retreat = chain.chain_from_arms(selection.q_first_retreat, selection.q_second)
+        X_OH2 = X_H1O.inverse() @ chain.X_H1H2(q)
+        hand = engine.config.hand
+        tips_H1 = np.concatenate([
+            fingertip_centers(hand, "left", finger, np.array([-0.3]), 0.3) for finger in FINGERS
+        ])
+        tips_O = [
+            (X_OH2 @ chain.X_H1H2(q + s * (q_retreat - q)).inverse()).multiply(tips_H1.T).T
+            for s in np.linspace(0.0, 1.0, 41)
+        ]
+        assert signed_distance(engine.model, np.concatenate(tips_O)).min() > (
+            hand.fingertip_radius)
+
+    def test_without_any_retreat_the_best_candidate_opens_where_it_is(self, sugar):
+        _, X_H1O, reference = sugar
+        config = PoseSelectionConfig(first_retreat=1.0)  # beyond the first arm's reach
+        engine = PoseSelectionEngine(load_object("sugar_box"), "left", config)
+        selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+        assert reference.first_retreat > 0.0
+        assert selection.selected == reference.selected
+        assert selection.first_retreat == 0.0
+        np.testing.assert_array_equal(selection.q_first_retreat, selection.q_first)
+        best = selection.candidates[selection.selected]
+        assert best.feasible and best.reason == ""
+        assert selection.order[0] == selection.selected
 
     def test_moment_arm_only_for_fingertip_pinches(self, sugar):
         _, _, selection = sugar

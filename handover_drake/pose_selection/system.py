@@ -21,10 +21,12 @@ X_H1O and the current arm postures:
    off the object, straight back along its palm normal or back and
    sideways, the second arm held at q_j*, found by the pre-solve's Newton
    steps (:meth:`.ik.TwoArmChain.reach`), such that the open first hand's
-   boxes stay off the object's box while both arms then move home, the
-   second carrying the object.
-   After the release the open first hand leaves the object that way,
-   instead of sweeping its fingers through it.
+   fingertips stay off the object on the way there and its boxes stay off
+   the object's box while both arms then move home, the second carrying the
+   object. After the release the open first hand leaves the object that way,
+   instead of sweeping its fingers through it. A candidate without such a
+   retreat is passed over for the next; when none has one, the best of them
+   is selected and its first hand opens where it is.
 Failures are values: a candidate is infeasible with a reason, and
 `selected` is -1 when none is feasible.
 
@@ -251,11 +253,11 @@ class PoseSelectionEngine:
             self.config.hand, self.first_hand, np.full(3, avoid.second_proximal),
             np.full(3, avoid.second_distal), avoid.margin,
         )
-        self._open_tips_H2 = np.concatenate([
-            fingertip_centers(self.config.hand, self.second_hand, finger,
+        self._open_tips_H2, self._open_tips_H1 = (np.concatenate([
+            fingertip_centers(self.config.hand, side, finger,
                               np.array([avoid.second_proximal]), avoid.second_distal)
             for finger in FINGERS
-        ])
+        ]) for side in (self.second_hand, self.first_hand))
         self._pool = (
             _SolverWorker(first_hand, self.config.ik) if self.config.workers > 1 else None
         )
@@ -380,11 +382,21 @@ class PoseSelectionEngine:
         obstacles = join_boxes(
             boxes_H1, object_box(bounds[0], bounds[1], X_H1O_m, self.config.avoidance.margin)
         )
+        no_retreat = None  # the best candidate that passed every check but the retreat
         while True:  # rank, then the waypoint of the best; re-rank if it is unreachable
             ranking = rank_candidates(distance, manipulability, [r.feasible for r in results])
             selected, q_best, q_waypoint, waypoint = ranking.selected, q_home, q_home, None
             approach = np.zeros((0, len(q_home)))
+            q_retreat, retreat = q_home, 0.0
             if selected < 0:
+                if no_retreat is None:
+                    break
+                # None has a retreat: the best of those without one, its first hand opening
+                # where it is.
+                selected, best, waypoint, approach = no_retreat
+                best.feasible, best.reason = True, ""
+                ranking = rank_candidates(distance, manipulability, [r.feasible for r in results])
+                q_best, q_waypoint, q_retreat = best.q, waypoint.q, best.q
                 break
             best = results[selected]
             waypoint, approach = self._solve_approach(best)
@@ -401,8 +413,14 @@ class PoseSelectionEngine:
                 best.reason = ("the open second hand's fingertips meet the object on the "
                                "approach from the waypoint")
             else:
-                q_best, q_waypoint = best.q, waypoint.q
-                break
+                q_retreat, retreat = self._first_retreat(X_H1O, best.q, q_home)
+                if retreat > 0.0:
+                    q_best, q_waypoint = best.q, waypoint.q
+                    break
+                if no_retreat is None:
+                    no_retreat = (selected, best, waypoint, approach)
+                best.reason = ("the open first hand finds no retreat off the object that keeps "
+                               "its fingertips clear of it")
             best.feasible = False
         for r, score in zip(results, ranking.score, strict=True):
             r.score = float(score)
@@ -411,11 +429,9 @@ class PoseSelectionEngine:
         q_first_waypoint, q_second_waypoint = self.chain.arms_from_chain(q_waypoint)
         q_second_approach = np.array(
             [self.chain.arms_from_chain(q)[1] for q in approach]).reshape(-1, 7)
-        q_retreat, retreat, arm = q_best, 0.0, 0.0
-        if selected >= 0:
-            q_retreat, retreat = self._first_retreat(X_H1O, q_best, q_home)
-            if self.moment_arm[selected] > 0.0:
-                arm = float(weight_arm[selected])
+        arm = 0.0
+        if selected >= 0 and self.moment_arm[selected] > 0.0:
+            arm = float(weight_arm[selected])
         return PoseSelection(
             selected=selected, order=[int(j) for j in order],
             seconds=time.perf_counter() - start, candidates=results,
@@ -452,19 +468,23 @@ class PoseSelectionEngine:
         """Chain coordinates with H1 backed off the object (the second arm at q's), and how far.
 
         Tried in order: straight back along -n by first_retreat times 1, 1.5 and 2, then
-        back and sideways (-n +- f, -n +- t, normalised) by 1.5 and 2 times it; the first
-        retreat the arm reaches from which the joint-space move of both arms to q_home keeps
-        the open first hand's boxes off the object's (carried by the second hand) wins, else
-        the first reachable one. When none keeping H1's orientation is reachable, the same
-        moves are tried for H1's origin alone, the hand free to turn (the little cup at its
-        nominal pose: two first-arm joints on their limits); 0 when none is reachable at all.
+        back and sideways (-n +- f, -n +- t, normalised) by 1.5 and 2 times it. A retreat
+        counts when the arm reaches it and the open first hand's fingertips stay off the
+        object on the way there (:meth:`_retreat_strikes`); the first from which the
+        joint-space move of both arms to q_home keeps the open first hand's boxes off the
+        object's (carried by the second hand) wins, else the first that counts. When none
+        keeping H1's orientation counts, the same moves are tried for H1's origin alone, the
+        hand free to turn (the little cup at its nominal pose: two first-arm joints on their
+        limits); 0 when none counts at all.
         """
         d = HandDirections.of(self.first_hand)
         X_H1H2 = self.chain.X_H1H2(q)
         free = np.arange(len(q)) < 7
-        X_H2O = (X_H1H2.inverse() @ X_H1O).GetAsMatrix4()
+        X_H2O = X_H1H2.inverse() @ X_H1O
         bounds = self.model.mesh.bounds
-        obstacle = object_box(bounds[0], bounds[1], X_H2O, self.config.avoidance.margin)
+        obstacle = object_box(
+            bounds[0], bounds[1], X_H2O.GetAsMatrix4(), self.config.avoidance.margin)
+        X_OH2 = X_H2O.inverse()
         q_end = q_home  # after the retreat both arms go home together (the check)
         tries = [(-d.n, k) for k in (1.0, 1.5, 2.0)] + [
             ((-d.n + side) / np.sqrt(2.0), k)
@@ -477,7 +497,7 @@ class PoseSelectionEngine:
                 # H1' = H1 moved by distance * direction, so X_H1'H2 = Translation(-...) X_H1H2.
                 target = RigidTransform(-distance * direction) @ X_H1H2
                 q_retreat = self.chain.reach(target, q, free=free, position_only=position_only)
-                if q_retreat is None:
+                if q_retreat is None or self._retreat_strikes(X_OH2, q, q_retreat):
                     continue
                 if not self._sweeps(obstacle, self._boxes_H1_open, q_retreat, q_end,
                                     inverse=True):
@@ -499,11 +519,28 @@ class PoseSelectionEngine:
         k = np.minimum(s.astype(int), len(path) - 2)
         path = np.asarray(path)
         X_OH1 = X_H1O.inverse()
-        tips_O = []
-        for q in path[k] + (s - k)[:, None] * (path[k + 1] - path[k]):
-            X_OH2 = X_OH1 @ self.chain.X_H1H2(q)
-            tips_O.append(self._open_tips_H2 @ X_OH2.rotation().matrix().T + X_OH2.translation())
-        clearance = self._distance(np.array(tips_O)) - self.config.hand.fingertip_radius
+        return self._tips_strike(self._open_tips_H2, [
+            X_OH1 @ self.chain.X_H1H2(q)
+            for q in path[k] + (s - k)[:, None] * (path[k + 1] - path[k])
+        ])
+
+    def _retreat_strikes(self, X_OH2: RigidTransform, q: np.ndarray, q_retreat: np.ndarray) -> bool:
+        """Whether the open first hand's fingertip spheres meet the object, held still by the
+        second hand (X_OH2), on the joint-space line from q to q_retreat (the RETRACT move;
+        avoidance.joint_path_steps poses, the start excluded). A retreat turning the hand
+        swept the open thumb 11 mm into the little cup and knocked it out of the second
+        hand's pinch."""
+        steps = self.config.avoidance.joint_path_steps
+        return self._tips_strike(self._open_tips_H1, [
+            X_OH2 @ self.chain.X_H1H2(q + s * (q_retreat - q)).inverse()
+            for s in np.linspace(0.0, 1.0, steps + 1)[1:]
+        ])
+
+    def _tips_strike(self, tips_H: np.ndarray, X_OH: list[RigidTransform]) -> bool:
+        """Whether fingertip spheres centred at tips_H (in a hand frame H) meet the object at
+        any of the hand's poses X_OH."""
+        tips_O = np.array([tips_H @ X.rotation().matrix().T + X.translation() for X in X_OH])
+        clearance = self._distance(tips_O) - self.config.hand.fingertip_radius
         return bool((clearance < 0.0).any())
 
     def _sweeps(
