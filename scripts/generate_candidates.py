@@ -27,13 +27,19 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
   second hand at release in each of the three realistic-noise trials that
   chose the cap;
 - little cup (8 samples about z): the side, pinched across the height z_O
-  (62 mm), two orientations, as a fingertip grasp (depth 10 mm, no wrist
-  turn): 16; in the lateral first grasp the radial position at the far end
-  (n of the first hand) puts the second hand's fingertips on the cup's flat
-  ends beside the first hand's fingertips. The first hand's stabilization
-  draws the cup about 6 mm deeper into the hand than it is placed: at 15 mm
-  every candidate's closed fingers then met the first hand's, at 10 mm one
-  is left and the noise-free handover succeeds;
+  (62 mm), two orientations, as a fingertip grasp (no wrist turn): 16; in
+  the lateral first grasp the radial position at the far end (n of the
+  first hand) puts the second hand's fingertips on the cup's flat ends
+  beside the first hand's fingertips. The first hand's stabilization draws
+  the cup about 6 mm deeper into the hand than it is placed: 15 mm deep,
+  every candidate's closed fingers then met the first hand's. The cup is a
+  frustum, 45 mm across at the bottom and 57 mm at the top: with the palm
+  parallel to the axis and 10 mm deep the fingertips overlapped the bottom
+  by 4 mm only, and in the realistic-noise trials the thumb closed on the
+  bottom's rim edge, slid up the side or let the cup roll out of the pinch
+  as the arm moved. The palm normal is therefore tilted by half the side
+  wall's taper (2.8 deg, toward the wide top) and the grasp is 11.5 mm
+  deep: the fingertips overlap the top by 11.5 mm and the bottom by 8.5 mm;
 - chips can (12 samples about z with flip): the side shifted along z_O,
   pinched across the diameter (75 mm), one orientation (the flip adds the
   other): 24.
@@ -42,6 +48,8 @@ Usage: .venv/bin/python scripts/generate_candidates.py [OBJECT ...]
 """
 
 import sys
+
+import numpy as np
 
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.candidates import (
@@ -60,19 +68,32 @@ BOTTOM = Position("bottom", n_O=[0.0, 0.0, 1.0], f_O=[1.0, 0.0, 0.0])
 
 def side(
     shift_z: float, orientations: int, f_O: tuple = (1.0, 0.0, 0.0), depth: float = 0.0,
-    name: str = "side",
+    name: str = "side", n_O: tuple = (0.0, 1.0, 0.0),
 ) -> Position:
     return Position(
-        name, [0.0, 1.0, 0.0], list(f_O), [0.0, 0.0, shift_z], orientations, depth,
+        name, list(n_O), list(f_O), [0.0, 0.0, shift_z], orientations, depth,
         wrist_turn=depth == 0.0,
     )
+
+
+def frustum_side(name: str, depth: float, taper_fraction: float) -> Position:
+    """The -y_O side of a frustum about z_O pinched across its height as a fingertip grasp,
+    the palm normal tilted toward the wider end by `taper_fraction` of the side wall's
+    taper (measured on the mesh's end rims); `depth` from the wide end's rim."""
+    vertices = load_object(name).mesh.vertices
+    radius = np.hypot(vertices[:, 0], vertices[:, 1])
+    z = vertices[:, 2]
+    bottom, top = (radius[np.isclose(z, end)].max() for end in (z.min(), z.max()))
+    tilt = np.arctan(taper_fraction * (top - bottom) / np.ptp(z))
+    return side(0.0, 2, f_O=(0.0, 0.0, 1.0), depth=depth,
+                n_O=(0.0, float(np.cos(tilt)), float(np.sin(tilt))))
 
 
 POSITIONS = {
     "sugar_box": [side(0.05, 1), TOP],
     "chocolate_pudding_box": [side(0.02, 1, depth=0.01), side(0.0, 1, depth=0.01, name="mid")],
     "mustard_bottle": [side(0.05, 2), side(0.02, 2, name="near"), BOTTOM],
-    "little_cup": [side(0.0, 2, f_O=(0.0, 0.0, 1.0), depth=0.010)],
+    "little_cup": [frustum_side("little_cup", depth=0.0115, taper_fraction=0.5)],
     "chips_can": [side(0.07, 1)],
 }
 CONFIGS = {"mustard_bottle": CandidateConfig(offset_z=0.0, max_weight_moment=0.22)}
