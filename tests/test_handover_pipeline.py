@@ -10,7 +10,6 @@ from browser import distinct_colours, rendered_scene
 from pydrake.systems.analysis import Simulator
 from test_pose_selection_user_object import user_object
 
-from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
 from handover_drake.grasp.wiring import automatic_grip_strength, set_grasp_start
 from handover_drake.handover.pipeline import build_handover, run_handover
 from handover_drake.localization.model import MeshDistanceModel
@@ -36,13 +35,6 @@ class TestDiagram:
             "localizer", "pose_selector", "supervisor",
         ):
             assert name in names
-
-    def test_the_gmm_drives_only_the_first_hand(self) -> None:
-        gmm = GraspGMM.load(DEFAULT_GMM)
-        for first, second in (("left", "right"), ("right", "left")):
-            controllers = build_handover(load_scenario(first_hand=first), gmm=gmm).controllers
-            assert controllers[first].stabilizer.gmm is gmm
-            assert controllers[second].stabilizer.gmm is None
 
     def test_the_localizer_keeps_the_object_in_front_of_the_first_palm(self) -> None:
         scenario = load_scenario(first_hand="right")

@@ -149,11 +149,6 @@ class GraspStabilizer(LeafSystem):
                                          prerequisites_of_calc={self.all_state_ticket()})
         self.DeclarePeriodicUnrestrictedUpdateEvent(c.period, 0.0, self._update)
 
-    @property
-    def gmm(self) -> GraspGMM | None:
-        """The model giving the alpha_o target (None: alpha_o held at its first value)."""
-        return self._machine.gmm
-
     def _output(self, read):
         def calc(context, output: BasicVector):
             s = context.get_abstract_state(self._state).get_value()

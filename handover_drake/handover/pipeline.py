@@ -110,23 +110,13 @@ class HandoverSetup:
 def build_handover(
     scenario: Scenario, meshcat: Meshcat | None = None, gmm: GraspGMM | None = None
 ) -> HandoverSetup:
-    """The pipeline Diagram for a validated scenario.
-
-    `gmm`, the stable grasps demonstrated to the first hand, gives that hand's alpha_o
-    target (Sec. 3.1). The second hand holds alpha_o where its grasp first put it: the
-    pose selection chose that grasp, which no demonstration resembles. With the GMM's
-    target (0.1 rad off) the second hand's pinch of the little cup's ends pushed with its
-    thumb, 1.9 N against 0.7 N of fingers, while the first hand held the cup, and when the
-    first hand let go the cup went out of the pinch. Of 30 realistic-noise cup trials 22
-    succeeded with the GMM on both hands, 24 with it on the first only.
-    """
+    """The pipeline Diagram for a validated scenario."""
     station = build_station(scenario, meshcat)
     plant = station.plant
     first, second = scenario.first_hand, scenario.second_hand
     builder = DiagramBuilder()
     st = builder.AddSystem(station.diagram)
-    controllers = {side: add_hand_controller(builder, st, station, side,
-                                             gmm if side == first else None)
+    controllers = {side: add_hand_controller(builder, st, station, side, gmm)
                    for side in (first, second)}
     support = builder.AddSystem(WeightSupport(
         plant, station.object_body_index, station.object_model.center_of_mass, SUPPORT_HOLD))
