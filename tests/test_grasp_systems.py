@@ -22,7 +22,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
-from handover_drake.grasp.controllers import ApproachConfig, ForcePIConfig
+from handover_drake.grasp.controllers import ApproachConfig, ForcePIConfig, triangle_edges
+from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
 from handover_drake.grasp.stabilizer import GraspCommand, GraspMode, GraspStabilizerConfig
 from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
 from handover_drake.grasp.tactile import TactileConfig
@@ -219,6 +220,25 @@ class TestGraspStabilizer(unittest.TestCase):
         self.assertEqual(mode, GraspMode.HOLD)
         np.testing.assert_array_equal(f_ref, 0.0)
         self.assertTrue(np.all(forces > 0.0))
+
+    def test_hold_alpha_input_keeps_the_first_alpha_instead_of_the_gmms(self):
+        gmm = GraspGMM.load(DEFAULT_GMM)
+        points = np.array([[0.03, -0.005, 0.0], [0.06, 0.01, 0.0], [0.06, -0.01, 0.0]])
+        targets = {}
+        for hold in (0.0, 1.0):
+            stabilizer = GraspStabilizer(config=GraspStabilizerConfig(), gmm=gmm)
+            context = stabilizer.CreateDefaultContext()
+            for name, value in (("command", [1.0]), ("force_magnitudes", np.ones(3)),
+                                ("contact_points", points.ravel()), ("in_contact", np.ones(3)),
+                                ("proximal_positions", np.zeros(3)), ("hold_alpha", [hold])):
+                stabilizer.GetInputPort(name).FixValue(context, value)
+            Simulator(stabilizer, context).AdvanceTo(0.1)
+            self.assertEqual(stabilizer.GetOutputPort("mode").Eval(context)[0],
+                             GraspMode.STABILIZE)
+            alpha, targets[hold] = stabilizer.GetOutputPort("object_position").Eval(context)
+        self.assertEqual(targets[1.0], alpha)
+        self.assertAlmostEqual(targets[0.0], gmm.predict(triangle_edges(points))[0], places=12)
+        self.assertGreater(abs(targets[0.0] - alpha), 0.01)
 
     def test_contexts_are_independent(self):
         config, _ = finger_configs()

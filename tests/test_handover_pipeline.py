@@ -12,10 +12,14 @@ from test_pose_selection_user_object import user_object
 
 from handover_drake.grasp.wiring import automatic_grip_strength, set_grasp_start
 from handover_drake.handover.pipeline import build_handover, run_handover
+from handover_drake.handover.system import plan_from
 from handover_drake.localization.model import MeshDistanceModel
 from handover_drake.objects import load_object
+from handover_drake.pose_selection.system import PoseSelectionEngine
 from handover_drake.scenario import load_scenario
-from handover_drake.station.hands import HandDirections
+from handover_drake.station.builder import HOME_ARM
+from handover_drake.station.hands import HandConfig, HandDirections
+from handover_drake.station.placement import object_pose_in_hand
 
 REPO = Path(__file__).resolve().parent.parent
 STAGES = [
@@ -35,6 +39,23 @@ class TestDiagram:
             "localizer", "pose_selector", "supervisor",
         ):
             assert name in names
+
+    def test_the_second_hand_holds_alpha_on_fingertip_pinches_only(self) -> None:
+        """The supervisor's plan says whether the selected candidate is a fingertip pinch,
+        and its port tells the second hand's stabilizer."""
+        for name, fingertip in (("sugar_box", False), ("little_cup", True)):
+            model = load_object(name)
+            selection = PoseSelectionEngine(model, "left").select(
+                object_pose_in_hand(model, HandConfig(), "left", "lateral"),
+                HOME_ARM["first"], HOME_ARM["second"])
+            assert selection.candidates[selection.selected].fingertip is fingertip
+            plan = plan_from(selection, np.zeros(20), np.arange(6, 13), np.arange(13, 20))
+            assert plan.second_holds_alpha is fingertip
+        setup = build_handover(load_scenario())
+        stabilizer = setup.controllers["right"].stabilizer
+        assert setup.diagram.connection_map()[
+            (stabilizer, stabilizer.GetInputPort("hold_alpha").get_index())
+        ] == (setup.supervisor, setup.supervisor.GetOutputPort("second_hold_alpha").get_index())
 
     def test_the_localizer_keeps_the_object_in_front_of_the_first_palm(self) -> None:
         scenario = load_scenario(first_hand="right")

@@ -134,9 +134,12 @@ class GraspStateMachine:
         points: np.ndarray,
         in_contact: np.ndarray,
         grip_strength: float | None = None,
+        hold_alpha: bool = False,
     ) -> StabilizerState:
         """One period from proximal angles `q`, fingertip force magnitudes, contact points (3x3)
-        and contact flags; `grip_strength` [N] overrides the config's g (None: the config's)."""
+        and contact flags; `grip_strength` [N] overrides the config's g (None: the config's).
+        `hold_alpha`: alpha_o's target stays at its first value even with a GMM, as without
+        one (the GMM's demonstrations are palm grasps, unlike a fingertip pinch)."""
         c, dt = self.config, self.config.period
         g = c.object_position.grip_strength if grip_strength is None else grip_strength
         q = np.asarray(q, dtype=float)
@@ -161,15 +164,16 @@ class GraspStateMachine:
                     f_ref=force_setpoints(g, 0.0))
         if s.mode == GraspMode.HOLD:
             return dataclasses.replace(s, effort=self.approach.hold(s.approach, q))
-        return self._stabilize(s, q, forces, np.asarray(points).reshape(3, 3), in_contact, g)
+        return self._stabilize(s, q, forces, np.asarray(points).reshape(3, 3), in_contact, g,
+                               hold_alpha)
 
-    def _stabilize(self, s, q, forces, points, in_contact, g) -> StabilizerState:
+    def _stabilize(self, s, q, forces, points, in_contact, g, hold_alpha) -> StabilizerState:
         """High level (only while all three fingertips touch) then low level."""
         c, dt = self.config, self.config.period
         if np.all(in_contact):
             alpha = object_position_alpha(*points, c.thumb_base, c.middle_base)
             alpha_target, non_proximal = s.alpha_target, s.non_proximal
-            if self.gmm is not None:
+            if self.gmm is not None and not hold_alpha:
                 alpha_target, non_proximal = self.gmm.predict(triangle_edges(points))
             elif math.isnan(alpha_target):
                 alpha_target = alpha

@@ -117,7 +117,9 @@ class GraspStabilizer(LeafSystem):
     [N], "contact_points" (9) [m] and "in_contact" (3) from the
     TactileSensor, "proximal_positions" (3) [rad]; optional "grip_strength" (1) [N]:
     when connected and positive, it replaces config.object_position.grip_strength (the
-    handover supervisor sets the second hand's from the selected candidate).
+    handover supervisor sets the second hand's from the selected candidate); optional
+    "hold_alpha" (1): when connected and >= 0.5, alpha_o's target stays at its first value
+    instead of the GMM's (the supervisor's, for the second hand's fingertip pinches).
     Outputs: "finger_effort" (3) proximal efforts [N m]; "distal_targets"
     (len(config.open_non_proximal)) non-proximal joint targets [rad] for a
     position controller; "mode" (1, GraspMode); "force_setpoints" (3) [N];
@@ -137,6 +139,7 @@ class GraspStabilizer(LeafSystem):
         self._contact = self.DeclareVectorInputPort("in_contact", 3)
         self._q = self.DeclareVectorInputPort("proximal_positions", 3)
         self._grip = self.DeclareVectorInputPort("grip_strength", 1)
+        self._hold_alpha = self.DeclareVectorInputPort("hold_alpha", 1)
         outputs = {
             "finger_effort": (3, lambda s: s.effort),
             "distal_targets": (len(c.open_non_proximal), lambda s: s.non_proximal),
@@ -171,5 +174,7 @@ class GraspStabilizer(LeafSystem):
             points=self._points.Eval(context),
             in_contact=self._contact.Eval(context) > 0.5,
             grip_strength=self._grip_strength(context),
+            hold_alpha=bool(self._hold_alpha.HasValue(context)
+                            and self._hold_alpha.Eval(context)[0] >= 0.5),
         )
         state.get_mutable_abstract_state(self._state).set_value(new)

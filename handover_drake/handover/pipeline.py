@@ -207,6 +207,10 @@ def build_handover(
         controllers[second].stabilizer.GetInputPort("grip_strength"),
     )
     builder.Connect(
+        supervisor.GetOutputPort("second_hold_alpha"),
+        controllers[second].stabilizer.GetInputPort("hold_alpha"),
+    )
+    builder.Connect(
         perception.cloud_filter.GetOutputPort("filtered_cloud"),
         supervisor.GetInputPort("filtered_cloud"),
     )

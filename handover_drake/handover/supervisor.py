@@ -137,6 +137,13 @@ class Plan:
     """None: no retreat, the first arm goes straight home."""
     second_grip_strength: float = 0.0
     """The second hand's grip strength g for the selected pose (N); 0: its config's."""
+    second_holds_alpha: bool = False
+    """The selected pose is a fingertip pinch: the second hand holds alpha_o where its grasp
+    put it instead of seeking the GMM's target. The GMM's demonstrations are palm grasps;
+    pinching the little cup's ends, the second hand sought a target 0.1 rad off, its thumb
+    pushing 1.9 N against 0.7 N of fingers while the first hand held the cup, and the cup
+    left the pinch when the first hand let go. The mustard bottle's palm grasps need the
+    target: without it the second hand dropped the bottle in 5 of 9 trials."""
     approach: tuple[np.ndarray, ...] = ()
     """Targets on the straight approach between q_waypoint and q_final, from the waypoint on:
     the second hand moves through them to the object and back."""

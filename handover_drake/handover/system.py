@@ -21,6 +21,8 @@ Output ports:
 - ``first_command``, ``second_command`` (1): GraspCommand for each hand
 - ``second_grip_strength`` (1): the second hand's grip strength for the selected
   pose (N; 0 until a pose is selected: the stabilizer then keeps its config's)
+- ``second_hold_alpha`` (1): 1 when the selected pose is a fingertip pinch, whose
+  alpha_o the second hand holds (Plan.second_holds_alpha), else 0
 - ``stage`` (1), ``state`` (SupervisorState)
 """
 
@@ -56,7 +58,8 @@ STABILIZED = (int(GraspMode.STABILIZE), int(GraspMode.HOLD))
 
 def plan_from(selection: PoseSelection, q_home: np.ndarray, first: np.ndarray,
               second: np.ndarray, second_grip_strength: float = 0.0) -> Plan:
-    """Controlled-joint targets of the approach and of the first hand's retreat."""
+    """Controlled-joint targets of the approach and of the first hand's retreat; the second
+    hand holds alpha_o when the selected candidate is a fingertip pinch."""
     q_waypoint, q_final = q_home.copy(), q_home.copy()
     q_waypoint[first] = q_final[first] = selection.q_first
     q_waypoint[second] = selection.q_second_waypoint
@@ -69,7 +72,8 @@ def plan_from(selection: PoseSelection, q_home: np.ndarray, first: np.ndarray,
         q[second] = q_second
         approach.append(q)
     return Plan(q_waypoint=q_waypoint, q_final=q_final, q_retreat=q_retreat,
-                second_grip_strength=second_grip_strength, approach=tuple(approach))
+                second_grip_strength=second_grip_strength, approach=tuple(approach),
+                second_holds_alpha=selection.candidates[selection.selected].fingertip)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,6 +138,7 @@ class HandoverSupervisor(LeafSystem):
             "second_command", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).second_command))
         )
         self.DeclareVectorOutputPort("second_grip_strength", 1, self._calc_second_grip)
+        self.DeclareVectorOutputPort("second_hold_alpha", 1, self._calc_second_hold_alpha)
         self.DeclareVectorOutputPort(
             "stage", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).stage))
         )
@@ -161,6 +166,11 @@ class HandoverSupervisor(LeafSystem):
         perception = self.state(context).perception
         plan = perception.plan if perception is not None else None
         output.SetAtIndex(0, plan.second_grip_strength if plan is not None else 0.0)
+
+    def _calc_second_hold_alpha(self, context: Context, output: BasicVector) -> None:
+        perception = self.state(context).perception
+        plan = perception.plan if perception is not None else None
+        output.SetAtIndex(0, float(plan is not None and plan.second_holds_alpha))
 
     def gaze(self, q_reference: np.ndarray) -> np.ndarray:
         """Neck pitch and yaw that look at the object in the first hand at `q_reference`."""

@@ -152,6 +152,8 @@ class CandidateResult:
     grasp, 0 for a palm grasp (the palm takes the moment); m, nan: no finger reaches."""
     finger_spread: float = float("nan")
     """Distance between the second hand's index and middle fingertips on the object (m)."""
+    fingertip: bool = False
+    """The candidate is a fingertip grasp (:attr:`.candidates.Candidate.fingertip`)."""
 
 
 @dataclasses.dataclass
@@ -210,6 +212,7 @@ class PoseSelection:
                     "score": c.score,
                     "moment_arm": c.moment_arm,
                     "finger_spread": c.finger_spread,
+                    "fingertip": bool(c.fingertip),
                     "q": [float(v) for v in c.q],
                 }
                 for c in self.candidates
@@ -376,6 +379,7 @@ class PoseSelectionEngine:
                 X_H1Oj_approach=RigidTransform(X_H1Oj_approach[j]),
                 moment_arm=float(self.moment_arm[j]),
                 finger_spread=float(self.finger_spread[j]),
+                fingertip=candidate.fingertip,
             ))
         manipulability = [r.manipulability for r in results]
         bounds = self.model.mesh.bounds
