@@ -397,8 +397,8 @@ class PoseSelectionEngine:
                     break
                 # None has a retreat: the best of those without one, its first hand opening
                 # where it is.
-                selected, best, waypoint, approach = no_retreat
-                best.feasible, best.reason = True, ""
+                best, waypoint, approach = no_retreat
+                selected, best.feasible, best.reason = best.index, True, ""
                 ranking = rank_candidates(distance, manipulability, [r.feasible for r in results])
                 q_best, q_waypoint, q_retreat = best.q, waypoint.q, best.q
                 break
@@ -422,7 +422,7 @@ class PoseSelectionEngine:
                     q_best, q_waypoint = best.q, waypoint.q
                     break
                 if no_retreat is None:
-                    no_retreat = (selected, best, waypoint, approach)
+                    no_retreat = (best, waypoint, approach)
                 best.reason = ("the open first hand finds no retreat off the object that keeps "
                                "its fingertips clear of it")
             best.feasible = False
