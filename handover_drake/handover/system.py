@@ -162,14 +162,16 @@ class HandoverSupervisor(LeafSystem):
             setpoints=tuple(float(f) for f in setpoints),
         )
 
-    def _calc_second_grip(self, context: Context, output: BasicVector) -> None:
+    def _plan(self, context: Context) -> Plan | None:
         perception = self.state(context).perception
-        plan = perception.plan if perception is not None else None
+        return perception.plan if perception is not None else None
+
+    def _calc_second_grip(self, context: Context, output: BasicVector) -> None:
+        plan = self._plan(context)
         output.SetAtIndex(0, plan.second_grip_strength if plan is not None else 0.0)
 
     def _calc_second_hold_alpha(self, context: Context, output: BasicVector) -> None:
-        perception = self.state(context).perception
-        plan = perception.plan if perception is not None else None
+        plan = self._plan(context)
         output.SetAtIndex(0, float(plan is not None and plan.second_holds_alpha))
 
     def gaze(self, q_reference: np.ndarray) -> np.ndarray:
