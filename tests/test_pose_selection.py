@@ -421,24 +421,49 @@ class TestRetreatAndPinch:
         np.testing.assert_allclose(X_W2_after.GetAsMatrix4(), X_W2_before.GetAsMatrix4(),
                                    atol=1e-12)
 
-    def test_a_candidate_whose_first_hand_cannot_back_off_clear_gives_way(self):
-        """The cup's estimate and arms of a campaign trial (realistic noise, seed
-        1372621318). At candidate 5, the best ranked, two of the first arm's joints are on
-        their limits: no retreat keeps H1's orientation, and the one turning the hand swept
-        the open thumb into the cup and knocked it out of the second hand. The candidate is
-        passed over for the next, whose retreat keeps the open fingertips off the cup."""
-        engine = engine_for("little_cup", "left")
-        X_H1O = RigidTransform(np.array([
-            [-0.295702, -0.951741, -0.082157, -0.003363],
-            [0.048165, 0.07104, -0.99631, -0.004447],
-            [0.954065, -0.298568, 0.024834, -0.039577],
-            [0.0, 0.0, 0.0, 1.0],
-        ]))
-        q_first = np.array([-0.463927, 0.174176, 0.007606, 1.533637, -0.03747, 0.072267,
+    # The cup's estimate and arms of a campaign trial (realistic noise, seed 1372621318).
+    # At candidate 5, the best ranked, two of the first arm's joints are on their limits: no
+    # retreat keeps H1's orientation. The first one turning the hand swept the open thumb
+    # 10.7 mm into the cup and knocked it out of the second hand; another grazes it.
+    CUP_X_H1O = np.array([
+        [-0.295702, -0.951741, -0.082157, -0.003363],
+        [0.048165, 0.07104, -0.99631, -0.004447],
+        [0.954065, -0.298568, 0.024834, -0.039577],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
+    CUP_Q_FIRST = np.array([-0.463927, 0.174176, 0.007606, 1.533637, -0.03747, 0.072267,
                             0.179176])
-        q_second = np.array([-0.289482, 0.490428, 0.002406, 0.99422, 0.000354, 0.000379,
+    CUP_Q_SECOND = np.array([-0.289482, 0.490428, 0.002406, 0.99422, 0.000354, 0.000379,
                              0.001109])
-        selection = engine.select(X_H1O, q_first, q_second)
+
+    @staticmethod
+    def retreat_clearance(engine, X_H1O, selection) -> float:
+        """The least clearance (m) of the open first hand's fingertip spheres from the
+        object on the selected retreat's joint-space path (41 poses), computed apart from
+        the engine."""
+        chain = engine.chain
+        q = chain.chain_from_arms(selection.q_first, selection.q_second)
+        q_retreat = chain.chain_from_arms(selection.q_first_retreat, selection.q_second)
+        X_OH2 = X_H1O.inverse() @ chain.X_H1H2(q)
+        hand = engine.config.hand
+        tips_H1 = np.concatenate([
+            fingertip_centers(hand, "left", finger, np.array([-0.3]), 0.3) for finger in FINGERS
+        ])
+        tips_O = [
+            (X_OH2 @ chain.X_H1H2(q + s * (q_retreat - q)).inverse()).multiply(tips_H1.T).T
+            for s in np.linspace(0.0, 1.0, 41)
+        ]
+        return signed_distance(engine.model, np.concatenate(tips_O)).min() - (
+            hand.fingertip_radius)
+
+    def test_a_candidate_whose_first_hand_cannot_back_off_clear_gives_way(self):
+        """With no graze allowed, candidate 5 is passed over for the next, whose retreat
+        keeps the open fingertips off the cup."""
+        config = PoseSelectionConfig()
+        config.avoidance.retreat_graze = 0.0
+        engine = PoseSelectionEngine(load_object("little_cup"), "left", config)
+        X_H1O = RigidTransform(self.CUP_X_H1O)
+        selection = engine.select(X_H1O, self.CUP_Q_FIRST, self.CUP_Q_SECOND)
         chain = engine.chain
         passed_over = selection.candidates[5]
         feasible_but_5 = [c.feasible or c.index == 5 for c in selection.candidates]
@@ -456,20 +481,25 @@ class TestRetreatAndPinch:
             assert chain.reach(target, passed_over.q, free=np.arange(14) < 7) is None
         assert selection.selected == 4
         assert selection.first_retreat > 0.0
-        # The retreat's path, computed apart: the open fingertips' spheres stay off the cup.
-        q = chain.chain_from_arms(selection.q_first, selection.q_second)
-        q_retreat = chain.chain_from_arms(selection.q_first_retreat, selection.q_second)
-        X_OH2 = X_H1O.inverse() @ chain.X_H1H2(q)
-        hand = engine.config.hand
-        tips_H1 = np.concatenate([
-            fingertip_centers(hand, "left", finger, np.array([-0.3]), 0.3) for finger in FINGERS
-        ])
-        tips_O = [
-            (X_OH2 @ chain.X_H1H2(q + s * (q_retreat - q)).inverse()).multiply(tips_H1.T).T
-            for s in np.linspace(0.0, 1.0, 41)
-        ]
-        assert signed_distance(engine.model, np.concatenate(tips_O)).min() > (
-            hand.fingertip_radius)
+        assert self.retreat_clearance(engine, X_H1O, selection) > 0.0
+
+    def test_a_retreat_grazing_within_retreat_graze_counts(self):
+        """By default (3 mm), candidate 5 keeps its place with a turning retreat that
+        grazes the cup by less than that."""
+        engine = engine_for("little_cup", "left")
+        assert engine.config.avoidance.retreat_graze == 0.003
+        X_H1O = RigidTransform(self.CUP_X_H1O)
+        selection = engine.select(X_H1O, self.CUP_Q_FIRST, self.CUP_Q_SECOND)
+        assert selection.selected == 5
+        assert selection.first_retreat > 0.0
+        assert -0.003 < self.retreat_clearance(engine, X_H1O, selection) < 0.0
+
+    def test_a_negative_retreat_graze_is_refused(self):
+        config = PoseSelectionConfig()
+        config.avoidance.retreat_graze = -0.001
+        with pytest.raises(UserInputError,
+                           match="retreat_graze must not be negative, got -0.001"):
+            PoseSelectionEngine(load_object("little_cup"), "left", config)
 
     def test_without_any_retreat_the_best_candidate_opens_where_it_is(self, sugar):
         _, X_H1O, reference = sugar

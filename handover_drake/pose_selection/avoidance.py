@@ -46,6 +46,12 @@ class AvoidanceConfig:
     """Poses checked on the joint-space move from the current arms to the waypoint (the
     supervisor's straight line in joint space): the open second hand must clear the
     object's bounding box and the first hand."""
+    retreat_graze: float = 0.003
+    """Depth (m) the open first hand's fingertip spheres may pass into the object on the
+    retreat's path. The fingers open from contact a few mm off the surface, so a strict
+    test rejected retreats that only brush it: the chips can lost seven candidates to
+    paths grazing it by at most 2.6 mm, while the retreat that knocked the little cup out
+    of the second hand swept the thumb 10.7 mm into it."""
 
 
 @dataclasses.dataclass

@@ -235,6 +235,10 @@ class PoseSelectionEngine:
             raise UserInputError(
                 f"pose_selection.approach_path_steps must be at least 1, got "
                 f"{self.config.approach_path_steps}; the default is 4")
+        if self.config.avoidance.retreat_graze < 0.0:
+            raise UserInputError(
+                f"pose_selection.avoidance.retreat_graze must not be negative, got "
+                f"{self.config.avoidance.retreat_graze}; the default is 0.003 (m)")
         self.model = model
         self.chain = TwoArmChain(first_hand, self.config.ik)
         self.first_hand, self.second_hand = first_hand, self.chain.second_hand
@@ -473,10 +477,11 @@ class PoseSelectionEngine:
 
         Tried in order: straight back along -n by first_retreat times 1, 1.5 and 2, then
         back and sideways (-n +- f, -n +- t, normalised) by 1.5 and 2 times it. A retreat
-        counts when the arm reaches it and the open first hand's fingertips stay off the
-        object on the way there (:meth:`_retreat_strikes`); the first from which the
-        joint-space move of both arms to q_home keeps the open first hand's boxes off the
-        object's (carried by the second hand) wins, else the first that counts. When none
+        counts when the arm reaches it and the open first hand's fingertips pass at most
+        avoidance.retreat_graze into the object on the way there (:meth:`_retreat_strikes`);
+        the first from which the joint-space move of both arms to q_home keeps the open
+        first hand's boxes off the object's (carried by the second hand) wins, else the
+        first that counts. When none
         keeping H1's orientation counts, the same moves are tried for H1's origin alone, the
         hand free to turn (the little cup at its nominal pose: two first-arm joints on their
         limits); 0 when none counts at all.
@@ -529,23 +534,25 @@ class PoseSelectionEngine:
         ])
 
     def _retreat_strikes(self, X_OH2: RigidTransform, q: np.ndarray, q_retreat: np.ndarray) -> bool:
-        """Whether the open first hand's fingertip spheres meet the object, held still by the
-        second hand (X_OH2), on the joint-space line from q to q_retreat (the RETRACT move;
+        """Whether the open first hand's fingertip spheres pass more than
+        avoidance.retreat_graze into the object, held still by the second hand (X_OH2), on
+        the joint-space line from q to q_retreat (the RETRACT move;
         avoidance.joint_path_steps poses, the start excluded). A retreat turning the hand
         swept the open thumb 11 mm into the little cup and knocked it out of the second
         hand's pinch."""
-        steps = self.config.avoidance.joint_path_steps
+        avoid = self.config.avoidance
         return self._tips_strike(self._open_tips_H1, [
             X_OH2 @ self.chain.X_H1H2(q + s * (q_retreat - q)).inverse()
-            for s in np.linspace(0.0, 1.0, steps + 1)[1:]
-        ])
+            for s in np.linspace(0.0, 1.0, avoid.joint_path_steps + 1)[1:]
+        ], graze=avoid.retreat_graze)
 
-    def _tips_strike(self, tips_H: np.ndarray, X_OH: list[RigidTransform]) -> bool:
-        """Whether fingertip spheres centred at tips_H (in a hand frame H) meet the object at
-        any of the hand's poses X_OH."""
+    def _tips_strike(self, tips_H: np.ndarray, X_OH: list[RigidTransform],
+                     graze: float = 0.0) -> bool:
+        """Whether fingertip spheres centred at tips_H (in a hand frame H) pass more than
+        `graze` (m) into the object at any of the hand's poses X_OH."""
         tips_O = np.array([tips_H @ X.rotation().matrix().T + X.translation() for X in X_OH])
         clearance = self._distance(tips_O) - self.config.hand.fingertip_radius
-        return bool((clearance < 0.0).any())
+        return bool((clearance < -graze).any())
 
     def _sweeps(
         self, obstacles: Boxes, moving: Boxes, q_start: np.ndarray, q_end: np.ndarray,
