@@ -39,7 +39,13 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
   bottom's rim edge, slid up the side or let the cup roll out of the pinch
   as the arm moved. The palm normal is therefore tilted by half the side
   wall's taper (2.8 deg, toward the wide top) and the grasp is 11.5 mm
-  deep: the fingertips overlap the top by 11.5 mm and the bottom by 8.5 mm;
+  deep: the fingertips overlap the top by 11.5 mm and the bottom by 8.5 mm.
+  The first grasp leaves the cup turned by up to about 20 deg about the
+  first palm's normal, and then in 3 of 30 realistic-noise trials every
+  candidate's hands collided; the same position with the pinch axis turned
+  by +-10 deg about the palm normal (side+10, side-10) triples the set: 48.
+  Turned by +-15 deg, the cup slid out of the second hand's pinch after the
+  release in both trials tried;
 - chips can (12 samples about z with flip): the side shifted along z_O,
   pinched across the diameter (75 mm), one orientation (the flip adds the
   other): 24.
@@ -76,24 +82,36 @@ def side(
     )
 
 
-def frustum_side(name: str, depth: float, taper_fraction: float) -> Position:
+def frustum_side(name: str, depth: float, taper_fraction: float,
+                 turns: tuple = (0.0,)) -> list[Position]:
     """The -y_O side of a frustum about z_O pinched across its height as a fingertip grasp,
     the palm normal tilted toward the wider end by `taper_fraction` of the side wall's
-    taper (measured on the mesh's end rims); `depth` from the wide end's rim."""
+    taper (measured on the mesh's end rims); `depth` from the wide end's rim. One position
+    per angle in `turns` (deg): the pinch axis turned by it about the palm normal, named
+    side+15 and so on (0: side)."""
     vertices = load_object(name).mesh.vertices
     radius = np.hypot(vertices[:, 0], vertices[:, 1])
     z = vertices[:, 2]
     bottom, top = (radius[np.isclose(z, end)].max() for end in (z.min(), z.max()))
     tilt = np.arctan(taper_fraction * (top - bottom) / np.ptp(z))
-    return side(0.0, 2, f_O=(0.0, 0.0, 1.0), depth=depth,
-                n_O=(0.0, float(np.cos(tilt)), float(np.sin(tilt))))
+    n_O = np.array([0.0, np.cos(tilt), np.sin(tilt)])
+    z_O = np.array([0.0, 0.0, 1.0])
+    positions = []
+    for turn in np.radians(turns):  # z_O turned about n_O (Rodrigues)
+        f_O = (np.cos(turn) * z_O + np.sin(turn) * np.cross(n_O, z_O)
+               + (1.0 - np.cos(turn)) * n_O.dot(z_O) * n_O)
+        positions.append(side(0.0, 2, f_O=tuple(f_O.tolist()), depth=depth,
+                              n_O=tuple(n_O.tolist()),
+                              name=f"side{np.degrees(turn):+.0f}" if turn else "side"))
+    return positions
 
 
 POSITIONS = {
     "sugar_box": [side(0.05, 1), TOP],
     "chocolate_pudding_box": [side(0.02, 1, depth=0.01), side(0.0, 1, depth=0.01, name="mid")],
     "mustard_bottle": [side(0.05, 2), side(0.02, 2, name="near"), BOTTOM],
-    "little_cup": [frustum_side("little_cup", depth=0.0115, taper_fraction=0.5)],
+    "little_cup": frustum_side("little_cup", depth=0.0115, taper_fraction=0.5,
+                               turns=(0.0, 10.0, -10.0)),
     "chips_can": [side(0.07, 1)],
 }
 CONFIGS = {"mustard_bottle": CandidateConfig(offset_z=0.0, max_weight_moment=0.22)}
@@ -102,7 +120,7 @@ EXPECTED = {
     "sugar_box": 8,
     "chocolate_pudding_box": 8,
     "mustard_bottle": 10,
-    "little_cup": 16,
+    "little_cup": 48,
     "chips_can": 24,
 }
 

@@ -95,7 +95,7 @@ class TestCandidates:
     @pytest.mark.parametrize("name", OBJECTS)
     def test_counts_and_symmetry_closure(self, name):
         model = load_object(name)
-        expected = {"little_cup": 16, "chips_can": 24, "mustard_bottle": 10}.get(name, 8)
+        expected = {"little_cup": 48, "chips_can": 24, "mustard_bottle": 10}.get(name, 8)
         for side in ("left", "right"):
             candidates = load_candidates(model, second_hand=side)
             poses = candidates.poses()
@@ -529,6 +529,36 @@ class TestRetreatAndPinch:
         # from the pinch axis, and about 5 cm for the box pinched at its end.
         assert 0.03 < pinch.second_moment_arm <= best.moment_arm + 1e-12
         assert 0.025 < best.finger_spread < 0.035
+
+
+class TestTurnedInHand:
+    def test_a_cup_turned_in_the_first_hand_is_taken_by_a_turned_pinch(self):
+        """The cup's estimate and arms of a campaign trial (realistic noise, seed
+        1541366776): the first grasp left it turned 19 deg about the first palm's normal.
+        The hands collide at every candidate pinching along the cup's axis; one with the
+        pinch turned by 10 deg about the second palm's normal is selected."""
+        engine = engine_for("little_cup", "left")
+        X_H1O = RigidTransform(np.array([
+            [-0.945096, -0.067397, -0.319769, 0.000517],
+            [0.310837, 0.116631, -0.94328, -0.011587],
+            [0.100869, -0.990886, -0.089278, -0.037216],
+            [0.0, 0.0, 0.0, 1.0],
+        ]))
+        q_first = np.array([-0.464089, 0.174192, 0.007546, 1.53362, -0.037487, 0.072227,
+                            0.179169])
+        q_second = np.array([-0.289756, 0.490136, 0.002484, 0.99427, 0.000361, 0.000372,
+                             0.00111])
+        nominal = object_pose_in_hand(engine.model, HandConfig(), "left", "lateral")
+        axis_turn = math.degrees(math.acos(
+            nominal.rotation().col(2).dot(X_H1O.rotation().col(2))))
+        assert 18.0 < axis_turn < 20.0
+        selection = engine.select(X_H1O, q_first, q_second)
+        along_axis = [c for c in selection.candidates if c.name.split("/")[0] in ("side+f",
+                                                                                   "side-f")]
+        assert len(along_axis) == 16
+        assert {c.reason for c in along_axis} == {
+            "hands collide on approach or at the final pose"}
+        assert selection.candidates[selection.selected].name.startswith("side+10")
 
 
 class TestWeightMoment:
