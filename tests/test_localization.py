@@ -1,5 +1,7 @@
 """The MUPF core: Euler angles, down-sampling, the distance model, pose recovery."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
@@ -21,6 +23,9 @@ from handover_drake.localization.euler import (
 from handover_drake.localization.model import surface_samples
 from handover_drake.localization.views import add_s, far_side_contacts, random_pose, render_view
 from handover_drake.objects import load_object, registered_objects
+from handover_drake.station.hands import HandConfig, behind_palm
+
+DATA = Path(__file__).parent / "data"
 
 
 def pose_errors(obj, X_est: np.ndarray, X_true: np.ndarray) -> tuple[float, float]:
@@ -235,3 +240,41 @@ class TestFreeSpace:
         mesh = load_object("sugar_box").mesh
         with pytest.raises(UserInputError, match="localization.hand_noise"):
             MemoryUnscentedParticleFilter(MeshDistanceModel(mesh), MupfConfig(**setting))
+
+
+class TestRefinementStarts:
+    """The refinement from the best distinct particles (MupfConfig.refine_candidates)."""
+
+    # A campaign trial's cloud in H1 (the mustard bottle held from below by the left hand,
+    # realistic noise, seed 333692299, the localizer's rng seed) and the true X_H1O.
+    CLOUD = DATA / "mustard_bottle_bottom_333692299.cloud_H1.npy"
+    X_H1O = np.array([
+        [0.999037, -0.043163, -0.007916, -0.000758],
+        [-0.041616, -0.989118, 0.141119, 0.003023],
+        [-0.013921, -0.140654, -0.989961, -0.111773],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
+
+    def localize(self, config: MupfConfig) -> tuple[float, float]:
+        """(ADD-S, mean distance) in m of the trial's estimate under config."""
+        obj = load_object("mustard_bottle")
+        model = MeshDistanceModel(obj.mesh)
+        found = MemoryUnscentedParticleFilter(model, config).localize(
+            np.load(self.CLOUD), np.random.default_rng(333692299),
+            hand_C=behind_palm(HandConfig(), "left", obj.diameter),
+        )
+        return add_s(model, surface_samples(obj.mesh), found.X_CO, self.X_H1O), (
+            found.mean_distance)
+
+    def test_the_map_particle_alone_refined_6_mm_off_on_a_campaign_cloud(self):
+        """From the MAP particle alone the estimate stayed 6.4 mm off, within the handover's
+        6 mm gate on the mean distance, and the second hand dropped the bottle."""
+        error, mean_distance = self.localize(MupfConfig(refine_candidates=1))
+        assert error > 0.006
+        assert mean_distance < 0.006
+
+    def test_the_default_two_starts_find_it(self):
+        assert MupfConfig().refine_candidates == 2
+        error, mean_distance = self.localize(MupfConfig())
+        assert error < 0.0025
+        assert mean_distance < 0.0035

@@ -32,9 +32,9 @@ Tactile contacts (the paper's future work) are measurements like cloud points
 with their own noise; they are processed first and stay in every memory window.
 
 Ours, beyond the paper (see :class:`MupfConfig`): the search region is centred
-on the centroid of the cloud (not the hand); and the MAP particle, turned by
-each of the 24 rotations that permute the object's axes, is refined by damped
-Gauss-Newton on the exact distances (the same measurements and likelihood),
+on the centroid of the cloud (not the hand); and the two most likely distinct
+particles, each turned by the 24 rotations that permute the object's axes, are
+refined by damped Gauss-Newton on the exact distances (the same measurements and likelihood),
 keeping the most likely result. Without it (refine_candidates = 0) the output
 is the MAP particle of Eq. 8.
 
@@ -120,9 +120,11 @@ class MupfConfig:
     search_half_size: float | None = None
     """Half-size (m) of the initial position box around the cloud centroid; None: radius of
     the object. Orientations are uniform on SO(3)."""
-    refine_candidates: int = 1
+    refine_candidates: int = 2
     """Ours: number of best distinct particles refined by ICP (each from 24 orientations)
-    after the filter; 0 disables the refinement."""
+    after the filter; 0 disables the refinement. From the MAP particle alone, one
+    realistic-noise campaign cloud of the mustard bottle refined to 6.4 mm off (ADD-S)
+    within refine_iterations; the second particle's starts reach the true pose."""
     refine_iterations: int = 10
     """Ours: Gauss-Newton iterations per refined start."""
     free_space: bool = True
