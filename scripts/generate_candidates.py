@@ -88,7 +88,7 @@ def frustum_side(name: str, depth: float, taper_fraction: float,
     the palm normal tilted toward the wider end by `taper_fraction` of the side wall's
     taper (measured on the mesh's end rims); `depth` from the wide end's rim. One position
     per angle in `turns` (deg): the pinch axis turned by it about the palm normal, named
-    side+15 and so on (0: side)."""
+    side+10, side-10 and so on (0: side)."""
     vertices = load_object(name).mesh.vertices
     radius = np.hypot(vertices[:, 0], vertices[:, 1])
     z = vertices[:, 2]

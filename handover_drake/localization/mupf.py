@@ -34,8 +34,8 @@ with their own noise; they are processed first and stay in every memory window.
 Ours, beyond the paper (see :class:`MupfConfig`): the search region is centred
 on the centroid of the cloud (not the hand); and the two most likely distinct
 particles, each turned by the 24 rotations that permute the object's axes, are
-refined by damped Gauss-Newton on the exact distances (the same measurements and likelihood),
-keeping the most likely result. Without it (refine_candidates = 0) the output
+refined by damped Gauss-Newton on the exact distances (the same measurements and
+likelihood), keeping the most likely result. Without it (refine_candidates = 0) the output
 is the MAP particle of Eq. 8.
 
 Ours, the hand's free space (the paper's future work: what the robot knows of its

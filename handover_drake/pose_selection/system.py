@@ -481,10 +481,9 @@ class PoseSelectionEngine:
         avoidance.retreat_graze into the object on the way there (:meth:`_retreat_strikes`);
         the first from which the joint-space move of both arms to q_home keeps the open
         first hand's boxes off the object's (carried by the second hand) wins, else the
-        first that counts. When none
-        keeping H1's orientation counts, the same moves are tried for H1's origin alone, the
-        hand free to turn (the little cup at its nominal pose: two first-arm joints on their
-        limits); 0 when none counts at all.
+        first that counts. When none keeping H1's orientation counts, the same moves are
+        tried for H1's origin alone, the hand free to turn (the little cup at its nominal
+        pose: two first-arm joints on their limits); 0 when none counts at all.
         """
         d = HandDirections.of(self.first_hand)
         X_H1H2 = self.chain.X_H1H2(q)
