@@ -40,9 +40,9 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
   as the arm moved. The palm normal is therefore tilted by half the side
   wall's taper (2.8 deg, toward the wide top) and the grasp is 11.5 mm
   deep: the fingertips overlap the top by 11.5 mm and the bottom by 8.5 mm.
-  The first grasp leaves the cup turned by up to about 20 deg about the
-  first palm's normal, and then in 3 of 30 realistic-noise trials every
-  candidate's hands collided; the same position with the pinch axis turned
+  In 3 of 30 realistic-noise trials the first grasp left the cup turned
+  by 16-22 deg about the first palm's normal, and every candidate's hands
+  collided; the same position with the pinch axis turned
   by +-10 deg about the palm normal (side+10, side-10) triples the set: 48.
   Turned by +-15 deg, the cup slid out of the second hand's pinch after the
   release in both trials tried;
