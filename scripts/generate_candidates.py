@@ -88,7 +88,7 @@ def frustum_side(name: str, depth: float, taper_fraction: float,
     the palm normal tilted toward the wider end by `taper_fraction` of the side wall's
     taper (measured on the mesh's end rims); `depth` from the wide end's rim. One position
     per angle in `turns` (deg): the pinch axis turned by it about the palm normal, named
-    side+10, side-10 and so on (0: side)."""
+    side+10, side-10 and so on (0: side); the turned ones are fallbacks."""
     vertices = load_object(name).mesh.vertices
     radius = np.hypot(vertices[:, 0], vertices[:, 1])
     z = vertices[:, 2]
@@ -100,9 +100,11 @@ def frustum_side(name: str, depth: float, taper_fraction: float,
     for turn in np.radians(turns):  # z_O turned about n_O (Rodrigues)
         f_O = (np.cos(turn) * z_O + np.sin(turn) * np.cross(n_O, z_O)
                + (1.0 - np.cos(turn)) * n_O.dot(z_O) * n_O)
-        positions.append(side(0.0, 2, f_O=tuple(f_O.tolist()), depth=depth,
-                              n_O=tuple(n_O.tolist()),
-                              name=f"side{np.degrees(turn):+.0f}" if turn else "side"))
+        position = side(0.0, 2, f_O=tuple(f_O.tolist()), depth=depth,
+                        n_O=tuple(n_O.tolist()),
+                        name=f"side{np.degrees(turn):+.0f}" if turn else "side")
+        position.fallback = bool(turn)
+        positions.append(position)
     return positions
 
 

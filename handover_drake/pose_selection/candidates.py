@@ -99,7 +99,9 @@ class Position:
     shift_O moves the hand along the face (m, in O, perpendicular to n_O),
     away from where the first hand holds the object; orientations is 2 to
     use the position with f_O and -f_O, 1 when the symmetry group already
-    supplies the other orientation at a mirrored position.
+    supplies the other orientation at a mirrored position. fallback: its
+    candidates are selected only when no other position's candidate is
+    feasible.
     """
 
     name: str = ""
@@ -109,6 +111,7 @@ class Position:
     orientations: int = 2
     depth: float = 0.0
     wrist_turn: bool = True
+    fallback: bool = False
 
 
 @dataclasses.dataclass
@@ -126,6 +129,8 @@ class Candidate:
     xyz: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     rpy: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     fingertip: bool = False
+    fallback: bool = False
+    """From a fallback position (:attr:`Position.fallback`)."""
 
     @property
     def X_OH2(self) -> RigidTransform:
@@ -312,6 +317,7 @@ def make_candidates(
                         xyz=[float(v) for v in pose.translation()],
                         rpy=[float(v) for v in RollPitchYaw(pose.rotation()).vector()],
                         fingertip=position.depth > 0.0,
+                        fallback=position.fallback,
                     )
                 )
     return CandidateSet(model.name, side, config, list(positions), candidates)

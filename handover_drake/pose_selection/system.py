@@ -243,6 +243,7 @@ class PoseSelectionEngine:
         self.chain = TwoArmChain(first_hand, self.config.ik)
         self.first_hand, self.second_hand = first_hand, self.chain.second_hand
         self.candidates = candidates or candidates_for(model, self.second_hand)
+        self._fallback = np.array([c.fallback for c in self.candidates.candidates], bool)
         X_OOj = self.candidates.poses()
         X_OOj_approach = np.array([
             approach_pose(
@@ -392,7 +393,7 @@ class PoseSelectionEngine:
         )
         no_retreat = None  # the best candidate that passed every check but the retreat
         while True:  # rank, then the waypoint of the best; re-rank if it is unreachable
-            ranking = rank_candidates(distance, manipulability, [r.feasible for r in results])
+            ranking = rank_candidates(distance, manipulability, self._rankable(results))
             selected, q_best, q_waypoint, waypoint = ranking.selected, q_home, q_home, None
             approach = np.zeros((0, len(q_home)))
             q_retreat, retreat = q_home, 0.0
@@ -403,7 +404,7 @@ class PoseSelectionEngine:
                 # where it is.
                 best, waypoint, approach = no_retreat
                 selected, best.feasible, best.reason = best.index, True, ""
-                ranking = rank_candidates(distance, manipulability, [r.feasible for r in results])
+                ranking = rank_candidates(distance, manipulability, self._rankable(results))
                 q_best, q_waypoint, q_retreat = best.q, waypoint.q, best.q
                 break
             best = results[selected]
@@ -515,6 +516,13 @@ class PoseSelectionEngine:
             if fallback[1] > 0.0:
                 return fallback
         return fallback
+
+    def _rankable(self, results: list[CandidateResult]) -> np.ndarray:
+        """The feasible candidates the ranking chooses among: the fallback positions' ones
+        (:attr:`.candidates.Position.fallback`) only when no other is feasible."""
+        feasible = np.array([r.feasible for r in results])
+        preferred = feasible & ~self._fallback
+        return preferred if preferred.any() else feasible
 
     def _open_tips_strike(self, X_H1O: RigidTransform, path: list[np.ndarray]) -> bool:
         """Whether the open second hand's fingertip spheres meet the object at any of
