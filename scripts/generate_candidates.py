@@ -45,7 +45,10 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
   collided; the same position with the pinch axis turned
   by +-10 deg about the palm normal (side+10, side-10) triples the set: 48.
   Turned by +-15 deg, the cup slid out of the second hand's pinch after the
-  release in both trials tried;
+  release in both trials tried. The turned positions are fallbacks, taken
+  only when no along-axis candidate is feasible: chosen first on a cup
+  turned 7.5 deg, a +10 deg pinch put the thumb on the side wall by the
+  narrow bottom, 17 mm off the pinch's midline, and it closed past the cup;
 - chips can (12 samples about z with flip): the side shifted along z_O,
   pinched across the diameter (75 mm), one orientation (the flip adds the
   other): 24.

@@ -561,6 +561,35 @@ class TestTurnedInHand:
         assert selection.candidates[selection.selected].name.startswith("side+10")
 
 
+    def test_turned_pinches_are_fallbacks_when_one_along_the_axis_is_feasible(self):
+        """The cup's first estimate and arms in a campaign trial (seed 2098437788): turned
+        7.5 deg, candidates both along the axis and turned are feasible, and the ranking
+        alone puts a turned one first. Its thumb closed past the cup's narrow bottom; the
+        along-axis candidate is selected instead."""
+        engine = engine_for("little_cup", "left")
+        X_H1O = RigidTransform(np.array([
+            [0.910028, -0.393475, -0.130489, -0.006621],
+            [-0.10472, 0.086367, -0.990744, -0.011816],
+            [0.401103, 0.91527, 0.037392, -0.038683],
+            [0.0, 0.0, 0.0, 1.0],
+        ]))
+        q_first = np.array([-0.464063, 0.17408, 0.007608, 1.533608, -0.037476, 0.07225,
+                            0.179177])
+        q_second = np.array([-0.289612, 0.490186, 0.002472, 0.994222, 0.00036, 0.000384,
+                             0.001111])
+        selection = engine.select(X_H1O, q_first, q_second)
+        fallback = [c.fallback for c in engine.candidates.candidates]
+        assert sum(fallback) == 32
+        feasible = [c.feasible for c in selection.candidates]
+        assert any(f and b for f, b in zip(feasible, fallback, strict=True))
+        unrestricted = rank_candidates([c.distance for c in selection.candidates],
+                                       [c.manipulability for c in selection.candidates],
+                                       feasible).selected
+        assert fallback[unrestricted]
+        assert not fallback[selection.selected]
+        assert selection.candidates[selection.selected].feasible
+
+
 class TestWeightMoment:
     def test_the_bottle_held_from_below_is_taken_near_its_centre_of_mass(self):
         """Held from below, the mustard bottle's side candidates 50 mm up put more than its
