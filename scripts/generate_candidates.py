@@ -77,11 +77,11 @@ BOTTOM = Position("bottom", n_O=[0.0, 0.0, 1.0], f_O=[1.0, 0.0, 0.0])
 
 def side(
     shift_z: float, orientations: int, f_O: tuple = (1.0, 0.0, 0.0), depth: float = 0.0,
-    name: str = "side", n_O: tuple = (0.0, 1.0, 0.0),
+    name: str = "side", n_O: tuple = (0.0, 1.0, 0.0), fallback: bool = False,
 ) -> Position:
     return Position(
         name, list(n_O), list(f_O), [0.0, 0.0, shift_z], orientations, depth,
-        wrist_turn=depth == 0.0,
+        wrist_turn=depth == 0.0, fallback=fallback,
     )
 
 
@@ -103,11 +103,9 @@ def frustum_side(name: str, depth: float, taper_fraction: float,
     for turn in np.radians(turns):  # z_O turned about n_O (Rodrigues)
         f_O = (np.cos(turn) * z_O + np.sin(turn) * np.cross(n_O, z_O)
                + (1.0 - np.cos(turn)) * n_O.dot(z_O) * n_O)
-        position = side(0.0, 2, f_O=tuple(f_O.tolist()), depth=depth,
-                        n_O=tuple(n_O.tolist()),
-                        name=f"side{np.degrees(turn):+.0f}" if turn else "side")
-        position.fallback = bool(turn)
-        positions.append(position)
+        positions.append(side(0.0, 2, f_O=tuple(f_O.tolist()), depth=depth,
+                              n_O=tuple(n_O.tolist()), fallback=bool(turn),
+                              name=f"side{np.degrees(turn):+.0f}" if turn else "side"))
     return positions
 
 

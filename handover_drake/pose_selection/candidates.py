@@ -100,8 +100,8 @@ class Position:
     away from where the first hand holds the object; orientations is 2 to
     use the position with f_O and -f_O, 1 when the symmetry group already
     supplies the other orientation at a mirrored position. fallback: its
-    candidates are selected only when no other position's candidate is
-    feasible.
+    candidates are ranked only when no candidate of a position without it
+    is feasible.
     """
 
     name: str = ""
