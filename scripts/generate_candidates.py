@@ -42,8 +42,8 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
   deep: the fingertips overlap the top by 11.5 mm and the bottom by 8.5 mm.
   In 3 of 30 realistic-noise trials the first grasp left the cup turned
   by 16-22 deg about the first palm's normal, and every candidate's hands
-  collided; the same position with the pinch axis turned
-  by +-10 deg about the palm normal (side+10, side-10) triples the set: 48.
+  collided; the same position with the pinch axis turned by +-10 deg
+  about the palm normal (side+10, side-10) triples the set: 48.
   Turned by +-15 deg, the cup slid out of the second hand's pinch after the
   release in both trials tried. The turned positions are fallbacks, taken
   only when no along-axis candidate is feasible: chosen first on a cup
@@ -59,6 +59,8 @@ Usage: .venv/bin/python scripts/generate_candidates.py [OBJECT ...]
 import sys
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RotationMatrix
 
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.candidates import (
@@ -100,9 +102,8 @@ def frustum_side(name: str, depth: float, taper_fraction: float,
     n_O = np.array([0.0, np.cos(tilt), np.sin(tilt)])
     z_O = np.array([0.0, 0.0, 1.0])
     positions = []
-    for turn in np.radians(turns):  # z_O turned about n_O (Rodrigues)
-        f_O = (np.cos(turn) * z_O + np.sin(turn) * np.cross(n_O, z_O)
-               + (1.0 - np.cos(turn)) * n_O.dot(z_O) * n_O)
+    for turn in np.radians(turns):
+        f_O = RotationMatrix(AngleAxis(turn, n_O)) @ z_O
         positions.append(side(0.0, 2, f_O=tuple(f_O.tolist()), depth=depth,
                               n_O=tuple(n_O.tolist()), fallback=bool(turn),
                               name=f"side{np.degrees(turn):+.0f}" if turn else "side"))
