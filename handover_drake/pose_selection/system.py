@@ -499,7 +499,7 @@ class PoseSelectionEngine:
             ((-d.n + side) / np.sqrt(2.0), k)
             for side in (d.f, -d.f, d.t, -d.t) for k in (1.5, 2.0)
         ]
-        fallback = (q, 0.0)
+        first_counting = (q, 0.0)
         for position_only in (False, True):
             for direction, factor in tries:
                 distance = factor * self.config.first_retreat
@@ -511,11 +511,11 @@ class PoseSelectionEngine:
                 if not self._sweeps(obstacle, self._boxes_H1_open, q_retreat, q_end,
                                     inverse=True):
                     return q_retreat, distance
-                if fallback[1] == 0.0:
-                    fallback = (q_retreat, distance)
-            if fallback[1] > 0.0:
-                return fallback
-        return fallback
+                if first_counting[1] == 0.0:
+                    first_counting = (q_retreat, distance)
+            if first_counting[1] > 0.0:
+                return first_counting
+        return first_counting
 
     def _rankable(self, results: list[CandidateResult]) -> np.ndarray:
         """The feasible candidates the ranking chooses among: the fallback positions' ones
