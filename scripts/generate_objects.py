@@ -3,7 +3,7 @@
 For each object: a watertight OBJ mesh in the object frame (origin at the
 geometric centre, z up the long axis), the YAML file that describes it, and
 the SDF derived from that YAML. Sizes and masses from YCB (see
-../shared/reference/facts.md); the shapes are simplified (boxes, solids of
+docs/references.md#ycb-objects); the shapes are simplified (boxes, solids of
 revolution) and the colours chosen like the real objects, with the greyish
 parts of the sugar box and the chips can that the paper's colour filter
 throws away (Sec. 4, Fig. 14). The little cup is a closed frustum.

@@ -22,7 +22,7 @@ CAUSES = (LOCALIZATION, SLIPPERY, OVERLAP, SIMULATION, OTHER)
 
 LOCALIZATION_TOLERANCE = 0.01
 """ADD-S (m) above which a localization counts as wrong: about a fingertip's width, and 10 %
-of the smallest object's diameter (facts.md's yardstick of a right pose)."""
+of the smallest object's diameter (docs/references.md#a-right-pose)."""
 
 PERCEPTION_REASONS = (
     "acquisition failed", "nearest blob", "min_blob_points", "fewer than", "finite cloud points",

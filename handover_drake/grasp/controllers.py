@@ -195,7 +195,8 @@ class ForcePIConfig:
       with which the integral removes a force error.
     centring_stiffness: weak spring about the proximal angle at the start of
       stabilization [N m/rad]; without it independent force loops on opposing
-      fingers let the object drift along the grasp axis (facts, 2 N m/rad).
+      fingers let the object drift along the grasp axis
+      (docs/references.md#centring-spring, 2 N m/rad).
     """
 
     lever_arm: float = 0.026
@@ -259,8 +260,8 @@ class ObjectPositionPIDConfig:
     (derivative on the measurement, so target changes do not kick), then
     f_ref = force_setpoints(g, u).
 
-    grip_strength: target g of Eq. (1) [N] (the prototype held the box with
-      6-8 N, the can with 3-4 N, the cup with 0.5-1 N).
+    grip_strength: target g of Eq. (1) [N] (what held in the prototype:
+      docs/references.md#squeeze-that-held).
     min_force: u is saturated so that no set-point falls below this [N], which
       keeps every fingertip in contact.
     proportional_gain: [N/rad]; with the object about 4 cm from O, 0.05 rad is

@@ -5,7 +5,8 @@ fingertip sensors (TactileSensor, hand frame), the second hand stays open,
 and the first arm follows a standard motion:
 
 - "handover": a smooth joint move of shoulder pitch and elbow that carries the
-  hand about 21 cm in 2 s (the motion of the facts' prototype), then rest;
+  hand about 21 cm in 2 s (like the prototype's, docs/references.md#fingertip-grasps-in-drake),
+  then rest;
 - "shake": the wrist pitch oscillating +-0.3 rad at 1 Hz for 3 s, with
   half-cycle ramps.
 

@@ -12,9 +12,9 @@ r_m, likewise for manipulability (ties share the lower rank); its score is
 r_d + r_m, the highest score wins and ties in the score go to the larger
 distance (the first ranking has priority), then to the larger
 manipulability. This is the rank sum of the original implementation
-(facts.md), without its 1 / orientation-error term: Eq. 9 already minimises
-the orientation error and the paper ranks on d and m only. A near pose can
-therefore not win on manipulability alone unless it is also among the best
+(docs/references.md#ranking-of-the-original), without its 1 / orientation-error
+term: Eq. 9 already minimises the orientation error and the paper ranks on d and m
+only. A near pose can therefore not win on manipulability alone unless it is also among the best
 reachable (Fig. 9: the farther poses survive the first ranking, the most
 manipulable of them is chosen). Infeasible candidates score -1 and rank last.
 """

@@ -91,7 +91,8 @@ class Station:
 def _filter_robot_collisions(
     plant: MultibodyPlant, scene_graph: SceneGraph, instances: list[ModelInstanceIndex]
 ) -> None:
-    """Robot and hands never collide with themselves (facts.md): only with the object."""
+    """Robot and hands never collide with themselves, only with the object
+    (docs/references.md#robot-self-collision-filtering)."""
     bodies = [plant.get_body(i) for m in instances for i in plant.GetBodyIndices(m)]
     geometries = plant.CollectRegisteredGeometries(bodies)
     scene_graph.collision_filter_manager().Apply(

@@ -2,8 +2,8 @@
 
 The simple finger closing of the station demo: every proximal joint of the
 first hand pushes with the squeeze effort (see squeeze_effort) plus a weak centring
-spring about its touching angle (the spring that facts.md found necessary to
-keep opposing fingers from pushing the object out along the grasp axis), the
+spring about its touching angle (it keeps opposing fingers from pushing the object out
+along the grasp axis: docs/references.md#centring-spring), the
 second hand stays open, the arms hold their home posture. The full tactile
 stabilizer of Sec. 3.1 lives in handover_drake.grasp.
 """
