@@ -8,47 +8,26 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
   both orientations: 4 + 4 = 8 candidates;
 - chocolate pudding box (35 x 110 x 89 mm, only x_O is pinchable): a
   fingertip grasp (depth 10 mm, no wrist turn) of the y_O ends, shifted by
-  20 mm and by 0 along z_O: 4 + 4 = 8. In the lateral first grasp y_O runs
-  along the first hand's n, so the +-y_O end is the part protruding beyond
-  the first hand's fingertips; in the top grasp it is the side along t;
-- mustard bottle (half turn about z only): the side shifted by 50 mm and
-  by 20 mm ("near" the centre of mass) with two orientations (4 + 4) and
-  the bottom (the half turn maps bottom +f onto bottom -f; 2): 10, with no
-  back-off (offset_z 0, the palm PALM_GAP off the bottle): the 0.6 kg
-  bottle needs the palm, and 15 mm off it the bottle turned out of the
-  fingertips at release in 6 of 10 lateral realistic-noise trials (without
-  the back-off all ten succeed). Held from below by the first hand, the
-  50 mm side asks 0.23-0.38 N m of the pinch and the 20 mm side 0.07-0.20
-  N m (realistic noise): max_weight_moment 0.22 leaves the 20 mm side (at
-  0.27 the 50 mm side was chosen at 0.25-0.26 N m and turned out of the
-  hand at release in 4 of 5 trials; at 0.24, once at 0.232 N m, dropped at
-  release). Not the top: the palm finds no face on the narrow cap, and the
-  bottle, its centre of mass about 7 cm from the pinch, turned out of the
-  second hand at release in each of the three realistic-noise trials that
-  chose the cap;
-- little cup (8 samples about z): the side, pinched across the height z_O
-  (62 mm), two orientations, as a fingertip grasp (no wrist turn): 16; in
-  the lateral first grasp the radial position at the far end (n of the
-  first hand) puts the second hand's fingertips on the cup's flat ends
-  beside the first hand's fingertips. The first hand's stabilization draws
-  the cup about 6 mm deeper into the hand than it is placed: 15 mm deep,
-  every candidate's closed fingers then met the first hand's. The cup is a
-  frustum, 45 mm across at the bottom and 57 mm at the top: with the palm
-  parallel to the axis and 10 mm deep the fingertips overlapped the bottom
-  by 4 mm only, and in the realistic-noise trials the thumb closed on the
-  bottom's rim edge, slid up the side or let the cup roll out of the pinch
-  as the arm moved. The palm normal is therefore tilted by half the side
-  wall's taper (2.8 deg, toward the wide top) and the grasp is 11.5 mm
-  deep: the fingertips overlap the top by 11.5 mm and the bottom by 8.5 mm.
-  In 3 of 30 realistic-noise trials the first grasp left the cup turned
-  by 16-22 deg about the first palm's normal, and every candidate's hands
-  collided; the same position with the pinch axis turned by +-10 deg
-  about the palm normal (side+10, side-10) triples the set: 48.
-  Turned by +-15 deg, the cup slid out of the second hand's pinch after the
-  release in both trials tried. The turned positions are fallbacks, taken
-  only when no along-axis candidate is feasible: chosen first on a cup
-  turned 7.5 deg, a +10 deg pinch put the thumb on the side wall by the
-  narrow bottom, 17 mm off the pinch's midline, and it closed past the cup;
+  20 mm and by 0 along z_O: 4 + 4 = 8; the +-y_O end is the part beyond the
+  first hand's fingertips in the lateral grasp, the side along t in the top
+  grasp;
+- mustard bottle (half turn about z only): the side shifted by 50 mm and by
+  20 mm (nearer the centre of mass), two orientations (4 + 4), and the bottom
+  (2): 10, with no back-off (offset_z 0), because the 0.6 kg bottle needs
+  the palm behind it; max_weight_moment 0.22 N m, so that held from below
+  it is taken by the 20 mm side, and no cap candidate, where the palm finds
+  no face (docs/decisions.md, "The weight-moment limit and the mustard
+  bottle's candidates");
+- little cup (8 samples about z): a fingertip grasp of the side, pinched
+  across the height z_O (62 mm), two orientations, at the far end along the
+  first hand's n so the fingertips land on the flat ends beside the first
+  hand's; the palm normal tilted by half the frustum's wall taper (2.8 deg,
+  toward the wide top) and 11.5 mm deep, so the fingertips overlap both ends
+  by at least 8.5 mm (docs/decisions.md, "The little cup's pinch tilted and
+  11.5 mm deep"): 16; the same pinch turned by +-10 deg about the palm
+  normal adds 32 fallbacks, ranked only when no along-axis candidate is
+  feasible, for a cup turned in the first hand (docs/decisions.md, "The
+  little cup's turned pinches, as fallbacks"): 48;
 - chips can (12 samples about z with flip): the side shifted along z_O,
   pinched across the diameter (75 mm), one orientation (the flip adds the
   other): 24.

@@ -41,7 +41,7 @@ OBJECTS = ("sugar_box", "chocolate_pudding_box", "mustard_bottle", "little_cup",
 # The default scenario (lateral first grasp) for every object and first hand, and the top
 # grasp of the two boxes: each must have a feasible candidate.
 # The mustard bottle's in-hand pose is its bottom grasp: held laterally at its nominal pose, its
-# sides collide with the first hand and no candidate is left (README, Pose selection).
+# sides collide with the first hand and no candidate is left (docs/results.md, Pose selection).
 SCENARIOS = [
     (name, hand, "bottom" if name == "mustard_bottle" else "lateral")
     for name in OBJECTS for hand in ("left", "right")

@@ -10,7 +10,7 @@ the high-level controller and the non-proximal joint targets.
 Regression extrapolates linearly for triangles unlike any demonstration (a
 grasp of another shape, or one that is slipping), and can then ask for
 distal angles far outside anything demonstrated (-1 rad, fingers flung
-open, on the mustard bottle's bottom grasp). Each prediction is therefore
+open: docs/decisions.md, "The GMM's predictions are clamped"). Each prediction is therefore
 clamped to the mixture's envelope: per output, the range of the component
 means +- ENVELOPE_SIGMAS standard deviations.
 

@@ -43,28 +43,24 @@ from handover_drake.station.placement import object_pose_in_hand, pinch_geometry
 APPROACH_GAP = 0.1
 """The first hand's proximal joints start this much [rad] more open than touching."""
 GRIP_SAFETY = {"first": 2.0, "second": 3.0}
-"""Automatic grip strength: this multiple of the static minimum m g / (2 mu), per hand role.
-facts.md found about 2x enough to hold box and can; 2x kept the sugar box within 1.2 mm in the
-first hand (3x: 7 mm, the stronger squeeze turns it), while the second hand, which carries the
-object alone as its arm moves away, dropped it at 2x and held it at 3x (right to left)."""
+"""Automatic grip strength: this multiple of the static minimum m g / (2 mu), per hand role:
+about 2x holds a grasp (docs/references.md#squeeze-that-held) without a squeeze that turns
+the object, and the second hand, which carries the object alone, needs 3x (see
+docs/decisions.md, "Grip strength from the weight's moment about the pinch axis")."""
 MOMENT_SAFETY = {"first": 1.0, "second": 1.5}
 """This multiple, per hand role, of the grip that holds the weight's moment about the pinch axis
-(required_grip_strength). The second hand pinching the chocolate box at its end (moment arm
-48 mm, fingers 30 mm apart: 8.4 N needed) dropped it with 5.7 N and held it with 9.2 N. The
-first hand's lateral grasps have arms of 3-23 mm; the chips can (17 mm) turned out of a
-2.5 N grip while the arm moved; 1x keeps the sugar box's grip near the 2x that held it best."""
+(required_grip_strength): a pinch far from the centre of mass drops the object below the
+moment's grip, and the second hand needs a margin over it that the first hand's short lever
+arms do not (see docs/decisions.md, "Grip strength from the weight's moment about the pinch
+axis")."""
 MIN_GRIP = 1.5
-"""N: the automatic grip strength is at least this. The 20 g little cup's weight alone asks
-0.4 N of the second hand; at the former 0.5 N floor it fell from the second hand's fingertip
-grasp in 2 of 10 realistic-noise trials of the campaign, at 1.5 N those two and the 6 others
-that had succeeded hold (the other objects ask more than 1.5 N anyway)."""
+"""N: the automatic grip strength is at least this, because a light object's own weight asks
+too little of a fingertip pinch to hold it against the disturbances of a handover (see
+docs/decisions.md, "Grip floor 1.5 N")."""
 MAX_FIRST_GRIP = 15.0
-"""N: the first hand's automatic grip strength is at most this. Holding the sugar box by its top
-(the moment formula asks 17.7 N), the squeeze pressed the box's top face onto the palm harder
-and harder (the palm's push grew from 0.5 to 21 N in 4.5 s) until the push slid it out of the
-pinch: 3 of 10 realistic-noise trials lost it as the second hand came. At 15 N the palm's push
-stayed near 3 N and those 10 seeds succeeded; the other grasps ask less, except the mustard
-bottle held from below (15.6 N), which succeeded as often at 15 N."""
+"""N: the first hand's automatic grip strength is at most this, because a harder squeeze
+presses the object onto the palm until the palm's push slides it out of the pinch (see
+docs/decisions.md, "The first hand's grip is capped at 15 N")."""
 
 
 def automatic_grip_strength(

@@ -75,7 +75,7 @@ class SupervisorConfig:
     """...and, at the end of it, grips with this fraction of its grip strength target."""
     min_hold_force: float = 0.1
     """Each fingertip presses at least this hard for a hand to hold (N): twice the tactile
-    contact threshold, and below the lightest set-point (the little cup's 0.25 N)."""
+    contact threshold, and below the lightest set-point a light object's pinch asks (0.25 N)."""
     release_duration: float = 1.0
     retreat_duration: float = 0.8
     """The open first hand backing off the object (RETRACT)."""
@@ -105,7 +105,8 @@ class PerceptionGate:
 
     max_mean_distance: float = 0.006
     """A localization whose points lie farther than this from the posed model on
-    average (m) is rejected as unlikely (the original's fit residual: 2.7-6.9 mm)."""
+    average (m) is rejected as unlikely (the original's fit residual, 2.7-6.9 mm:
+    docs/references.md#fit-residual-of-the-original)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,11 +140,9 @@ class Plan:
     """The second hand's grip strength g for the selected pose (N); 0: its config's."""
     second_holds_alpha: bool = False
     """The selected pose is a fingertip pinch: the second hand holds alpha_o where its grasp
-    put it instead of seeking the GMM's target. The GMM's demonstrations are palm grasps;
-    pinching the little cup's ends, the second hand sought a target 0.1 rad off, its thumb
-    pushing 1.9 N against 0.7 N of fingers while the first hand held the cup, and the cup
-    left the pinch when the first hand let go. The mustard bottle's palm grasps need the
-    target: without it the second hand dropped the bottle in 5 of 9 trials."""
+    put it instead of seeking the GMM's target, because the GMM learnt palm grasps and its
+    target pushes a pinch's thumb against its fingers; palm grasps keep the target (see
+    docs/decisions.md, "Fingertip pinches hold alpha_o")."""
     approach: tuple[np.ndarray, ...] = ()
     """Targets on the straight approach between q_waypoint and q_final, from the waypoint on:
     the second hand moves through them to the object and back."""

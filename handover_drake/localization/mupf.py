@@ -43,10 +43,9 @@ hand, fused into the localization): given the space the object held in the hand
 cannot take (:func:`handover_drake.station.hands.behind_palm`, in the cloud
 frame), each of the object's surface samples that a pose puts there counts as one
 more measurement, at its depth with the variance `hand_noise`, in the refinement
-and in its choice of the most likely result. On the station's clouds under
-realistic noise (scripts/bench_free_space.py), vision alone put the object up to
-13 mm into the palm's space (the mustard bottle, held from below), the true poses at
-most 2.4 mm (the little cup).
+and in its choice of the most likely result, because vision alone can put the object
+into the palm's space by more than a centimetre (scripts/bench_free_space.py,
+docs/results.md "The hand's free space in the localization").
 """
 
 import dataclasses
@@ -84,7 +83,7 @@ AXIS_PERMUTATIONS = np.array(
 @dataclasses.dataclass
 class MupfConfig:
     """Parameters of the MUPF. Defaults are tuned (scripts/bench_localization.py);
-    :meth:`paper` gives the original's values (reference facts, "MUPF").
+    :meth:`paper` gives the original's values (docs/references.md#mupf-parameters-of-the-original).
     """
 
     num_particles: int = 80
@@ -122,9 +121,9 @@ class MupfConfig:
     the object. Orientations are uniform on SO(3)."""
     refine_candidates: int = 2
     """Ours: number of best distinct particles refined by ICP (each from 24 orientations)
-    after the filter; 0 disables the refinement. From the MAP particle alone, one
-    realistic-noise campaign cloud of the mustard bottle refined to 6.4 mm off (ADD-S)
-    within refine_iterations; the second particle's starts reach the true pose."""
+    after the filter; 0 disables the refinement. Two, because the MAP particle alone can
+    refine to a local minimum several mm off that the second one's starts avoid (see
+    docs/decisions.md, "Two refinement starts in the localizer")."""
     refine_iterations: int = 10
     """Ours: Gauss-Newton iterations per refined start."""
     free_space: bool = True
@@ -134,15 +133,14 @@ class MupfConfig:
     tactile: bool = False
     """Ours: in the handover pipeline, also fuse the first hand's fingertip contacts (its
     TactileSensor's points in H1, localization.system.TouchedPoints) as measurements with
-    contact_noise. Off by default: with it, the realistic-noise campaign's 80 trials of
-    Table 3's cells with stabilization succeeded in 73, against 75 without, with the hand
-    registration of commit 972b18e (README)."""
+    contact_noise. Off by default: in the one campaign measured it did not raise the success
+    rate (see docs/decisions.md, "Tactile fusion stays off")."""
     hand_noise: float = 1e-6
     """Ours: sigma^2 (m^2) of the free-space measurements, one per object surface sample in
     the hand's space at its depth (sigma = 1 mm: the palm does not yield)."""
     hand_samples: int = 1500
-    """Ours: object surface samples of the free-space term (evenly spread, about 6 mm apart
-    on the mustard bottle)."""
+    """Ours: object surface samples of the free-space term (evenly spread; about 6 mm apart on
+    a 19 cm object)."""
 
     @classmethod
     def paper(cls) -> "MupfConfig":

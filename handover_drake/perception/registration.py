@@ -11,13 +11,13 @@ offset; adding it to every point corrects the object's points as well. The local
 The fit is a damped Gauss-Newton on the translation t minimizing the Huber loss of the
 signed distances sd(p_i + t) of the points within a band of the surfaces, the band shrinking
 over `bands` as the fit closes in. Directions the visible surfaces do not constrain stay at
-0 through the damping. One fit reaches about the first band: from a shift of 0 it stopped 15
-mm off an error of 25 mm, or one finger's pitch off (the fingers repeat across the hand). So
-it runs from every shift of a coarse grid about 0, each first over the wide bands on a few
-points (the screening), then again to the last band from the best of them; the fit ending
-with the most points in the last band wins. Ranking the grid's shifts before any fit, by how
-many points they put near the surfaces, chose an alias one finger's pitch off the true shift
-at the gaze posture: the node nearest the true shift lies up to half a step off it.
+0 through the damping. One fit reaches only about as far as its first band, and the fingers
+repeat across the hand, so a fit from 0 can end one finger's pitch off. It therefore runs
+from every shift of a coarse grid about 0, each first over the wide bands on a few points
+(the screening), then again to the last band from the best of them; the fit ending with the
+most points in the last band wins, since any ranking of the grid's shifts before a fit can
+favour such an alias (see docs/decisions.md, "Registration: grey points, then fits from
+every grid start").
 
 The iCub's hand is grey and the objects are coloured, so only the points whose own
 saturation (Eq. 2's measure) says grey are fitted: the object's points within the band
@@ -39,20 +39,19 @@ class HandRegistrationConfig:
     """Knobs of the hand registration (m).
 
     bands: successive half-widths of the band of points about the hand's surfaces that the
-    fit uses; the last keeps out the held object's points a few mm off the palm and the
-    forearm's beside the wrist (ending at 5 mm instead of 2 left a 0.6 mm bias on the toy
-    scene and a 8 mm error along the palm on the station). iterations: Gauss-Newton steps
+    fit uses; the last (2 mm) keeps out the held object's points a few mm off the palm and
+    the forearm's beside the wrist, which would bias the shift. iterations: Gauss-Newton steps
     per band. huber: the loss is quadratic within this distance, linear beyond. damping:
     Levenberg damping in units of the normal matrix's largest eigenvalue.
     start_reach: the fit starts from every shift of a grid of step bands[0] within this many
     steps of 0 along each axis, (2 start_reach + 1)^3 of them. screen_bands: each start is
     first fitted over this many of the bands, on at most screen_points of the points near
     the hand at the start, drawn from at most screen_sample of them (every k-th); the fits
-    are ranked by how many of the screen_sample lie in the last band (ranked by the 8 mm
-    band's count instead, the alias a finger's pitch off won on most sugar-box draws at the
-    gaze posture). refine: this many of the best screened shifts, each more than bands[-1]
-    from the others, are fitted again from the last screened band to the last band, on
-    max_points (1 did as well on the cached clouds measured, 0.05 s faster).
+    are ranked by how many of the screen_sample lie in the last band, the count that tells
+    the true shift from an alias a finger's pitch off. refine: this many of the best
+    screened shifts, each more than bands[-1] from the others, are fitted again from the
+    last screened band to the last band, on max_points (two for margin over the one that
+    sufficed on the clouds measured).
     min_points: fewer points in the last band leave the cloud unregistered. max_shift: a
     longer correction is refused as a bad fit (iCub eye-hand calibration errors are about 1
     cm). max_points: each fit uses at most this many of the points near the hand, every

@@ -1,7 +1,8 @@
 """Finger avoidance: the two hands as enveloping boxes, tested by separating axes.
 
-The paper's little-cup failures come from the second hand blocking the
-first (Sec. 4, Table 4); its suggested fix is a finger avoidance. Each hand
+The paper's failures on objects about the size of the hand come from the second hand
+blocking the first (Sec. 4, Table 4, "fingers overlapping"); its suggested fix is a finger
+avoidance. Each hand
 is enveloped by oriented boxes in its frame H: the palm box, and one box per
 finger link (proximal; distal with its fingertip sphere) at given joint
 angles, inflated by a margin. A candidate is rejected when any box of the
@@ -48,10 +49,10 @@ class AvoidanceConfig:
     object's bounding box and the first hand."""
     retreat_graze: float = 0.003
     """Depth (m) the open first hand's fingertip spheres may pass into the object on the
-    retreat's path. The fingers open from contact a few mm off the surface, so a strict
-    test rejected retreats that only brush it: the chips can lost seven candidates to
-    paths grazing it by at most 2.6 mm, while the retreat that knocked the little cup out
-    of the second hand swept the thumb 10.7 mm into it."""
+    retreat's path: the fingers open from contact only a few mm off the surface, so a
+    strict test rejects retreats that merely brush it, while a sweep of about 1 cm knocks
+    the object out of the second hand (see docs/decisions.md, "The retreat's own path may
+    graze by 3 mm")."""
 
 
 @dataclasses.dataclass

@@ -17,7 +17,8 @@ available):
   object: the part of it that protrudes beyond the first hand's fingertips;
 - each position is used with two orientations (f_O and -f_O);
 - the wrist is turned about the hand's y axis by `wrist_turn` (+ for the
-  left hand, - for the right, facts.md), about the object centre
+  left hand, - for the right; docs/references.md#candidate-poses-of-the-original),
+  about the object centre
   (Position.wrist_turn False for fingertip grasps: a 20 deg tilt of the
   pinch would put one fingertip ~16 mm deeper than the other, off the end);
 - the final pose is backed off the surface by `offset_x` along -x and
@@ -62,20 +63,14 @@ POSE_TOLERANCE = 1e-6
 class CandidateConfig:
     """How candidate poses are built from positions (SI units, rad).
 
-    Defaults from facts.md: wrist turn 20 deg, final-pose offset 0.01-0.02 m
-    along the hand's x and z axes, approach waypoint 0.04 m along z; max_pinch:
-    the widest object dimension our fingertips span (thumb and fingers 8 cm
+    The original's values (docs/references.md#candidate-poses-of-the-original) are a
+    20 deg wrist turn, a 0.01-0.02 m final-pose offset along the hand's x and z axes and
+    a waypoint 0.04 m along z and 0.08 m along x; ours centre the pinch (no wrist turn,
+    offset_x 0) and retreat straight along -n by approach_z (approach_x 0), because a
+    shift along our pinch axis f sweeps the far finger through the object (see
+    docs/decisions.md, "Candidates approach along the palm normal, no x shift").
+    max_pinch: the widest object dimension our fingertips span (thumb and fingers 8 cm
     apart).
-
-    approach_x is 0, not the original's 0.08 m: the waypoint is a straight
-    retreat of approach_z along -n. 0.08 m along H's x (our pinch axis f)
-    sweeps the far finger through the object and, on the cup, through the
-    first hand's fingertips (every cup candidate rejected); 0.08 + 0.04 m
-    along -n was often unreachable with the first arm held (8 of 10 cup,
-    2 of 3 pudding-box, 12 of 22 chips-can waypoints, lateral grasp). In the
-    station's handover (tests/test_handover_pipeline.py, sugar box, seed 0)
-    the -n approach succeeds left to right and fails right to left ("second
-    grasp not stable"); the original approach does the opposite.
     """
 
     wrist_turn: float = 0.0
@@ -87,9 +82,9 @@ class CandidateConfig:
     max_weight_moment: float = 0.27
     """The largest moment of the object's weight about the second hand's pinch axis (N m),
     at the handover pose and with the second arm home, that the pose selection lets a
-    candidate ask of the hand. The sugar box's palm grasps ask 0.23-0.25 N m and hold, their
-    flat faces on the palm; the mustard bottle's file sets 0.22 (its elliptic end gives the
-    palm a line: scripts/generate_candidates.py)."""
+    candidate ask of the hand: above it the object turns out of the pinch at release
+    (flat-faced palm grasps hold up to the default; a candidate file may set less, see
+    docs/decisions.md, "The weight-moment limit and the mustard bottle's candidates")."""
 
 
 @dataclasses.dataclass
@@ -221,12 +216,11 @@ def grasp_point(
 def x_direction(side: str, fingertip: bool) -> np.ndarray:
     """The hand direction (in H) that offset_x acts along (and approach_x, palm grasps).
 
-    facts.md gives the offsets along the iKin hand's x axis, the direction the
-    real iCub's fingers point. Our fingers stand along n and H's x is our
-    pinch axis f. Palm grasps keep H's literal x (as the first version did,
-    which the station's handover succeeds with); fingertip grasps map x to
-    the finger direction n, since shifting along f would slide the fingertips
-    off the object's end.
+    The original gives the offsets along the iKin hand's x axis, the direction the real
+    iCub's fingers point (docs/references.md#candidate-poses-of-the-original); our
+    fingers stand along n and H's x is our pinch axis f. Palm grasps keep H's literal
+    x; fingertip grasps map x to the finger direction n, since a shift along f would
+    slide the fingertips off the object's end.
     """
     d = HandDirections.of(side)
     return d.n if fingertip else d.f

@@ -83,7 +83,8 @@ MAX_NEWTON_STEP = 0.3  # rad: the pre-solve's largest joint step, to stay in New
 # STALL_WINDOW steps: Newton's steps converge quadratically once near a reachable pose.
 STALL_WINDOW = 5
 STALL_LENGTH = 0.1
-# iKin iCubArm shoulder cable constraints (facts.md, degrees, joints q0..q2 of one arm):
+# iKin iCubArm shoulder cable constraints (docs/references.md#icub-shoulder-cable-constraints,
+# degrees, joints q0..q2 of one arm):
 # 1.71 (q0 - q1) >= -347; -366.57 <= 1.71 (q0 - q1 - q2) <= 112.42; -66.6 <= q1 + q2 <= 213.3.
 CABLE_ROWS = np.array([[1.71, -1.71, 0.0], [1.71, -1.71, -1.71], [0.0, 1.0, 1.0]])
 CABLE_LOWER_DEG = np.array([-347.0, -366.57, -66.6])
@@ -95,7 +96,8 @@ class IkConfig:
     """Settings of the Eq. 9 solve (SI units).
 
     epsilon: bound on the position error ||p_OjH2|| (m); the paper's range is
-    1e-5 to 1e-4. Ipopt settings from the original (facts.md): acceptable_tol
+    1e-5 to 1e-4. Ipopt settings from the original
+    (docs/references.md#ipopt-settings-of-the-original): acceptable_tol
     1e-4, max_iter 400, limited-memory Hessian, adaptive mu; tol 1e-6 instead
     of 1e-8, nlp_scaling_method "none" and mu_oracle "loqo" for speed (the
     original's: tol 1e-8, "gradient-based", "quality-function"), and
@@ -118,10 +120,9 @@ class IkConfig:
     max_iter: int = 400
     waypoint_max_iter: int = 160
     """Ipopt iterations for the approach waypoint from q_j* and for confirming a pre-solved
-    pose: a reachable waypoint converges in a few tens; an unreachable one would otherwise
-    spend all of max_iter (the little cup's estimated pose in the default handover needs
-    between 40 and 80; in one realistic-noise trial the only candidate clear of the first
-    hand needed between 120 and 160, and at 80 the trial ended with no feasible candidate)."""
+    pose: a reachable waypoint converges in a few tens, sometimes up to 160, and the cap
+    keeps an unreachable one from spending all of max_iter (see docs/decisions.md,
+    "Waypoint iterations 160")."""
     nlp_scaling_method: str = "none"
     mu_oracle: str = "loqo"
     bound_push: float = 1e-4

@@ -10,8 +10,9 @@ The hand is a palm box and three two-link fingers standing out of the palm
 along n, opposed along f: the thumb at the wrist end of the palm, index and
 middle side by side at the finger end. Closing turns each finger towards the
 others, so the three fingertips pinch an object held in front of the palm (the
-precision grasp of Sec. 3.1). Link lengths from facts.md: proximal link =
-proximal phalanx, distal link = middle + distal phalanges. The proximal joints
+precision grasp of Sec. 3.1). Link lengths from iKin
+(docs/references.md#icub-finger-link-lengths): proximal link = proximal phalanx, distal
+link = middle + distal phalanges. The proximal joints
 are effort-driven (the analogue of the iCub's motor voltage) for the force
 loops; the distal joints are position-controlled (the GMM's non-proximal
 targets, Fig. 2). Only the fingertip spheres and the palm collide.
@@ -41,9 +42,9 @@ FINGER_GREY = [0.42, 0.42, 0.44, 1.0]
 class HandConfig:
     """Geometry and joint properties of one hand (SI units).
 
-    The joint settings are those that held fingertip grasps in Drake 1.51 here
-    (facts.md): damping 0.01 N m s/rad, rotor inertia 5e-5 kg m^2, limits
-    -0.7..1.6 rad, effort limit 2 N m.
+    The joint settings are those that keep fingertip grasps stable in Drake
+    (docs/references.md#finger-joint-settings): damping 0.01 N m s/rad, rotor inertia
+    5e-5 kg m^2, limits -0.7..1.6 rad, effort limit 2 N m.
     """
 
     proximal_lengths: list[float] = dataclasses.field(
@@ -57,14 +58,13 @@ class HandConfig:
     """Pa. Above 0, each fingertip is a compliant hydroelastic sphere: under the scenario's
     contact model hydroelastic_with_fallback it presses a patch, not a point, on the object's
     rigid hydroelastic hull, and the patch resists turning about its normal, as the iCub's
-    silicone pads do. 1e6 Pa held fingertip grasps here (facts.md; 1e5 bottoms out). With
-    point contact the second hand's pinch let the chocolate box turn out at release; of 14
-    trials of the realistic-noise campaign that had failed with points, 6 succeeded with
-    patches (chips can 2 of 2). 0: a point contact sphere."""
+    silicone pads do, so that a pinch holds the object's torque about its normal (1e6 Pa:
+    docs/references.md#hydroelastic-fingertip-modulus; see docs/decisions.md, "Hydroelastic
+    fingertips"). 0: a point contact sphere."""
     fingertip_resolution_hint: float = 0.01
-    """The hydroelastic fingertip's mesh resolution (m): 0.01, coarser than the 7 mm sphere,
-    kept the handover's wall time that of point contact (18.7 s for the chocolate box, 20.8 s
-    with points); 0.003 took twice as long for the same outcome."""
+    """The hydroelastic fingertip's mesh resolution (m), coarser than the 7 mm sphere so that
+    the patches cost no more wall time than point contact (see docs/decisions.md,
+    "Hydroelastic fingertips")."""
     finger_radius: float = 0.007
     palm_half_extents: list[float] = dataclasses.field(
         default_factory=lambda: [0.045, 0.03, 0.012]
@@ -282,7 +282,9 @@ def proximal_selector(plant: MultibodyPlant, hand: ModelInstanceIndex, side: str
 OPEN_EFFORT = -0.2
 """N m: the proximal effort that keeps a free hand open (against OPEN_PROXIMAL)."""
 PROXIMAL_STIFFNESS = 2.0
-"""N m/rad: the weak spring of the proximal joints about their target (facts.md)."""
+"""N m/rad: the weak spring of the proximal joints about their target, which keeps opposing
+force loops from pushing the object out along the grasp axis
+(docs/references.md#centring-spring)."""
 
 
 def proximal_spring(
