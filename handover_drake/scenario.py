@@ -1,9 +1,10 @@
 """The scenario: every knob of a simulated handover, loaded from YAML.
 
-A `Scenario` is a dataclass read with Drake's `yaml_load_typed`, so a YAML
-file names only what differs from the defaults. Default scenarios live in
-models/scenarios/*.scenario.yaml. Unknown keys, objects and values get a
-one-line :class:`UserInputError` listing the valid choices.
+A `Scenario` is a dataclass read with Drake's `yaml_load_typed`, so a YAML file names only
+what differs from the defaults; default scenarios live in models/scenarios/*.scenario.yaml.
+It gathers the stages' config modules only (station, grasp, perception, localization, pose
+selection, handover), none of their systems, so that every stage may import it. Bad keys,
+objects and values get a one-line :class:`UserInputError` naming the field and the choices.
 """
 
 import dataclasses
@@ -11,19 +12,23 @@ import math
 from pathlib import Path
 
 from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
 
 from handover_drake.errors import UserInputError
-from handover_drake.grasp.controllers import ObjectPositionPIDConfig
-from handover_drake.grasp.stabilizer import GraspStabilizerConfig
-from handover_drake.handover.supervisor import PerceptionGate, SupervisorConfig
-from handover_drake.localization.mupf import MupfConfig
+from handover_drake.grasp.config import GraspStabilizerConfig, ObjectPositionPIDConfig
+from handover_drake.handover.config import PerceptionGate, SupervisorConfig
+from handover_drake.localization.config import MupfConfig
 from handover_drake.objects import MODELS_DIR, load_object, registered_objects
 from handover_drake.perception.config import PerceptionConfig
-from handover_drake.pose_selection.system import PoseSelectionConfig
-from handover_drake.station.camera import CameraConfig
-from handover_drake.station.hands import HandConfig
-from handover_drake.station.icub import SIDES, IcubConfig
-from handover_drake.station.placement import INITIAL_POSES
+from handover_drake.pose_selection.config import PoseSelectionConfig
+from handover_drake.station.config import (
+    INITIAL_POSES,
+    SIDES,
+    HandConfig,
+    HeadCameraConfig,
+    IcubConfig,
+    NoiseConfig,
+)
 
 SCENARIOS_DIR = MODELS_DIR / "scenarios"
 GRASPS = ("lateral", "top", "bottom")
@@ -31,38 +36,19 @@ CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
 CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
 
 
-@dataclasses.dataclass
-class NoiseConfig:
-    """Sensor noise and model variation, all zero by default (a perfect simulator).
+def _plant_config() -> MultibodyPlantConfig:
+    """A 2 ms discrete plant with SAP on hydroelastic-with-fallback contact: the step that
+    holds fingertip grasps (docs/references.md, Drake plant settings)."""
+    return MultibodyPlantConfig(
+        time_step=0.002,
+        contact_model="hydroelastic_with_fallback",
+        discrete_contact_approximation="sap",
+    )
 
-    The errors behind the paper's failures (Sec. 4, Tables 3-4: "errors in kinematics of the
-    robot and noise in the point cloud", slippery surfaces). Everything but the depth and
-    tactile noise is drawn once per trial from the scenario's seed
-    (:func:`handover_drake.station.noise.draw_noise`); the experiments' realistic profile is
-    handover_drake/experiments/realistic.scenario.yaml.
-    """
 
-    depth_std: float = 0.0
-    """Standard deviation of the additive Gaussian noise on every depth pixel (m)."""
-    calibration_translation_std: float = 0.0
-    """Camera-to-arm calibration error: standard deviation of each component of a fixed
-    translation between the true camera frame and the one perception uses (m)."""
-    calibration_rotation_std: float = 0.0
-    """Camera-to-arm calibration error: standard deviation of each component of the
-    rotation vector of that fixed error (rad)."""
-    encoder_std: float = 0.0
-    """Joint encoder error: standard deviation of a fixed offset on each controlled joint
-    (torso, neck, arms; rad). The joint servos track the reading, so the joints stop `offset`
-    short of every command while the reading the pipeline sees equals the command."""
-    tactile_std: float = 0.0
-    """Standard deviation of the Gaussian noise on each fingertip force reading (N), both
-    hands (grasp.tactile.TactileConfig.noise_std)."""
-    friction_variation: float = 0.0
-    """The object's friction coefficient is its YAML value times a uniform draw in
-    [1 - v, 1 + v]."""
-    mass_variation: float = 0.0
-    """The object's mass (and inertia) is its YAML value times a uniform draw in
-    [1 - v, 1 + v]; the controllers keep the nominal mass."""
+def _choice(field: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise UserInputError(f"{field} '{value}' is not valid; choose one of {', '.join(choices)}")
 
 
 @dataclasses.dataclass
@@ -77,22 +63,20 @@ class Scenario:
     """How the first hand holds the object: lateral, top or bottom (Table 3)."""
     initial_pose: str = "a"
     """Table 5's initial pose (a)-(f): the in-hand grasp tilted about the pinch axis
-    (station.placement.INITIAL_POSES)."""
-    time_step: float = 0.002
-    """Discrete MultibodyPlant step (s); 2 ms held fingertip grasps here (facts.md)."""
-    contact_model: str = "hydroelastic_with_fallback"
-    """Patches where a compliant hydroelastic geometry meets a rigid one (the fingertips on the
-    object, HandConfig.fingertip_hydroelastic_modulus), points elsewhere; "point": points
-    everywhere."""
-    discrete_contact_approximation: str = "sap"
+    (station.config.INITIAL_POSES)."""
+    plant: MultibodyPlantConfig = dataclasses.field(default_factory=_plant_config)
+    """Drake's plant settings. contact_model: point or hydroelastic_with_fallback (patches
+    where a compliant hydroelastic fingertip, HandConfig.fingertip_hydroelastic_modulus,
+    meets the rigid object; points elsewhere); discrete_contact_approximation: sap, lagged or
+    similar; time_step > 0 (s)."""
     squeeze_effort: float = 0.0
-    """Proximal effort of the simple finger closing used by `handover sim` (N m);
-    0 means from the object's mass m: 0.5 N m plus 3 N m/kg above 0.5 kg (tuned
-    here: 0.5 N m held four of the five objects best, the 0.6 kg mustard bottle
-    fell at 0.5 and held at 0.8)."""
+    """Proximal effort of the simple finger closing used by `handover sim` (N m); 0 means
+    from the object's mass m: 0.5 N m plus 3 N m/kg above 0.5 kg, the least effort that held
+    each object (docs/references.md, Finger closing)."""
     distal_angle: float = 0.3
     """Initial distal joint angle of the fingers (rad)."""
     seed: int = 0
+    """Seed of every per-trial draw (noise, grasp start jitter)."""
     stabilization: bool = True
     """Tactile grasp stabilization (Sec. 3.1); False is the paper's baseline (Table 1): close
     until contact only. It sets grasp_controller.stabilization."""
@@ -105,13 +89,13 @@ class Scenario:
     noise: NoiseConfig = dataclasses.field(default_factory=NoiseConfig)
     icub: IcubConfig = dataclasses.field(default_factory=IcubConfig)
     hand: HandConfig = dataclasses.field(default_factory=HandConfig)
-    camera: CameraConfig = dataclasses.field(default_factory=CameraConfig)
+    camera: HeadCameraConfig = dataclasses.field(default_factory=HeadCameraConfig)
     perception: PerceptionConfig = dataclasses.field(default_factory=PerceptionConfig)
+    """Point cloud acquisition and filtering (Sec. 3.2); cloud_filter.method: color|kinematic."""
     localization: MupfConfig = dataclasses.field(default_factory=MupfConfig)
     pose_selection: PoseSelectionConfig = dataclasses.field(default_factory=PoseSelectionConfig)
     supervisor: SupervisorConfig = dataclasses.field(default_factory=SupervisorConfig)
     perception_gate: PerceptionGate = dataclasses.field(default_factory=PerceptionGate)
-    """Point cloud acquisition and filtering (Sec. 3.2); cloud_filter.method: color|kinematic."""
 
     @property
     def second_hand(self) -> str:
@@ -122,45 +106,30 @@ class Scenario:
         """The tilt of the initial pose about the pinch axis (rad)."""
         return math.radians(INITIAL_POSES[self.initial_pose])
 
-
-def _choice(field: str, value: str, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise UserInputError(f"{field} '{value}' is not valid; choose one of {', '.join(choices)}")
-
-
-def validate(scenario: Scenario) -> Scenario:
-    """Check every choice of a scenario; returns it unchanged or raises UserInputError."""
-    load_object(scenario.object)
-    _choice("first_hand", scenario.first_hand, SIDES)
-    _choice("grasp", scenario.grasp, GRASPS)
-    _choice("initial_pose", scenario.initial_pose, tuple(INITIAL_POSES))
-    _choice("contact_model", scenario.contact_model, CONTACT_MODELS)
-    _choice(
-        "discrete_contact_approximation",
-        scenario.discrete_contact_approximation,
-        CONTACT_APPROXIMATIONS,
-    )
-    if scenario.squeeze_effort < 0:
-        raise UserInputError(f"squeeze_effort must be >= 0, got {scenario.squeeze_effort}")
-    if not scenario.time_step > 0:
-        raise UserInputError(f"time_step must be positive, got {scenario.time_step}")
-    for field in dataclasses.fields(NoiseConfig):
-        value = getattr(scenario.noise, field.name)
-        if value < 0:
-            raise UserInputError(f"noise.{field.name} must be >= 0, got {value}")
-    for name in ("friction_variation", "mass_variation"):
-        value = getattr(scenario.noise, name)
-        if value >= 1:
-            raise UserInputError(f"noise.{name} must be below 1, got {value}")
-    scenario.perception.validate()
-    return scenario
+    def validate(self) -> None:
+        """Check every field, the stages' configs included; raise UserInputError naming it."""
+        load_object(self.object)
+        _choice("first_hand", self.first_hand, SIDES)
+        _choice("grasp", self.grasp, GRASPS)
+        _choice("initial_pose", self.initial_pose, tuple(INITIAL_POSES))
+        _choice("plant.contact_model", self.plant.contact_model, CONTACT_MODELS)
+        _choice("plant.discrete_contact_approximation",
+                self.plant.discrete_contact_approximation, CONTACT_APPROXIMATIONS)
+        if not self.plant.time_step > 0:
+            raise UserInputError(f"plant.time_step must be positive, got {self.plant.time_step}")
+        if self.squeeze_effort < 0:
+            raise UserInputError(f"squeeze_effort must be >= 0, got {self.squeeze_effort}")
+        self.noise.validate()
+        self.perception.validate()
+        self.localization.validate()
+        self.pose_selection.validate()
 
 
 def load_scenario(path: str | Path | None = None, **overrides: object) -> Scenario:
-    """Load a scenario file (default: models/scenarios/default.scenario.yaml).
+    """Load and validate a scenario file (default: models/scenarios/default.scenario.yaml).
 
     Keyword overrides replace top-level fields after loading, e.g.
-    ``load_scenario(object="little_cup", first_hand="right")``.
+    ``load_scenario(object="little_cup", first_hand="right")``; None leaves a field as loaded.
     """
     path = Path(path) if path is not None else SCENARIOS_DIR / "default.scenario.yaml"
     if not path.is_file():
@@ -176,7 +145,8 @@ def load_scenario(path: str | Path | None = None, **overrides: object) -> Scenar
             raise UserInputError(f"unknown scenario field '{key}'")
         if value is not None:
             setattr(scenario, key, value)
-    return validate(scenario)
+    scenario.validate()
+    return scenario
 
 
 def object_choices() -> str:

@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
+from handover_drake.apps.cloud import CloudRun, run_cloud, score
 from handover_drake.objects import registered_objects
 from handover_drake.perception.cloud_filter import filter_cloud
 from handover_drake.perception.color import saturation
 from handover_drake.perception.filters import coarse_box_filter
-from handover_drake.perception.station_cloud import CloudRun, run_cloud, score
 from handover_drake.scenario import load_scenario
 
 TRANSLATIONS_MM = (0, 2, 5, 10, 20)

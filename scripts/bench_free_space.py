@@ -29,8 +29,8 @@ def first_acquisition(spec: TrialSpec) -> dict:
     from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
     from handover_drake.grasp.wiring import set_grasp_start
     from handover_drake.handover.pipeline import build_handover
-    from handover_drake.localization import MemoryUnscentedParticleFilter, MeshDistanceModel
-    from handover_drake.localization.model import surface_samples
+    from handover_drake.localization.model import MeshDistanceModel, surface_samples
+    from handover_drake.localization.mupf import MemoryUnscentedParticleFilter
     from handover_drake.localization.views import add_s
     from handover_drake.scenario import load_scenario
 

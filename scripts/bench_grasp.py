@@ -12,7 +12,7 @@ grasps and contact-solver failures are counted as such.
 import argparse
 import statistics
 
-from handover_drake.grasp.hold import hold_object
+from handover_drake.apps.hold import hold_object
 from handover_drake.objects import registered_objects
 from handover_drake.scenario import load_scenario
 

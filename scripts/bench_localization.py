@@ -23,9 +23,9 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial.transform import Rotation
 
-from handover_drake.localization import MemoryUnscentedParticleFilter, MeshDistanceModel, MupfConfig
-from handover_drake.localization.model import surface_samples
-from handover_drake.localization.mupf import AXIS_PERMUTATIONS
+from handover_drake.localization.config import MupfConfig
+from handover_drake.localization.model import MeshDistanceModel, surface_samples
+from handover_drake.localization.mupf import AXIS_PERMUTATIONS, MemoryUnscentedParticleFilter
 from handover_drake.localization.views import add_s, far_side_contacts, random_pose, render_view
 from handover_drake.objects import load_object, registered_objects
 

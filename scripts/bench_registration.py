@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
+from handover_drake.apps.cloud import registration_case
 from handover_drake.experiments.campaign import REALISTIC_SCENARIO
 from handover_drake.objects import registered_objects
 from handover_drake.perception.registration import register_cloud
-from handover_drake.perception.station_cloud import registration_case
 from handover_drake.scenario import NoiseConfig, load_scenario
 
 TAIL = 0.005

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
+from handover_drake.apps.hold import build_hold, run_trial
 from handover_drake.grasp.controllers import triangle_edges
 from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
-from handover_drake.grasp.hold import build_hold, run_trial
 from handover_drake.grasp.stabilizer import GraspMode
 from handover_drake.objects import load_object, registered_objects
 from handover_drake.scenario import load_scenario

@@ -15,7 +15,7 @@ import numpy as np
 from handover_drake.localization.euler import euler_zyz_to_matrix
 from handover_drake.localization.views import render_view
 from handover_drake.objects import ObjectModel, load_object
-from handover_drake.perception.hand_shapes import HandShapes
+from handover_drake.station.hand_shapes import HandShapes
 from handover_drake.station.hands import HandConfig, HandDirections, behind_palm
 
 HIDDEN = 0.04

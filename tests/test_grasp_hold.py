@@ -4,7 +4,7 @@ import unittest
 
 import numpy as np
 
-from handover_drake.grasp.hold import hold_object
+from handover_drake.apps.hold import hold_object
 from handover_drake.grasp.wiring import (
     MAX_FIRST_GRIP,
     MIN_GRIP,

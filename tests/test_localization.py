@@ -8,19 +8,18 @@ import trimesh
 from held_bottle import held_bottle
 
 from handover_drake.errors import UserInputError
-from handover_drake.localization import (
-    MemoryUnscentedParticleFilter,
-    MeshDistanceModel,
-    MupfConfig,
-    downsample,
-    split_finite,
-)
+from handover_drake.localization.config import MupfConfig
 from handover_drake.localization.euler import (
     euler_zyz_to_matrix,
     matrix_to_euler_zyz,
     random_rotations,
 )
-from handover_drake.localization.model import surface_samples
+from handover_drake.localization.model import MeshDistanceModel, surface_samples
+from handover_drake.localization.mupf import (
+    MemoryUnscentedParticleFilter,
+    downsample,
+    split_finite,
+)
 from handover_drake.localization.views import add_s, far_side_contacts, random_pose, render_view
 from handover_drake.objects import load_object, registered_objects
 from handover_drake.station.hands import HandConfig, behind_palm

@@ -19,11 +19,6 @@ from handover_drake.perception.filters import (
     saturation_hand_filter,
     voxel_neighbourhood_mean,
 )
-from handover_drake.perception.hand_shapes import (
-    HandShapes,
-    perturb_hand_shapes,
-    random_rigid_error,
-)
 from handover_drake.perception.synthetic import (
     BAND,
     HAND,
@@ -31,6 +26,11 @@ from handover_drake.perception.synthetic import (
     TOY_HAND_GRASP,
     hand_and_box_scene,
     toy_hand,
+)
+from handover_drake.station.hand_shapes import (
+    HandShapes,
+    perturb_hand_shapes,
+    random_rigid_error,
 )
 
 

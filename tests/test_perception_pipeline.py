@@ -17,9 +17,9 @@ from handover_drake.perception.config import (
     CoarseFilterConfig,
     KinematicFilterConfig,
 )
-from handover_drake.perception.hand_shapes import HandShapes
 from handover_drake.perception.results import CloudResult
 from handover_drake.perception.synthetic import HAND, hand_and_box_scene
+from handover_drake.station.hand_shapes import HandShapes
 
 X_WC = np.array([[0.0, 0.0, 1.0, 0.1], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 1.2], [0, 0, 0, 1]])
 X_CH1 = np.array(

@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from handover_drake.apps.cloud import registration_case
 from handover_drake.errors import UserInputError
 from handover_drake.experiments.campaign import REALISTIC_SCENARIO
 from handover_drake.perception.registration import (
@@ -13,7 +14,6 @@ from handover_drake.perception.registration import (
     register_hand,
 )
 from handover_drake.perception.results import CloudResult
-from handover_drake.perception.station_cloud import registration_case
 from handover_drake.perception.synthetic import HAND, OBJECT_RGB, hand_and_box_scene
 from handover_drake.scenario import NoiseConfig, load_scenario
 

@@ -9,12 +9,12 @@ import sys
 import numpy as np
 import pytest
 
+from handover_drake.apps.cloud import CloudRun, run_cloud
 from handover_drake.objects import registered_objects
 from handover_drake.perception.cloud_filter import filter_cloud
 from handover_drake.perception.color import saturation
 from handover_drake.perception.filters import coarse_box_filter
 from handover_drake.perception.scores import object_scores
-from handover_drake.perception.station_cloud import CloudRun, run_cloud
 from handover_drake.scenario import load_scenario
 
 OBJECTS = registered_objects()

@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         scenario.perception.cloud_filter.method = args.filter
     from pydrake.geometry import Meshcat
 
-    from handover_drake.perception.station_cloud import run_cloud
+    from handover_drake.apps.cloud import run_cloud
 
     meshcat = Meshcat() if args.meshcat else None
     if meshcat is not None:

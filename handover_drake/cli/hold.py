@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserInputError(f"--plot {args.plot}: the plot is a PNG; give a .png path")
     scenario = scenario_from(args)
     gmm = grasp_from(args, scenario)
-    from handover_drake.grasp.hold import hold_object
+    from handover_drake.apps.hold import hold_object
 
     result = hold_object(scenario, args.motion, gmm=gmm, plot=args.plot)
     if args.json:

@@ -87,11 +87,11 @@ def load_points(path: Path, what: str) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from handover_drake.localization import (
+    from handover_drake.localization.config import MupfConfig
+    from handover_drake.localization.model import MeshDistanceModel
+    from handover_drake.localization.mupf import (
         MIN_POINTS,
         MemoryUnscentedParticleFilter,
-        MeshDistanceModel,
-        MupfConfig,
         split_finite,
     )
 

@@ -1,5 +1,5 @@
 # The experiments' default scenario: the default handover under realistic noise.
-# Every NoiseConfig field (handover_drake/scenario.py) with the value used here and why;
+# Every NoiseConfig field (handover_drake/station/config.py) with the value used here and why;
 # campaigns pass --scenario models/scenarios/default.scenario.yaml for a noise-free run.
 object: sugar_box
 first_hand: left

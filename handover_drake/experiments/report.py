@@ -5,7 +5,7 @@ stabilization), 4 (failure causes) and 5 (success over the initial poses (a)-(f)
 each with the paper's column. Tables 1, 3 and 4 count the trials of initial tilt 0 ((a) or
 (d)): the paper's Table 3 lateral rows are its Table 5 (a) and (d). Table 5 counts the
 lateral trials with stabilization, matching a paper pose to ours by its tilt (d-f are a-c's
-tilts, station.placement.INITIAL_POSES).
+tilts, station.config.INITIAL_POSES).
 """
 
 import collections
@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402 - after choosing the file backend
 
 from handover_drake.experiments.campaign import PAPER_GRASPS, PAPER_OBJECTS  # noqa: E402
 from handover_drake.experiments.classifier import CAUSES  # noqa: E402
-from handover_drake.station.placement import INITIAL_POSES  # noqa: E402
+from handover_drake.station.config import INITIAL_POSES  # noqa: E402
 
 NAMES = {
     "sugar_box": "Sugar box",

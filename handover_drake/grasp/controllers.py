@@ -24,8 +24,10 @@ import math
 
 import numpy as np
 
+from handover_drake.grasp.config import ApproachConfig, ForcePIConfig, ObjectPositionPIDConfig
+from handover_drake.station.config import GRAVITY
+
 FINGERS = ("thumb", "index", "middle")
-GRAVITY = 9.81  # m/s^2
 
 
 def grip_strength(forces: np.ndarray) -> float:
@@ -95,32 +97,6 @@ def object_position_alpha(
     return float(math.atan2(np.linalg.norm(np.cross(oc, ob)), float(np.dot(oc, ob))))
 
 
-@dataclasses.dataclass
-class ApproachConfig:
-    """Closing the fingers until contact (Sec. 3.1, last paragraph).
-
-    speed: closing speed of every proximal joint [rad/s] (20 deg/s as the
-      original).
-    force_threshold: a finger stops when its fingertip force exceeds this [N]
-      (the original's 40 tactile units are a light touch; 0.3 N is below the
-      0.5 N that held the lightest object).
-    close_limit: the proximal targets never go past this angle [rad] (the
-      prototype's joint limit 1.6 rad).
-    position_gain: stiffness of the position loop that tracks the targets
-      [N m/rad]; with b = 0.01 N m s/rad and I = 5e-5 kg m^2 it is critically
-      damped with time constant b / Kp = 20 ms; a finger pressing with it
-      reaches the threshold 0.3 N within 0.016 rad (45 ms) of further travel.
-    damping_compensation: velocity feed-forward [N m s/rad], the joint damping,
-      so that a free finger moves at the target speed without lag.
-    """
-
-    speed: float = math.radians(20.0)
-    force_threshold: float = 0.3
-    close_limit: float = 1.6
-    position_gain: float = 0.5
-    damping_compensation: float = 0.01
-
-
 @dataclasses.dataclass(frozen=True)
 class ApproachState:
     """Proximal position targets [rad] and which fingers have stopped."""
@@ -181,29 +157,6 @@ class Approach:
         return bool(np.all(state.stopped))
 
 
-@dataclasses.dataclass
-class ForcePIConfig:
-    """Low-level force loop, one per finger (Sec. 3.1, Fig. 2).
-
-    effort = lever_arm f_ref + Kp e + Ki integral(e) + centring_stiffness (q_grasp - q),
-    e = f_ref - f, saturated at the effort limit.
-
-    lever_arm: feed-forward from force to effort [m], the proximal link (26 mm).
-    proportional_gain: [N m / N]; Kp / lever_arm = 0.25 is the static loop
-      gain of a blocked finger, small enough that the sampled loop cannot ring.
-    integral_gain: [N m / (N s)]; lever_arm / Ki = 0.1 s is the time constant
-      with which the integral removes a force error.
-    centring_stiffness: weak spring about the proximal angle at the start of
-      stabilization [N m/rad]; without it independent force loops on opposing
-      fingers let the object drift along the grasp axis (facts, 2 N m/rad).
-    """
-
-    lever_arm: float = 0.026
-    proportional_gain: float = 0.0065
-    integral_gain: float = 0.26
-    centring_stiffness: float = 2.0
-
-
 @dataclasses.dataclass(frozen=True)
 class ForcePIState:
     """Integral of the force error of each finger [N s]."""
@@ -249,32 +202,6 @@ class ForcePI:
         tau = np.clip(raw, -self.effort_limit, self.effort_limit)
         winding = (raw != tau) & (np.sign(error) == np.sign(raw - tau))
         return ForcePIState(np.where(winding, state.integral, candidate)), tau
-
-
-@dataclasses.dataclass
-class ObjectPositionPIDConfig:
-    """High-level controller: PID on alpha_o moving the force set-points (Sec. 3.1, Fig. 2-3).
-
-    u = Kp e + Ki integral(e) - Kd d(alpha)/dt, e = alpha_target - alpha
-    (derivative on the measurement, so target changes do not kick), then
-    f_ref = force_setpoints(g, u).
-
-    grip_strength: target g of Eq. (1) [N] (the prototype held the box with
-      6-8 N, the can with 3-4 N, the cup with 0.5-1 N).
-    min_force: u is saturated so that no set-point falls below this [N], which
-      keeps every fingertip in contact.
-    proportional_gain: [N/rad]; with the object about 4 cm from O, 0.05 rad is
-      2 mm of slip and asks 0.5 N of imbalance, a fraction of g.
-    integral_gain: [N/(rad s)], removes the offset of gravity along the grasp
-      axis within a few seconds.
-    derivative_gain: [N s/rad], damps the object's motion along the axis.
-    """
-
-    grip_strength: float = 3.0
-    min_force: float = 0.2
-    proportional_gain: float = 10.0
-    integral_gain: float = 5.0
-    derivative_gain: float = 0.2
 
 
 @dataclasses.dataclass(frozen=True)

@@ -12,15 +12,13 @@ import math
 
 import numpy as np
 
+from handover_drake.grasp.config import GraspStabilizerConfig
 from handover_drake.grasp.controllers import (
     Approach,
-    ApproachConfig,
     ApproachState,
     ForcePI,
-    ForcePIConfig,
     ForcePIState,
     ObjectPositionPID,
-    ObjectPositionPIDConfig,
     ObjectPositionState,
     force_setpoints,
     object_position_alpha,
@@ -42,36 +40,6 @@ class GraspCommand(enum.IntEnum):
 
     RELEASE = 0
     GRASP = 1
-
-
-@dataclasses.dataclass
-class GraspStabilizerConfig:
-    """Everything the stabilizer of one hand needs (SI units).
-
-    period: control period [s]. The original looped every 20 ms on geared
-      motors; the simulated fingers are damping-dominated and the centring
-      spring needs <= 2.5 ms (see controllers), so 2 ms, the plant's step.
-    stabilization: False gives the paper's baseline: close until contact, then
-      hold the proximal targets.
-    effort_limit: saturation of the proximal efforts [N m].
-    open_proximal: proximal angles of the open hand [rad] (thumb, index, middle).
-    open_non_proximal: non-proximal joint targets [rad] outside stabilization;
-      its length is the number of non-proximal joints.
-    thumb_base, middle_base: the points A and B of Fig. 3 [m], in the frame of
-      the contact points (the hand frame when the TactileSensor has one).
-    """
-
-    period: float = 0.002
-    stabilization: bool = True
-    effort_limit: float = 2.0
-    open_proximal: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    open_non_proximal: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    thumb_base: list[float] = dataclasses.field(default_factory=lambda: [0.0, -0.02, 0.0])
-    middle_base: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.02, 0.0])
-    approach: ApproachConfig = dataclasses.field(default_factory=ApproachConfig)
-    force: ForcePIConfig = dataclasses.field(default_factory=ForcePIConfig)
-    object_position: ObjectPositionPIDConfig = dataclasses.field(
-        default_factory=ObjectPositionPIDConfig)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -21,43 +21,9 @@ import math
 
 import numpy as np
 
+from handover_drake.grasp.config import MODES, TactileConfig
+
 TAXEL_COUNT = 12
-MODES = ("exact", "taxels")
-
-
-@dataclasses.dataclass
-class TactileConfig:
-    """Fingertip sensor options (SI units).
-
-    mode: "exact" or "taxels".
-    radius: fingertip sphere radius [m] (the prototype's 7 mm).
-    center: sphere centre in the fingertip body frame [m].
-    pad_axis: direction of the pad centre in the fingertip body frame; the
-      taxels cover the hemisphere about it.
-    kernel_width: angular width of a taxel's receptive field [rad].
-    contact_threshold: a fingertip is in contact when its force exceeds this [N].
-    noise_std: standard deviation of the Gaussian noise [N].
-    quantization: reading step [N]; 0 for none.
-    dropout: probability that a fingertip's reading is lost (all zero) in a sample.
-    seed: seed of the noise and dropout draws.
-    sample_period: the draws change once per sample period [s].
-    """
-
-    mode: str = "exact"
-    radius: float = 0.007
-    center: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    pad_axis: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 1.0])
-    kernel_width: float = 0.5
-    contact_threshold: float = 0.05
-    noise_std: float = 0.0
-    quantization: float = 0.0
-    dropout: float = 0.0
-    seed: int = 0
-    sample_period: float = 0.01
-
-    @property
-    def noisy(self) -> bool:
-        return self.noise_std > 0.0 or self.dropout > 0.0
 
 
 @dataclasses.dataclass(frozen=True)

@@ -37,8 +37,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 
 from handover_drake.grasp.stabilizer import GraspMode
+from handover_drake.handover.config import PerceptionGate
 from handover_drake.handover.supervisor import (
-    PerceptionGate,
     PerceptionResult,
     Plan,
     Supervisor,
@@ -49,7 +49,7 @@ from handover_drake.handover.trajectory import evaluate
 from handover_drake.localization.system import LocalizationEstimate
 from handover_drake.perception.results import CloudResult
 from handover_drake.pose_selection.system import PoseSelection
-from handover_drake.station.camera import CameraConfig, gaze_neck_angles
+from handover_drake.station.camera import HeadCameraConfig, gaze_neck_angles
 from handover_drake.station.icub import controlled_joints, hand_frame
 
 ROLES = ("first", "second")
@@ -98,7 +98,7 @@ class HandoverSupervisor(LeafSystem):
         supervisor: Supervisor,
         gate: PerceptionGate,
         plant: MultibodyPlant,
-        camera: CameraConfig,
+        camera: HeadCameraConfig,
         gaze_offset_H1: np.ndarray,
         first_hand: str,
         period: float = 0.01,

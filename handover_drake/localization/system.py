@@ -40,7 +40,7 @@ from handover_drake.localization.mupf import (
     MupfConfig,
     split_finite,
 )
-from handover_drake.perception.hand_shapes import HandShapes
+from handover_drake.station.hand_shapes import HandShapes
 
 
 @dataclasses.dataclass

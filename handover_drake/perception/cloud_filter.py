@@ -8,8 +8,8 @@ from handover_drake.perception.filters import (
     kinematic_hand_filter,
     saturation_hand_filter,
 )
-from handover_drake.perception.hand_shapes import HandShapes, random_rigid_error
 from handover_drake.perception.results import CloudResult
+from handover_drake.station.hand_shapes import HandShapes, random_rigid_error
 
 
 def injected_error(config: KinematicFilterConfig) -> np.ndarray:

@@ -9,7 +9,6 @@ bad field and the fix.
 import dataclasses
 
 from handover_drake.errors import UserInputError
-from handover_drake.perception.registration import HandRegistrationConfig
 
 HANDS = ("left", "right")
 METHODS = ("color", "kinematic")
@@ -162,6 +161,70 @@ class AcquisitionConfig:
         _positive("acquisition.cluster_radius", self.cluster_radius)
         _positive("acquisition.min_cluster_points", self.min_cluster_points)
         _positive("acquisition.min_blob_points", self.min_blob_points)
+
+
+
+
+@dataclasses.dataclass
+class HandRegistrationConfig:
+    """Knobs of the hand registration (m).
+
+    bands: successive half-widths of the band of points about the hand's surfaces that the
+    fit uses; the last keeps out the held object's points a few mm off the palm and the
+    forearm's beside the wrist (ending at 5 mm instead of 2 left a 0.6 mm bias on the toy
+    scene and a 8 mm error along the palm on the station). iterations: Gauss-Newton steps
+    per band. huber: the loss is quadratic within this distance, linear beyond. damping:
+    Levenberg damping in units of the normal matrix's largest eigenvalue.
+    start_reach: the fit starts from every shift of a grid of step bands[0] within this many
+    steps of 0 along each axis, (2 start_reach + 1)^3 of them. screen_bands: each start is
+    first fitted over this many of the bands, on at most screen_points of the points near
+    the hand at the start, drawn from at most screen_sample of them (every k-th); the fits
+    are ranked by how many of the screen_sample lie in the last band (ranked by the 8 mm
+    band's count instead, the alias a finger's pitch off won on most sugar-box draws at the
+    gaze posture). refine: this many of the best screened shifts, each more than bands[-1]
+    from the others, are fitted again from the last screened band to the last band, on
+    max_points (1 did as well on the cached clouds measured, 0.05 s faster).
+    min_points: fewer points in the last band leave the cloud unregistered. max_shift: a
+    longer correction is refused as a bad fit (iCub eye-hand calibration errors are about 1
+    cm). max_points: each fit uses at most this many of the points near the hand, every
+    k-th, for speed.
+    max_saturation: only the points of at most this saturation (Eq. 2's measure, 0-170) are
+    fitted, the hand's grey ones; 25 is the colour filter's mu. 170 fits every point (an
+    object as grey as the hand).
+    """
+
+    enabled: bool = True
+    bands: list[float] = dataclasses.field(default_factory=lambda: [0.015, 0.008, 0.004, 0.002])
+    iterations: int = 5
+    huber: float = 0.002
+    damping: float = 1e-3
+    min_points: int = 200
+    max_shift: float = 0.03
+    max_points: int = 500
+    max_saturation: float = 25.0
+    start_reach: int = 1
+    screen_bands: int = 2
+    screen_points: int = 100
+    screen_sample: int = 1000
+    refine: int = 2
+
+    def validate(self) -> None:
+        checks = {
+            "bands": bool(self.bands) and all(b > 0 for b in self.bands),
+            "iterations": self.iterations > 0, "huber": self.huber > 0,
+            "damping": self.damping >= 0, "min_points": self.min_points > 0,
+            "max_shift": self.max_shift > 0, "max_points": self.max_points > 0,
+            "max_saturation": self.max_saturation > 0, "start_reach": self.start_reach > 0,
+            "screen_bands": 0 < self.screen_bands <= len(self.bands),
+            "screen_points": self.screen_points > 0, "screen_sample": self.screen_sample > 0,
+            "refine": self.refine > 0,
+        }
+        for name, good in checks.items():
+            if not good:
+                raise UserInputError(
+                    f"registration.{name} = {getattr(self, name)}: must be positive "
+                    "(damping: >= 0; bands: a non-empty list of positive widths; "
+                    "screen_bands: at most len(bands)); fix it")
 
 
 @dataclasses.dataclass

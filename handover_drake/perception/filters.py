@@ -14,7 +14,7 @@ from scipy.spatial import cKDTree
 
 from handover_drake.perception.color import saturation
 from handover_drake.perception.config import CoarseBox, SaturationFilterConfig
-from handover_drake.perception.hand_shapes import HandShapes
+from handover_drake.station.hand_shapes import HandShapes
 
 
 def coarse_box_filter(points_H: np.ndarray, box: CoarseBox) -> np.ndarray:

@@ -18,7 +18,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, RigidBody
 from pydrake.systems.framework import Context
 
-from handover_drake.perception.hand_shapes import HandShapes
+from handover_drake.station.hand_shapes import HandShapes
 
 
 def hand_shapes_from_plant(

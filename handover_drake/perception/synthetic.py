@@ -11,7 +11,7 @@ import dataclasses
 
 import numpy as np
 
-from handover_drake.perception.hand_shapes import HandShapes
+from handover_drake.station.hand_shapes import HandShapes
 
 HAND_RGB = (110, 110, 115)
 OBJECT_RGB = (200, 40, 40)

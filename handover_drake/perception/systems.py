@@ -17,10 +17,10 @@ from pydrake.systems.framework import LeafSystem
 from handover_drake.perception.acquisition import acquire
 from handover_drake.perception.cloud_filter import filter_cloud
 from handover_drake.perception.config import AcquisitionConfig, CloudFilterConfig
-from handover_drake.perception.hand_shapes import HandShapes
 from handover_drake.perception.plant_shapes import hand_shapes_from_plant
 from handover_drake.perception.registration import HandRegistrationConfig, register_cloud
 from handover_drake.perception.results import CloudResult
+from handover_drake.station.hand_shapes import HandShapes
 
 
 class PointCloudAcquisition(LeafSystem):

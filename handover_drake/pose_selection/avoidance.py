@@ -30,31 +30,6 @@ PARALLEL_EPS = 1e-9
 
 
 @dataclasses.dataclass
-class AvoidanceConfig:
-    """Box inflation (m), second-hand finger angles (rad), and approach sampling.
-
-    The second hand's defaults are its open posture in the station
-    (proximal -0.3 rad, distal 0.3 rad); approach_steps poses are checked
-    from the waypoint to the final pose, both included.
-    """
-
-    margin: float = 0.003
-    second_proximal: float = -0.3
-    second_distal: float = 0.3
-    approach_steps: int = 13
-    joint_path_steps: int = 12
-    """Poses checked on the joint-space move from the current arms to the waypoint (the
-    supervisor's straight line in joint space): the open second hand must clear the
-    object's bounding box and the first hand."""
-    retreat_graze: float = 0.003
-    """Depth (m) the open first hand's fingertip spheres may pass into the object on the
-    retreat's path. The fingers open from contact a few mm off the surface, so a strict
-    test rejected retreats that only brush it: the chips can lost seven candidates to
-    paths grazing it by at most 2.6 mm, while the retreat that knocked the little cup out
-    of the second hand swept the thumb 10.7 mm into it."""
-
-
-@dataclasses.dataclass
 class Boxes:
     """Oriented boxes in one frame: centers (B, 3), rotations (B, 3, 3), half (B, 3)."""
 

@@ -68,6 +68,7 @@ from pydrake.multibody.tree import FixedOffsetFrame, JacobianWrtVariable
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SolverOptions
 
 from handover_drake.pose_selection.avoidance import Boxes
+from handover_drake.pose_selection.config import IkConfig
 from handover_drake.station.icub import (
     SIDES,
     TORSO_JOINTS,
@@ -88,57 +89,6 @@ STALL_LENGTH = 0.1
 CABLE_ROWS = np.array([[1.71, -1.71, 0.0], [1.71, -1.71, -1.71], [0.0, 1.0, 1.0]])
 CABLE_LOWER_DEG = np.array([-347.0, -366.57, -66.6])
 CABLE_UPPER_DEG = np.array([np.inf, 112.42, 213.3])
-
-
-@dataclasses.dataclass
-class IkConfig:
-    """Settings of the Eq. 9 solve (SI units).
-
-    epsilon: bound on the position error ||p_OjH2|| (m); the paper's range is
-    1e-5 to 1e-4. Ipopt settings from the original (facts.md): acceptable_tol
-    1e-4, max_iter 400, limited-memory Hessian, adaptive mu; tol 1e-6 instead
-    of 1e-8, nlp_scaling_method "none" and mu_oracle "loqo" for speed (the
-    original's: tol 1e-8, "gradient-based", "quality-function"), and
-    bound_push = bound_frac = 1e-4 (the home posture starts near its bounds);
-    limited_memory_initialization "scalar2" (or Ipopt's
-    limited_memory_update_type sr1) found local minima with half the summed
-    Eq. 9 cost over the 256 candidates of the 20 object/hand/grasp cases, at
-    about 1.4x the time; the default "scalar1" is the fast one;
-    constr_viol_tol is tightened so that the bound on the position is met.
-    warm_start: "home" starts every candidate from the current arm posture,
-    "previous" chains each solve from the last converged one.
-    torso: torso pitch, roll, yaw held fixed (rad). cable_limits adds iKin's
-    shoulder cable constraints to the URDF joint limits.
-    """
-
-    epsilon: float = 1e-4
-    tol: float = 1e-6
-    acceptable_tol: float = 1e-4
-    constr_viol_tol: float = 1e-7
-    max_iter: int = 400
-    waypoint_max_iter: int = 160
-    """Ipopt iterations for the approach waypoint from q_j* and for confirming a pre-solved
-    pose: a reachable waypoint converges in a few tens; an unreachable one would otherwise
-    spend all of max_iter (the little cup's estimated pose in the default handover needs
-    between 40 and 80; in one realistic-noise trial the only candidate clear of the first
-    hand needed between 120 and 160, and at 80 the trial ended with no feasible candidate)."""
-    nlp_scaling_method: str = "none"
-    mu_oracle: str = "loqo"
-    bound_push: float = 1e-4
-    limited_memory_initialization: str = "scalar1"
-    spral_scaling: str = "none"
-    max_soc: int = 0
-    """Ipopt's linear solver in Drake is SPRAL; on this 23 x 23 system its scaling costs more
-    than it saves, and so do second-order corrections: without them the 56 lateral-grasp
-    candidates of the four objects take about half the time, with the same solutions."""
-    warm_start: str = "home"
-    presolve: bool = True
-    """Damped Newton steps first; Ipopt confirms from their exact reach (module docstring)."""
-    presolve_iterations: int = 30
-    presolve_damping: float = 1e-2
-    """Levenberg damping lambda of the Newton step dq = J^T (J J^T + lambda^2 I)^-1 e."""
-    torso: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    cable_limits: bool = True
 
 
 @dataclasses.dataclass

@@ -60,11 +60,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
 
-from handover_drake.errors import UserInputError
-from handover_drake.grasp.controllers import GRAVITY
 from handover_drake.objects import ObjectModel
 from handover_drake.pose_selection.avoidance import (
-    AvoidanceConfig,
     Boxes,
     approach_path,
     hand_boxes,
@@ -79,9 +76,11 @@ from handover_drake.pose_selection.candidates import (
     approach_pose,
     candidates_for,
 )
+from handover_drake.pose_selection.config import PoseSelectionConfig
 from handover_drake.pose_selection.ik import IkConfig, IkSolution, TwoArmChain, orientation_error
 from handover_drake.pose_selection.ranking import rank_candidates
-from handover_drake.station.hands import FINGERS, HandConfig, HandDirections
+from handover_drake.station.config import GRAVITY
+from handover_drake.station.hands import FINGERS, HandDirections
 from handover_drake.station.placement import (
     CONTACT_DEPTH,
     fingertip_centers,
@@ -96,38 +95,6 @@ TOUCH_STRIDE = 10
 # Below this Eq. 9 cost (about 0.3 deg) and within epsilon the IK pose is the candidate
 # pose, whose closed-hand check was done once at construction.
 SAME_POSE_ORIENTATION_ERROR = 1e-4
-
-
-@dataclasses.dataclass
-class PoseSelectionConfig:
-    """Knobs of the pose selection.
-
-    solve_rejected: also solve Eq. 9 for candidates the avoidance rejected
-    (they stay infeasible; only their q and errors become informative).
-    first_distal: distal angle of the first hand's fingers (rad), the
-    scenario's distal_angle default; their proximal angles are those that
-    touch the object at the estimated pose.
-    workers: 2 solves every other candidate's Eq. 9 in a second process with
-    its own chain (Drake's kinematic constraints are not thread-safe and
-    Solve holds the GIL); same results, about half the Ipopt wall time on
-    two free cores; the engine waits (about 1 s) for the worker to build its
-    chain. Only with ik.warm_start "home". 1 (default): all in this process.
-    """
-
-    ik: IkConfig = dataclasses.field(default_factory=IkConfig)
-    avoidance: AvoidanceConfig = dataclasses.field(default_factory=AvoidanceConfig)
-    hand: HandConfig = dataclasses.field(default_factory=HandConfig)
-    solve_rejected: bool = False
-    first_distal: float = 0.3
-    workers: int = 1
-    first_retreat: float = 0.06
-    """How far the open first hand backs off along its palm normal after the release (m)."""
-    approach_path_steps: int = 4
-    """The approach waypoint is solved in this many steps back along the straight approach
-    from the final pose, each warm-started at the last, and the second arm moves through
-    them: one joint-space interpolation between waypoint and final pose strayed up to 12 mm
-    off the straight line that the finger avoidance checks (sugar box held by its top).
-    Each step costs a waypoint solve; 1: the waypoint alone."""
 
 
 @dataclasses.dataclass
@@ -231,14 +198,7 @@ class PoseSelectionEngine:
         candidates: CandidateSet | None = None,
     ):
         self.config = config or PoseSelectionConfig()
-        if self.config.approach_path_steps < 1:
-            raise UserInputError(
-                f"pose_selection.approach_path_steps must be at least 1, got "
-                f"{self.config.approach_path_steps}; the default is 4")
-        if self.config.avoidance.retreat_graze < 0.0:
-            raise UserInputError(
-                f"pose_selection.avoidance.retreat_graze must not be negative, got "
-                f"{self.config.avoidance.retreat_graze}; the default is 0.003 (m)")
+        self.config.validate()
         self.model = model
         self.chain = TwoArmChain(first_hand, self.config.ik)
         self.first_hand, self.second_hand = first_hand, self.chain.second_hand

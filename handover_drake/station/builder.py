@@ -33,11 +33,7 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import (
-    AddMultibodyPlant,
-    MultibodyPlant,
-    MultibodyPlantConfig,
-)
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.perception import BaseField, DepthImageToPointCloud
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -142,12 +138,7 @@ def _set_home(station: Station) -> None:
 def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
     """Build the station Diagram for a validated scenario (see module docstring for ports)."""
     builder = DiagramBuilder()
-    plant_config = MultibodyPlantConfig(
-        time_step=scenario.time_step,
-        contact_model=scenario.contact_model,
-        discrete_contact_approximation=scenario.discrete_contact_approximation,
-    )
-    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
+    plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
     icub = add_icub(plant, scenario.icub)
     hands = {side: add_hand(plant, scenario.hand, side, icub) for side in SIDES}
     object_model = load_object(scenario.object)

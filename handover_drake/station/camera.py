@@ -10,7 +10,6 @@ target (the first hand), as the iCub's gaze controller does before an
 acquisition (Sec. 3.2).
 """
 
-import dataclasses
 
 import numpy as np
 from pydrake.geometry import (
@@ -29,31 +28,18 @@ from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
+from handover_drake.station.config import HeadCameraConfig
+
 RENDERER = "vtk"
 HEAD_BODY = "head"
 
 
-@dataclasses.dataclass
-class CameraConfig:
-    """Intrinsics and mounting of the head camera (SI units)."""
-
-    width: int = 320
-    height: int = 240
-    focal_length: float = 257.0
-    """In pixels, for both axes."""
-    p_head_camera: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.11, 0.07])
-    """Camera origin in the head link frame (m): up 11 cm, forward 7 cm."""
-    near: float = 0.05
-    far: float = 1.5
-    fps: float = 10.0
-
-
-def X_head_camera(config: CameraConfig) -> RigidTransform:
+def X_head_camera(config: HeadCameraConfig) -> RigidTransform:
     """Pose of the camera frame C in the head link frame."""
     return RigidTransform(RotationMatrix.MakeZRotation(np.pi), config.p_head_camera)
 
 
-def camera_info(config: CameraConfig) -> CameraInfo:
+def camera_info(config: HeadCameraConfig) -> CameraInfo:
     return CameraInfo(
         width=config.width,
         height=config.height,
@@ -69,7 +55,7 @@ def add_camera(
     plant: MultibodyPlant,
     scene_graph: SceneGraph,
     icub: ModelInstanceIndex,
-    config: CameraConfig,
+    config: HeadCameraConfig,
 ) -> RgbdSensor:
     """Add the VTK renderer (EGL, headless) and the head RgbdSensor."""
     if not scene_graph.HasRenderer(RENDERER):
@@ -94,7 +80,7 @@ def gaze_neck_angles(
     plant: MultibodyPlant,
     plant_context: Context,
     target_W: np.ndarray,
-    config: CameraConfig,
+    config: HeadCameraConfig,
     iterations: int = 20,
 ) -> tuple[float, float]:
     """Neck (pitch, yaw) that put `target_W` on the optical axis.

@@ -28,58 +28,14 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
 from pydrake.systems.primitives import AffineSystem
 
-from handover_drake.perception.hand_shapes import HandShapes
+from handover_drake.station.config import HandConfig
+from handover_drake.station.hand_shapes import HandShapes
 from handover_drake.station.icub import hand_frame, prefix
 from handover_drake.station.selectors import state_selector
 
 FINGERS = ("thumb", "index", "middle")
 PALM_GREY = [0.55, 0.55, 0.57, 1.0]
 FINGER_GREY = [0.42, 0.42, 0.44, 1.0]
-
-
-@dataclasses.dataclass
-class HandConfig:
-    """Geometry and joint properties of one hand (SI units).
-
-    The joint settings are those that held fingertip grasps in Drake 1.51 here
-    (facts.md): damping 0.01 N m s/rad, rotor inertia 5e-5 kg m^2, limits
-    -0.7..1.6 rad, effort limit 2 N m.
-    """
-
-    proximal_lengths: list[float] = dataclasses.field(
-        default_factory=lambda: [0.026, 0.0259, 0.0285]
-    )
-    distal_lengths: list[float] = dataclasses.field(
-        default_factory=lambda: [0.0388, 0.0388, 0.0408]
-    )
-    fingertip_radius: float = 0.007
-    fingertip_hydroelastic_modulus: float = 1.0e6
-    """Pa. Above 0, each fingertip is a compliant hydroelastic sphere: under the scenario's
-    contact model hydroelastic_with_fallback it presses a patch, not a point, on the object's
-    rigid hydroelastic hull, and the patch resists turning about its normal, as the iCub's
-    silicone pads do. 1e6 Pa held fingertip grasps here (facts.md; 1e5 bottoms out). With
-    point contact the second hand's pinch let the chocolate box turn out at release; of 14
-    trials of the realistic-noise campaign that had failed with points, 6 succeeded with
-    patches (chips can 2 of 2). 0: a point contact sphere."""
-    fingertip_resolution_hint: float = 0.01
-    """The hydroelastic fingertip's mesh resolution (m): 0.01, coarser than the 7 mm sphere,
-    kept the handover's wall time that of point contact (18.7 s for the chocolate box, 20.8 s
-    with points); 0.003 took twice as long for the same outcome."""
-    finger_radius: float = 0.007
-    palm_half_extents: list[float] = dataclasses.field(
-        default_factory=lambda: [0.045, 0.03, 0.012]
-    )
-    thumb_base_f: float = -0.04
-    finger_base_f: float = 0.04
-    finger_spacing_t: float = 0.03
-    link_mass: float = 0.01
-    joint_damping: float = 0.01
-    rotor_inertia: float = 5e-5
-    joint_lower: float = -0.7
-    joint_upper: float = 1.6
-    effort_limit: float = 2.0
-    distal_kp: float = 5.0
-    distal_kd: float = 0.05
 
 
 @dataclasses.dataclass(frozen=True)

@@ -23,7 +23,6 @@ two-arm chain (about a tenth of the body's links, so its kinematics is
 several times cheaper).
 """
 
-import dataclasses
 import xml.etree.ElementTree as ET
 from importlib.metadata import version
 from pathlib import Path
@@ -35,9 +34,9 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
 
 from handover_drake.cache import cache_dir
+from handover_drake.station.config import SIDES, IcubConfig
 
 ICUB_MODEL = "iCubGazeboV2_7"
-SIDES = ("left", "right")
 LEG_WORDS = ("hip", "knee", "ankle")
 TORSO_JOINTS = ("torso_pitch", "torso_roll", "torso_yaw")
 NECK_JOINTS = ("neck_pitch", "neck_roll", "neck_yaw")
@@ -82,19 +81,6 @@ def forearm_links(side: str) -> list[str]:
 def controlled_joints() -> list[str]:
     """Torso, neck, left arm, right arm: the position-controlled joints, in actuator order."""
     return [*TORSO_JOINTS, *NECK_JOINTS, *arm_joints("left"), *arm_joints("right")]
-
-
-@dataclasses.dataclass
-class IcubConfig:
-    """PD gains of the position-controlled joints (on Drake's implicit PD actuators)."""
-
-    arm_kp: float = 200.0
-    arm_kd: float = 8.0
-    torso_kp: float = 600.0
-    torso_kd: float = 30.0
-    neck_kp: float = 50.0
-    neck_kd: float = 2.0
-    effort_limit: float = 60.0
 
 
 def _meshes_root() -> Path:

@@ -14,8 +14,7 @@ from pydrake.systems.framework import Context, DiagramBuilder, InputPort, LeafSy
 from pydrake.systems.primitives import Adder, ConstantVectorSource
 from pydrake.systems.sensors import ImageDepth32F
 
-from handover_drake.scenario import NoiseConfig
-from handover_drake.station.camera import CameraConfig
+from handover_drake.station.config import HeadCameraConfig, NoiseConfig
 
 NOISE_STREAM = 2017
 """Second word of the seed of the per-trial draws, keeping them apart from other seeded uses
@@ -30,7 +29,7 @@ class DepthNoise(LeafSystem):
     noise is independent between frames. Ports: "depth_image" in and out.
     """
 
-    def __init__(self, camera: CameraConfig, std: float, seed: int):
+    def __init__(self, camera: HeadCameraConfig, std: float, seed: int):
         super().__init__()
         self._std = std
         self._seed = seed

@@ -26,10 +26,6 @@ from handover_drake.station.hands import (
 )
 
 PALM_GAP = 0.004
-INITIAL_POSES = {"a": 0.0, "b": 25.0, "c": -25.0, "d": 0.0, "e": 25.0, "f": -25.0}
-"""Table 5's initial poses (a)-(f) of Fig. 17: the in-hand grasp tilted by this many degrees
-about the pinch axis f ((a)-(c) were the sugar box's, (d)-(f) the chocolate box's; here any
-letter applies to any object)."""
 CONTACT_DEPTH = 0.0005
 
 

@@ -4,9 +4,11 @@
 object: sugar_box
 first_hand: left
 grasp: lateral
-time_step: 0.002
-contact_model: hydroelastic_with_fallback
-discrete_contact_approximation: sap
+# Drake's MultibodyPlantConfig; fields not named keep Scenario's defaults.
+plant:
+  time_step: 0.002
+  contact_model: hydroelastic_with_fallback
+  discrete_contact_approximation: sap
 seed: 0
 # Hand removal by the hand's geometry (Sec. 5's future work) on the cloud the hand
 # registration has aligned with it; "color" is the paper's Eq. 2.

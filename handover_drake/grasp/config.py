@@ -1,0 +1,153 @@
+"""The grasp stage's configuration: plain dataclasses of the stabilizer and the tactile sensor.
+
+SI units; gathered by :class:`handover_drake.scenario.Scenario`.
+"""
+
+import dataclasses
+import math
+
+
+@dataclasses.dataclass
+class ApproachConfig:
+    """Closing the fingers until contact (Sec. 3.1, last paragraph).
+
+    speed: closing speed of every proximal joint [rad/s] (20 deg/s as the
+      original).
+    force_threshold: a finger stops when its fingertip force exceeds this [N]
+      (the original's 40 tactile units are a light touch; 0.3 N is below the
+      0.5 N that held the lightest object).
+    close_limit: the proximal targets never go past this angle [rad] (the
+      prototype's joint limit 1.6 rad).
+    position_gain: stiffness of the position loop that tracks the targets
+      [N m/rad]; with b = 0.01 N m s/rad and I = 5e-5 kg m^2 it is critically
+      damped with time constant b / Kp = 20 ms; a finger pressing with it
+      reaches the threshold 0.3 N within 0.016 rad (45 ms) of further travel.
+    damping_compensation: velocity feed-forward [N m s/rad], the joint damping,
+      so that a free finger moves at the target speed without lag.
+    """
+
+    speed: float = math.radians(20.0)
+    force_threshold: float = 0.3
+    close_limit: float = 1.6
+    position_gain: float = 0.5
+    damping_compensation: float = 0.01
+
+
+
+@dataclasses.dataclass
+class ForcePIConfig:
+    """Low-level force loop, one per finger (Sec. 3.1, Fig. 2).
+
+    effort = lever_arm f_ref + Kp e + Ki integral(e) + centring_stiffness (q_grasp - q),
+    e = f_ref - f, saturated at the effort limit.
+
+    lever_arm: feed-forward from force to effort [m], the proximal link (26 mm).
+    proportional_gain: [N m / N]; Kp / lever_arm = 0.25 is the static loop
+      gain of a blocked finger, small enough that the sampled loop cannot ring.
+    integral_gain: [N m / (N s)]; lever_arm / Ki = 0.1 s is the time constant
+      with which the integral removes a force error.
+    centring_stiffness: weak spring about the proximal angle at the start of
+      stabilization [N m/rad]; without it independent force loops on opposing
+      fingers let the object drift along the grasp axis (facts, 2 N m/rad).
+    """
+
+    lever_arm: float = 0.026
+    proportional_gain: float = 0.0065
+    integral_gain: float = 0.26
+    centring_stiffness: float = 2.0
+
+
+
+@dataclasses.dataclass
+class ObjectPositionPIDConfig:
+    """High-level controller: PID on alpha_o moving the force set-points (Sec. 3.1, Fig. 2-3).
+
+    u = Kp e + Ki integral(e) - Kd d(alpha)/dt, e = alpha_target - alpha
+    (derivative on the measurement, so target changes do not kick), then
+    f_ref = force_setpoints(g, u).
+
+    grip_strength: target g of Eq. (1) [N] (the prototype held the box with
+      6-8 N, the can with 3-4 N, the cup with 0.5-1 N).
+    min_force: u is saturated so that no set-point falls below this [N], which
+      keeps every fingertip in contact.
+    proportional_gain: [N/rad]; with the object about 4 cm from O, 0.05 rad is
+      2 mm of slip and asks 0.5 N of imbalance, a fraction of g.
+    integral_gain: [N/(rad s)], removes the offset of gravity along the grasp
+      axis within a few seconds.
+    derivative_gain: [N s/rad], damps the object's motion along the axis.
+    """
+
+    grip_strength: float = 3.0
+    min_force: float = 0.2
+    proportional_gain: float = 10.0
+    integral_gain: float = 5.0
+    derivative_gain: float = 0.2
+
+
+@dataclasses.dataclass
+class GraspStabilizerConfig:
+    """Everything the stabilizer of one hand needs (SI units).
+
+    period: control period [s]. The original looped every 20 ms on geared
+      motors; the simulated fingers are damping-dominated and the centring
+      spring needs <= 2.5 ms (see controllers), so 2 ms, the plant's step.
+    stabilization: False gives the paper's baseline: close until contact, then
+      hold the proximal targets.
+    effort_limit: saturation of the proximal efforts [N m].
+    open_proximal: proximal angles of the open hand [rad] (thumb, index, middle).
+    open_non_proximal: non-proximal joint targets [rad] outside stabilization;
+      its length is the number of non-proximal joints.
+    thumb_base, middle_base: the points A and B of Fig. 3 [m], in the frame of
+      the contact points (the hand frame when the TactileSensor has one).
+    """
+
+    period: float = 0.002
+    stabilization: bool = True
+    effort_limit: float = 2.0
+    open_proximal: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    open_non_proximal: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    thumb_base: list[float] = dataclasses.field(default_factory=lambda: [0.0, -0.02, 0.0])
+    middle_base: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.02, 0.0])
+    approach: ApproachConfig = dataclasses.field(default_factory=ApproachConfig)
+    force: ForcePIConfig = dataclasses.field(default_factory=ForcePIConfig)
+    object_position: ObjectPositionPIDConfig = dataclasses.field(
+        default_factory=ObjectPositionPIDConfig)
+
+
+MODES = ("exact", "taxels")
+
+
+
+@dataclasses.dataclass
+class TactileConfig:
+    """Fingertip sensor options (SI units).
+
+    mode: "exact" or "taxels".
+    radius: fingertip sphere radius [m] (the prototype's 7 mm).
+    center: sphere centre in the fingertip body frame [m].
+    pad_axis: direction of the pad centre in the fingertip body frame; the
+      taxels cover the hemisphere about it.
+    kernel_width: angular width of a taxel's receptive field [rad].
+    contact_threshold: a fingertip is in contact when its force exceeds this [N].
+    noise_std: standard deviation of the Gaussian noise [N].
+    quantization: reading step [N]; 0 for none.
+    dropout: probability that a fingertip's reading is lost (all zero) in a sample.
+    seed: seed of the noise and dropout draws.
+    sample_period: the draws change once per sample period [s].
+    """
+
+    mode: str = "exact"
+    radius: float = 0.007
+    center: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    pad_axis: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 1.0])
+    kernel_width: float = 0.5
+    contact_threshold: float = 0.05
+    noise_std: float = 0.0
+    quantization: float = 0.0
+    dropout: float = 0.0
+    seed: int = 0
+    sample_period: float = 0.01
+
+    @property
+    def noisy(self) -> bool:
+        return self.noise_std > 0.0 or self.dropout > 0.0

@@ -1,0 +1,58 @@
+"""The handover supervisor's configuration: durations, thresholds and the perception gate."""
+
+import dataclasses
+
+
+@dataclasses.dataclass
+class SupervisorConfig:
+    """Timing and thresholds of the supervisor (s, N)."""
+
+    first_grasp_timeout: float = 3.0
+    gaze_duration: float = 0.5
+    """The neck's move to look at the first hand, and the rest before the acquisition."""
+    settle: float = 0.5
+    """The first hand holds by touch this long before the robot looks."""
+    approach_duration: float = 2.0
+    """Home to the approach waypoint."""
+    final_duration: float = 1.0
+    """Waypoint to the final pose q_j*."""
+    arrive_settle: float = 0.2
+    second_grasp_timeout: float = 3.0
+    stable_duration: float = 0.3
+    """The second hand holds by touch this long before the first hand opens."""
+    min_grip_fraction: float = 0.9
+    """...and, at the end of it, grips with this fraction of its grip strength target."""
+    min_hold_force: float = 0.1
+    """Each fingertip presses at least this hard for a hand to hold (N): twice the tactile
+    contact threshold, and below the lightest set-point (the little cup's 0.25 N)."""
+    release_duration: float = 1.0
+    retreat_duration: float = 0.8
+    """The open first hand backing off the object (RETRACT)."""
+    check_duration: float = 2.0
+    """Both arms home, the second carrying the object (CHECK)."""
+    check_grace: float = 0.1
+    """Touch may flicker this long during the check before the object counts as lost."""
+    max_attempts: int = 3
+
+    def longest_run(self) -> float:
+        """The longest a handover can take to DONE or ABORTED by these timings [s]: the first
+        grasp up to its timeout, then max_attempts - 1 attempts whose second grasp times out
+        and backs off home, and a last one that holds only at its timeout and goes on to the
+        check. The supervisor's update period adds a little to each stage."""
+        look = 2.0 * self.gaze_duration  # the neck's move, then the rest before acquiring
+        arrive = self.approach_duration + self.final_duration + self.arrive_settle
+        back_home = self.final_duration + self.approach_duration
+        hand_over = self.release_duration + self.retreat_duration + self.check_duration
+        attempt = look + arrive + self.second_grasp_timeout
+        return (self.first_grasp_timeout + (self.max_attempts - 1) * (attempt + back_home)
+                + attempt + hand_over)
+
+
+
+@dataclasses.dataclass
+class PerceptionGate:
+    """Thresholds that turn perception outputs into failures (Sec. 4, Table 4)."""
+
+    max_mean_distance: float = 0.006
+    """A localization whose points lie farther than this from the posed model on
+    average (m) is rejected as unlikely (the original's fit residual: 2.7-6.9 mm)."""

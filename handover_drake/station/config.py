@@ -1,0 +1,137 @@
+"""The station's configuration: plain dataclasses and choices, no Drake systems.
+
+Loaded as part of :class:`handover_drake.scenario.Scenario`; SI units throughout.
+"""
+
+import dataclasses
+
+from handover_drake.errors import UserInputError
+
+SIDES = ("left", "right")
+GRAVITY = 9.81
+"""The station's gravity (m/s^2), Drake's default gravity field."""
+
+
+
+@dataclasses.dataclass
+class IcubConfig:
+    """PD gains of the position-controlled joints (on Drake's implicit PD actuators)."""
+
+    arm_kp: float = 200.0
+    arm_kd: float = 8.0
+    torso_kp: float = 600.0
+    torso_kd: float = 30.0
+    neck_kp: float = 50.0
+    neck_kd: float = 2.0
+    effort_limit: float = 60.0
+
+
+INITIAL_POSES = {"a": 0.0, "b": 25.0, "c": -25.0, "d": 0.0, "e": 25.0, "f": -25.0}
+"""Table 5's initial poses (a)-(f) of Fig. 17: the in-hand grasp tilted by this many degrees
+about the pinch axis f ((a)-(c) were the sugar box's, (d)-(f) the chocolate box's; here any
+letter applies to any object)."""
+
+
+@dataclasses.dataclass
+class HandConfig:
+    """Geometry and joint properties of one hand (SI units).
+
+    The joint settings are those that held fingertip grasps in Drake 1.51 here
+    (facts.md): damping 0.01 N m s/rad, rotor inertia 5e-5 kg m^2, limits
+    -0.7..1.6 rad, effort limit 2 N m.
+    """
+
+    proximal_lengths: list[float] = dataclasses.field(
+        default_factory=lambda: [0.026, 0.0259, 0.0285]
+    )
+    distal_lengths: list[float] = dataclasses.field(
+        default_factory=lambda: [0.0388, 0.0388, 0.0408]
+    )
+    fingertip_radius: float = 0.007
+    fingertip_hydroelastic_modulus: float = 1.0e6
+    """Pa. Above 0, each fingertip is a compliant hydroelastic sphere: under the scenario's
+    contact model hydroelastic_with_fallback it presses a patch, not a point, on the object's
+    rigid hydroelastic hull, and the patch resists turning about its normal, as the iCub's
+    silicone pads do. 1e6 Pa held fingertip grasps here (facts.md; 1e5 bottoms out). With
+    point contact the second hand's pinch let the chocolate box turn out at release; of 14
+    trials of the realistic-noise campaign that had failed with points, 6 succeeded with
+    patches (chips can 2 of 2). 0: a point contact sphere."""
+    fingertip_resolution_hint: float = 0.01
+    """The hydroelastic fingertip's mesh resolution (m): 0.01, coarser than the 7 mm sphere,
+    kept the handover's wall time that of point contact (18.7 s for the chocolate box, 20.8 s
+    with points); 0.003 took twice as long for the same outcome."""
+    finger_radius: float = 0.007
+    palm_half_extents: list[float] = dataclasses.field(
+        default_factory=lambda: [0.045, 0.03, 0.012]
+    )
+    thumb_base_f: float = -0.04
+    finger_base_f: float = 0.04
+    finger_spacing_t: float = 0.03
+    link_mass: float = 0.01
+    joint_damping: float = 0.01
+    rotor_inertia: float = 5e-5
+    joint_lower: float = -0.7
+    joint_upper: float = 1.6
+    effort_limit: float = 2.0
+    distal_kp: float = 5.0
+    distal_kd: float = 0.05
+
+
+@dataclasses.dataclass
+class HeadCameraConfig:
+    """Intrinsics and mounting of the head camera (SI units)."""
+
+    width: int = 320
+    height: int = 240
+    focal_length: float = 257.0
+    """In pixels, for both axes."""
+    p_head_camera: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.11, 0.07])
+    """Camera origin in the head link frame (m): up 11 cm, forward 7 cm."""
+    near: float = 0.05
+    far: float = 1.5
+    fps: float = 10.0
+
+
+@dataclasses.dataclass
+class NoiseConfig:
+    """Sensor noise and model variation, all zero by default (a perfect simulator).
+
+    The errors behind the paper's failures (Sec. 4, Tables 3-4: "errors in kinematics of the
+    robot and noise in the point cloud", slippery surfaces). Everything but the depth and
+    tactile noise is drawn once per trial from the scenario's seed
+    (:func:`handover_drake.station.noise.draw_noise`); the experiments' realistic profile is
+    handover_drake/experiments/realistic.scenario.yaml.
+    """
+
+    depth_std: float = 0.0
+    """Standard deviation of the additive Gaussian noise on every depth pixel (m)."""
+    calibration_translation_std: float = 0.0
+    """Camera-to-arm calibration error: standard deviation of each component of a fixed
+    translation between the true camera frame and the one perception uses (m)."""
+    calibration_rotation_std: float = 0.0
+    """Camera-to-arm calibration error: standard deviation of each component of the
+    rotation vector of that fixed error (rad)."""
+    encoder_std: float = 0.0
+    """Joint encoder error: standard deviation of a fixed offset on each controlled joint
+    (torso, neck, arms; rad). The joint servos track the reading, so the joints stop `offset`
+    short of every command while the reading the pipeline sees equals the command."""
+    tactile_std: float = 0.0
+    """Standard deviation of the Gaussian noise on each fingertip force reading (N), both
+    hands (grasp.tactile.TactileConfig.noise_std)."""
+    friction_variation: float = 0.0
+    """The object's friction coefficient is its YAML value times a uniform draw in
+    [1 - v, 1 + v]."""
+    mass_variation: float = 0.0
+    """The object's mass (and inertia) is its YAML value times a uniform draw in
+    [1 - v, 1 + v]; the controllers keep the nominal mass."""
+
+    def validate(self) -> None:
+        """Raise UserInputError unless every level is >= 0 and each variation below 1."""
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if value < 0:
+                raise UserInputError(f"noise.{field.name} must be >= 0, got {value}")
+        for name in ("friction_variation", "mass_variation"):
+            value = getattr(self, name)
+            if value >= 1:
+                raise UserInputError(f"noise.{name} must be below 1, got {value}")
