@@ -25,7 +25,8 @@ import time
 import numpy as np
 
 from handover_drake.objects import load_object
-from handover_drake.pose_selection.system import PoseSelectionConfig, PoseSelectionEngine
+from handover_drake.pose_selection.config import PoseSelectionConfig
+from handover_drake.pose_selection.engine import PoseSelectionEngine
 from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import HandConfig
 from handover_drake.station.placement import object_pose_in_hand

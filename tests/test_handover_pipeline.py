@@ -15,7 +15,7 @@ from handover_drake.handover.pipeline import build_handover, run_handover
 from handover_drake.handover.system import plan_from
 from handover_drake.localization.model import MeshDistanceModel
 from handover_drake.objects import load_object
-from handover_drake.pose_selection.system import PoseSelectionEngine
+from handover_drake.pose_selection.engine import PoseSelectionEngine
 from handover_drake.scenario import load_scenario
 from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import HandConfig, HandDirections

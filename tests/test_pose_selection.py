@@ -21,13 +21,11 @@ from handover_drake.pose_selection.avoidance import (
     stack_boxes,
 )
 from handover_drake.pose_selection.candidates import candidate_path, load_candidates
+from handover_drake.pose_selection.config import PoseSelectionConfig
+from handover_drake.pose_selection.engine import PoseSelectionEngine
 from handover_drake.pose_selection.ik import IkConfig, TwoArmChain, orientation_error
 from handover_drake.pose_selection.ranking import rank_candidates
-from handover_drake.pose_selection.system import (
-    PoseSelectionConfig,
-    PoseSelectionEngine,
-    PoseSelector,
-)
+from handover_drake.pose_selection.system import PoseSelector
 from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import FINGERS, HandConfig, HandDirections, finger_base
 from handover_drake.station.icub import IcubConfig, add_icub, hand_frame

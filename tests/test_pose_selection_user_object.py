@@ -7,7 +7,7 @@ import trimesh
 
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.candidates import candidates_for
-from handover_drake.pose_selection.system import PoseSelectionEngine
+from handover_drake.pose_selection.engine import PoseSelectionEngine
 from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import HandConfig
 from handover_drake.station.placement import object_pose_in_hand

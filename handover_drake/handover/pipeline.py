@@ -35,8 +35,9 @@ from handover_drake.localization.views import add_s
 from handover_drake.objects import ObjectModel
 from handover_drake.perception.results import CloudResult
 from handover_drake.perception.station_cloud import add_perception, show_clouds
+from handover_drake.pose_selection.engine import PoseSelectionEngine
 from handover_drake.pose_selection.picture import publish_to_meshcat
-from handover_drake.pose_selection.system import PoseSelectionEngine, PoseSelector
+from handover_drake.pose_selection.system import PoseSelector
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import Station, build_station
 from handover_drake.station.hands import behind_palm, model_name

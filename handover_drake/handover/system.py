@@ -48,7 +48,7 @@ from handover_drake.handover.supervisor import (
 from handover_drake.handover.trajectory import evaluate
 from handover_drake.localization.system import LocalizationEstimate
 from handover_drake.perception.results import CloudResult
-from handover_drake.pose_selection.system import PoseSelection
+from handover_drake.pose_selection.results import PoseSelection
 from handover_drake.station.camera import HeadCameraConfig, gaze_neck_angles
 from handover_drake.station.icub import controlled_joints, hand_frame
 

@@ -13,7 +13,7 @@ from pydrake.geometry import Meshcat, Rgba, Sphere
 from pydrake.math import RigidTransform
 
 from handover_drake.objects import ObjectModel
-from handover_drake.pose_selection.system import PoseSelection
+from handover_drake.pose_selection.results import PoseSelection
 
 
 def candidate_colors(selection: PoseSelection) -> np.ndarray:

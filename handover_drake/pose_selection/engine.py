@@ -1,0 +1,630 @@
+"""The pose selection engine (Sec. 3.4): every candidate ranked for one in-hand object pose.
+
+:meth:`PoseSelectionEngine.select` runs, for an estimated in-hand object pose X_H1O and the
+current arm postures, these steps:
+1. :meth:`~PoseSelectionEngine._frames`: the candidate frames X_H1Oj = X_H1O X_OOj
+   (X_OOj = the candidate X_OH2) and their approach frames;
+2. :meth:`~PoseSelectionEngine._avoid`: finger avoidance on the final and approach poses
+   (:mod:`.avoidance`);
+3. :meth:`~PoseSelectionEngine._evaluate`: Eq. 9 by Ipopt for every candidate that is not
+   rejected (:mod:`.ik`, half of them in a :class:`.worker.SolverWorker` with workers 2),
+   then the closed second hand at the IK pose and the weight's moment about its pinch;
+4. :meth:`~PoseSelectionEngine._choose`: the distance (Eq. 10) and manipulability (Eq. 11)
+   ranking (:mod:`.ranking`), then for the best candidate the approach waypoint (Sec. 3.5:
+   Eq. 9 for X_H1Oj_approach with the first arm held at q_first*, warm-started from q_j*,
+   :meth:`.ik.TwoArmChain.solve_waypoint`, so that only the second arm moves between
+   waypoint and final pose) and the first hand's retreat. A best candidate whose waypoint
+   fails, whose moves to the waypoint sweep the hand through the object or the first hand,
+   carry the object into the chest or, for an IK pose off the candidate's orientation
+   (Eq. 9 minimises that error, it does not bound it), strike the object with the open
+   second hand's fingertips on the approach, becomes infeasible and the ranking is redone
+   without it.
+The first hand's retreat (ours) is the first arm's joints that back H1 off the object,
+straight back along its palm normal or back and sideways, the second arm held at q_j*, found
+by the pre-solve's Newton steps (:meth:`.ik.TwoArmChain.reach`), such that the open first
+hand's fingertips stay off the object on the way there and its boxes stay off the object's
+box while both arms then move home, the second carrying the object. After the release the
+open first hand leaves the object that way instead of sweeping its fingers through it. A
+candidate without such a retreat is passed over for the next; when none has one, the best of
+them is selected and its first hand opens where it is.
+
+Finger avoidance rejects a candidate when the second hand, open, meets the first hand on the
+straight approach from the waypoint or at the final pose, or, closed at its touching angles
+(precomputed per candidate from X_OH2 alone), meets it at the final pose; a candidate none of
+whose fingers can reach the object is rejected too.
+
+The engine takes any :class:`.candidates.CandidateSet` (by default the object's candidate
+file), so candidates from another source enter through the same argument.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from handover_drake.objects import ObjectModel
+from handover_drake.pose_selection.avoidance import (
+    Boxes,
+    approach_path,
+    hand_boxes,
+    hands_collide,
+    hands_collide_each,
+    join_boxes,
+    object_box,
+    stack_boxes,
+)
+from handover_drake.pose_selection.candidates import (
+    CandidateSet,
+    approach_pose,
+    candidates_for,
+)
+from handover_drake.pose_selection.config import PoseSelectionConfig
+from handover_drake.pose_selection.ik import IkSolution, TwoArmChain, orientation_error
+from handover_drake.pose_selection.ranking import Ranking, rank_candidates
+from handover_drake.pose_selection.results import CandidateResult, PoseSelection
+from handover_drake.pose_selection.worker import SolverWorker
+from handover_drake.station.config import GRAVITY
+from handover_drake.station.hands import FINGERS, HandDirections
+from handover_drake.station.placement import (
+    CONTACT_DEPTH,
+    fingertip_centers,
+    fingertip_points,
+    pinch_axis,
+    pinch_geometry,
+    touching_angles,
+)
+
+TOUCH_SAMPLES = 461  # proximal angles searched, as placement.touching_angles
+TOUCH_STRIDE = 10
+# Below this Eq. 9 cost (about 0.3 deg) and within epsilon the IK pose is the candidate
+# pose, whose closed-hand check was done once at construction.
+SAME_POSE_ORIENTATION_ERROR = 1e-4
+
+
+@dataclasses.dataclass(frozen=True)
+class _Frames:
+    """The candidate frames in H1 for one X_H1O: X_H1Oj, X_H1Oj_approach (K, 4, 4), and
+    each final frame's distance from H1's origin (m, Eq. 10)."""
+
+    X_H1Oj: np.ndarray
+    X_H1Oj_approach: np.ndarray
+    distance: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class _Choice:
+    """The outcome of the ranking loop: the ranking, the selected index (-1: none), the chain
+    configurations at the final pose, the waypoint and on the approach between them, and the
+    first hand's retreat (chain configuration, m)."""
+
+    ranking: Ranking
+    selected: int
+    q_best: np.ndarray
+    q_waypoint: np.ndarray
+    waypoint: IkSolution | None
+    approach: np.ndarray
+    q_retreat: np.ndarray
+    retreat: float
+
+
+class PoseSelectionEngine:
+    """Candidates, chain and avoidance boxes of one object and first hand, reused per call.
+
+    `candidates` may be any CandidateSet for the second hand; None loads the object's file.
+    """
+
+    def __init__(
+        self,
+        model: ObjectModel,
+        first_hand: str = "left",
+        config: PoseSelectionConfig | None = None,
+        candidates: CandidateSet | None = None,
+    ):
+        self.config = config or PoseSelectionConfig()
+        self.config.validate()
+        self.model = model
+        self.chain = TwoArmChain(first_hand, self.config.ik)
+        self.first_hand, self.second_hand = first_hand, self.chain.second_hand
+        self.candidates = candidates or candidates_for(model, self.second_hand)
+        self._fallback = np.array([c.fallback for c in self.candidates.candidates], bool)
+        X_OOj = self.candidates.poses()
+        X_OOj_approach = np.array([
+            approach_pose(
+                RigidTransform(X), self.second_hand, self.candidates.config, c.fingertip
+            ).GetAsMatrix4()
+            for X, c in zip(X_OOj, self.candidates.candidates, strict=True)
+        ])
+        self._X_OOj, self._X_OOj_approach = X_OOj, X_OOj_approach
+        avoid = self.config.avoidance
+        self._boxes_H2 = hand_boxes(
+            self.config.hand, self.second_hand, np.full(3, avoid.second_proximal),
+            np.full(3, avoid.second_distal), avoid.margin,
+        )
+        self._boxes_H1_open = hand_boxes(  # the first hand after the release, as open
+            self.config.hand, self.first_hand, np.full(3, avoid.second_proximal),
+            np.full(3, avoid.second_distal), avoid.margin,
+        )
+        self._open_tips_H2, self._open_tips_H1 = (np.concatenate([
+            fingertip_centers(self.config.hand, side, finger,
+                              np.array([avoid.second_proximal]), avoid.second_distal)
+            for finger in FINGERS
+        ]) for side in (self.second_hand, self.first_hand))
+        self._pool = (
+            SolverWorker(first_hand, self.config.ik) if self.config.workers > 1 else None
+        )
+        # The second hand closed on the object: touching angles depend on X_OH2 only.
+        self._scene = None
+        self.second_proximal = np.full((len(X_OOj), 3), np.nan)
+        self.moment_arm = np.full(len(X_OOj), np.nan)
+        self.finger_spread = np.full(len(X_OOj), np.nan)
+        self._boxes_H2_closed: list = []
+        for j, X in enumerate(X_OOj):
+            proximal = self._second_touching_angles(RigidTransform(X))
+            if proximal is None:
+                self._boxes_H2_closed.append(None)
+                continue
+            self.second_proximal[j] = proximal
+            self.moment_arm[j], self.finger_spread[j] = pinch_geometry(
+                self.config.hand, self.second_hand, proximal, avoid.second_distal,
+                RigidTransform(X).inverse().multiply(model.center_of_mass),
+            )
+            if not self.candidates.candidates[j].fingertip:
+                self.moment_arm[j] = 0.0  # the palm, behind the object, takes its moment
+            self._boxes_H2_closed.append(hand_boxes(
+                self.config.hand, self.second_hand, self.second_proximal[j],
+                np.full(3, avoid.second_distal), avoid.margin,
+            ))
+
+    def first_hand_boxes(self, X_H1O: RigidTransform, proximal: np.ndarray | None = None):
+        """Boxes of the first hand, its fingers at `proximal` or touching the object at X_H1O."""
+        distal = np.full(3, self.config.first_distal)
+        if proximal is None:
+            try:
+                proximal = touching_angles(
+                    self.model, self.config.hand, self.first_hand, X_H1O, self.config.first_distal
+                )
+            except ValueError:  # a finger cannot reach: envelope it straight up
+                proximal = np.zeros(3)
+        return hand_boxes(
+            self.config.hand, self.first_hand, proximal, distal, self.config.avoidance.margin
+        )
+
+    def select(
+        self,
+        X_H1O: RigidTransform,
+        q_first: np.ndarray,
+        q_second: np.ndarray,
+        first_proximal: np.ndarray | None = None,
+    ) -> PoseSelection:
+        """Rank all candidates for the object at X_H1O, arms at q_first, q_second (iKin order);
+        the first hand's fingers at `first_proximal` (rad) or touching the object."""
+        start = time.perf_counter()
+        frames = self._frames(X_H1O)
+        boxes_H1 = self.first_hand_boxes(X_H1O, first_proximal)
+        collide, reaches = self._avoid(frames, boxes_H1)
+        q_home = self.chain.chain_from_arms(q_first, q_second)
+        to_solve = (~collide & reaches) | self.config.solve_rejected
+        solutions = self._solve_in_parallel(frames.X_H1Oj, to_solve, q_home)
+        results, weight_arm = self._evaluate(
+            X_H1O, frames, boxes_H1, collide, reaches, to_solve, solutions, q_home)
+        choice = self._choose(X_H1O, boxes_H1, results, frames.distance, q_home)
+        return self._selection(choice, results, weight_arm, time.perf_counter() - start)
+
+    def _frames(self, X_H1O: RigidTransform) -> _Frames:
+        """Step 1: every candidate's final and approach frames in H1."""
+        X_H1O_m = X_H1O.GetAsMatrix4()
+        X_H1Oj = X_H1O_m @ self._X_OOj
+        return _Frames(X_H1Oj, X_H1O_m @ self._X_OOj_approach,
+                       np.linalg.norm(X_H1Oj[:, :3, 3], axis=1))
+
+    def _avoid(self, frames: _Frames, boxes_H1: Boxes) -> tuple[np.ndarray, np.ndarray]:
+        """Step 2: which candidates' second hand meets the first hand (open on the approach
+        or at the final pose, closed at the final pose), and which reach the object."""
+        path = approach_path(
+            frames.X_H1Oj, frames.X_H1Oj_approach, self.config.avoidance.approach_steps)
+        collide = hands_collide(boxes_H1, self._boxes_H2, path).any(axis=1)
+        reaches = np.array([b is not None for b in self._boxes_H2_closed])
+        check = np.flatnonzero(reaches & ~collide)
+        if len(check):
+            closed = stack_boxes([self._boxes_H2_closed[j] for j in check])
+            collide[check] = hands_collide_each(boxes_H1, closed, frames.X_H1Oj[check])
+        return collide, reaches
+
+    def _solve_in_parallel(
+        self, X_H1Oj: np.ndarray, to_solve: np.ndarray, q_home: np.ndarray
+    ) -> dict[int, IkSolution]:
+        """Eq. 9 from q_home for the candidates to solve, every other one in the worker (only
+        with a worker and ik.warm_start "home"; else none here, :meth:`_evaluate` solves)."""
+        solutions: dict[int, IkSolution] = {}
+        if self._pool is None or self.config.ik.warm_start != "home":
+            return solutions
+        indices = np.flatnonzero(to_solve)
+        remote = [int(j) for j in indices[1::2]]
+        self._pool.send(X_H1Oj[remote], q_home)
+        try:
+            for j in indices[0::2]:
+                solutions[int(j)] = self.chain.solve(RigidTransform(X_H1Oj[j]), q_home)
+        finally:
+            solutions.update(zip(remote, self._pool.receive(), strict=True))
+        return solutions
+
+    def _evaluate(
+        self, X_H1O: RigidTransform, frames: _Frames, boxes_H1: Boxes, collide: np.ndarray,
+        reaches: np.ndarray, to_solve: np.ndarray, solutions: dict[int, IkSolution],
+        q_home: np.ndarray,
+    ) -> tuple[list[CandidateResult], np.ndarray]:
+        """Step 3: each candidate's Eq. 9 solution, feasibility and reason, in candidate order
+        (solved here unless in `solutions`, warm-started as ik.warm_start says), and the
+        weight's moment arm of the feasible ones (m, nan for the others)."""
+        results = []
+        weight_arm = np.full(len(self.candidates.candidates), np.nan)
+        q_start = q_home
+        for j, candidate in enumerate(self.candidates.candidates):
+            X_target = RigidTransform(frames.X_H1Oj[j])
+            solved = bool(to_solve[j])
+            if solved:
+                ik = solutions[j] if j in solutions else self.chain.solve(X_target, q_start)
+                q, feasible, reason = ik.q, ik.converged, ik.reason
+                position_error, rotation_error = ik.position_error, ik.orientation_error
+                if feasible and self.config.ik.warm_start == "previous":
+                    q_start = ik.q
+                if (feasible and not collide[j] and reaches[j]
+                        and rotation_error > SAME_POSE_ORIENTATION_ERROR):
+                    reason = self._closed_hand_check(X_H1O, boxes_H1, q)
+                    feasible = not reason
+            else:
+                q, feasible, reason = q_home, False, ""
+                X_OjH2 = X_target.inverse() @ self.chain.X_H1H2(q)
+                position_error = float(np.linalg.norm(X_OjH2.translation()))
+                rotation_error = orientation_error(X_OjH2.rotation().matrix())
+            if collide[j] or not reaches[j]:
+                feasible = False
+                why = (
+                    "hands collide on approach or at the final pose" if collide[j]
+                    else "a finger of the second hand cannot reach the object"
+                )
+                reason = "; ".join(r for r in (why, reason) if r)
+            if feasible:
+                weight_arm[j] = self.gravity_moment_arm(j, [q, q_home])
+                too_heavy = self._moment_reason(weight_arm[j])
+                if too_heavy:
+                    feasible, reason = False, too_heavy
+            results.append(CandidateResult(
+                index=j, name=candidate.name, feasible=feasible, reason=reason, solved=solved,
+                position_error=position_error, orientation_error=rotation_error,
+                distance=float(frames.distance[j]), manipulability=self.chain.manipulability(q),
+                score=-1.0, q=q, X_H1Oj=X_target,
+                X_H1Oj_approach=RigidTransform(frames.X_H1Oj_approach[j]),
+                moment_arm=float(self.moment_arm[j]),
+                finger_spread=float(self.finger_spread[j]),
+                fingertip=candidate.fingertip,
+            ))
+        return results, weight_arm
+
+    def _moment_reason(self, weight_arm: float) -> str:
+        """Why the weight's moment (N m) at this arm (m) about the second hand's pinch axis is
+        too large for the candidates' max_weight_moment; '' when it is not."""
+        moment = self.model.spec.mass * GRAVITY * weight_arm
+        limit = self.candidates.config.max_weight_moment
+        if moment <= limit:
+            return ""
+        return (f"the weight's moment about the second hand's pinch axis, {moment:.3f} N m, "
+                f"exceeds the candidates' max_weight_moment {limit:.3f} N m")
+
+    def _choose(
+        self, X_H1O: RigidTransform, boxes_H1: Boxes, results: list[CandidateResult],
+        distance: np.ndarray, q_home: np.ndarray,
+    ) -> _Choice:
+        """Step 4: rank, then give the best its waypoint and retreat; a best candidate that
+        fails :meth:`_approach_problem` becomes infeasible and the ranking is redone."""
+        manipulability = [r.manipulability for r in results]
+        bounds = self.model.mesh.bounds
+        obstacles = join_boxes(boxes_H1, object_box(
+            bounds[0], bounds[1], X_H1O.GetAsMatrix4(), self.config.avoidance.margin))
+        no_retreat = None  # the best candidate that passed every check but the retreat
+        while True:
+            ranking = rank_candidates(distance, manipulability, self._rankable(results))
+            if ranking.selected < 0:
+                if no_retreat is None:
+                    return _Choice(ranking, -1, q_home, q_home, None,
+                                   np.zeros((0, len(q_home))), q_home, 0.0)
+                # None has a retreat: the best of those without one, its first hand opening
+                # where it is.
+                best, waypoint, approach = no_retreat
+                best.feasible, best.reason = True, ""
+                ranking = rank_candidates(distance, manipulability, self._rankable(results))
+                return _Choice(ranking, best.index, best.q, waypoint.q, waypoint, approach,
+                               best.q, 0.0)
+            best = results[ranking.selected]
+            waypoint, approach = self._solve_approach(best)
+            problem = self._approach_problem(X_H1O, obstacles, best, waypoint, approach, q_home)
+            if problem:
+                best.reason = problem
+            else:
+                q_retreat, retreat = self._first_retreat(X_H1O, best.q, q_home)
+                if retreat > 0.0:
+                    return _Choice(ranking, ranking.selected, best.q, waypoint.q, waypoint,
+                                   approach, q_retreat, retreat)
+                if no_retreat is None:
+                    no_retreat = (best, waypoint, approach)
+                best.reason = ("the open first hand finds no retreat off the object that keeps "
+                               "its fingertips clear of it")
+            best.feasible = False
+
+    def _approach_problem(
+        self, X_H1O: RigidTransform, obstacles: Boxes, best: CandidateResult,
+        waypoint: IkSolution, approach: np.ndarray, q_home: np.ndarray,
+    ) -> str:
+        """Why the moves to `best` fail ('' when they do not): the waypoint unsolved, the
+        second hand swept through the object or the first hand (`obstacles`, in H1), the
+        object carried into the chest, or the open second hand's fingertips meeting the
+        object on the approach of an IK pose off the candidate's orientation."""
+        if not waypoint.converged:
+            return f"approach waypoint: {waypoint.reason}"
+        if self._sweeps(obstacles, self._boxes_H2, q_home, waypoint.q):
+            return ("the joint-space move to the waypoint sweeps the second hand "
+                    "through the object or the first hand")
+        if self._object_meets_chest(X_H1O, q_home, waypoint.q, best.q):
+            return ("the object meets the chest on the joint-space moves to the "
+                    "handover or back home")
+        if (best.orientation_error > SAME_POSE_ORIENTATION_ERROR
+                and self._open_tips_strike(X_H1O, [waypoint.q, *approach, best.q])):
+            return ("the open second hand's fingertips meet the object on the "
+                    "approach from the waypoint")
+        return ""
+
+    def _selection(
+        self, choice: _Choice, results: list[CandidateResult], weight_arm: np.ndarray,
+        seconds: float,
+    ) -> PoseSelection:
+        """The PoseSelection of a choice: scores on the results, arms in iKin order."""
+        for r, score in zip(results, choice.ranking.score, strict=True):
+            r.score = float(score)
+        selected = choice.selected
+        q_first_best, q_second_best = self.chain.arms_from_chain(choice.q_best)
+        q_first_waypoint, q_second_waypoint = self.chain.arms_from_chain(choice.q_waypoint)
+        q_second_approach = np.array(
+            [self.chain.arms_from_chain(q)[1] for q in choice.approach]).reshape(-1, 7)
+        arm = 0.0
+        if selected >= 0 and self.moment_arm[selected] > 0.0:
+            arm = float(weight_arm[selected])
+        waypoint = choice.waypoint
+        return PoseSelection(
+            selected=selected, order=[int(j) for j in choice.ranking.order],
+            seconds=seconds, candidates=results,
+            q_first=q_first_best, q_second=q_second_best,
+            q_first_waypoint=q_first_waypoint, q_second_waypoint=q_second_waypoint,
+            q_second_approach=q_second_approach if selected >= 0 else np.zeros((0, 7)),
+            waypoint_position_error=waypoint.position_error if selected >= 0 else float("nan"),
+            waypoint_orientation_error=(
+                waypoint.orientation_error if selected >= 0 else float("nan")
+            ),
+            q_first_retreat=self.chain.arms_from_chain(choice.q_retreat)[0],
+            first_retreat=choice.retreat,
+            second_moment_arm=arm,
+        )
+
+    def _solve_approach(self, best: CandidateResult) -> tuple[IkSolution, np.ndarray]:
+        """The waypoint of `best`, solved approach_path_steps steps back along the straight
+        approach from best.q, each from the last (the arm's joints change continuously), and
+        the chain configurations between waypoint and final pose, from the waypoint on."""
+        steps = self.config.approach_path_steps
+        poses = approach_path(best.X_H1Oj.GetAsMatrix4()[None],
+                              best.X_H1Oj_approach.GetAsMatrix4()[None], steps + 1)[0]
+        q, path = best.q, []
+        for X in poses[-2::-1]:  # from next to the final pose back to the waypoint
+            solution = self.chain.solve_waypoint(RigidTransform(X), q)
+            if not solution.converged:
+                return solution, np.zeros((0, len(q)))
+            q = solution.q
+            path.append(q)
+        return solution, np.array(path[-2::-1]).reshape(-1, len(q))
+
+    def _first_retreat(
+        self, X_H1O: RigidTransform, q: np.ndarray, q_home: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """Chain coordinates with H1 backed off the object (the second arm at q's), and how far.
+
+        Tried in order: straight back along -n by first_retreat times 1, 1.5 and 2, then
+        back and sideways (-n +- f, -n +- t, normalised) by 1.5 and 2 times it. A retreat
+        counts when the arm reaches it and the open first hand's fingertips pass at most
+        avoidance.retreat_graze into the object on the way there (:meth:`_retreat_strikes`);
+        the first from which the joint-space move of both arms to q_home keeps the open
+        first hand's boxes off the object's (carried by the second hand) wins, else the
+        first that counts. When none keeping H1's orientation counts, the same moves are
+        tried for H1's origin alone, the hand free to turn (an arm with joints on their
+        limits may back off only so); 0 when none counts at all.
+        """
+        d = HandDirections.of(self.first_hand)
+        X_H1H2 = self.chain.X_H1H2(q)
+        free = np.arange(len(q)) < 7
+        X_H2O = X_H1H2.inverse() @ X_H1O
+        bounds = self.model.mesh.bounds
+        obstacle = object_box(
+            bounds[0], bounds[1], X_H2O.GetAsMatrix4(), self.config.avoidance.margin)
+        X_OH2 = X_H2O.inverse()
+        q_end = q_home  # after the retreat both arms go home together (the check)
+        tries = [(-d.n, k) for k in (1.0, 1.5, 2.0)] + [
+            ((-d.n + side) / np.sqrt(2.0), k)
+            for side in (d.f, -d.f, d.t, -d.t) for k in (1.5, 2.0)
+        ]
+        first_counting = (q, 0.0)
+        for position_only in (False, True):
+            for direction, factor in tries:
+                distance = factor * self.config.first_retreat
+                # H1' = H1 moved by distance * direction, so X_H1'H2 = Translation(-...) X_H1H2.
+                target = RigidTransform(-distance * direction) @ X_H1H2
+                q_retreat = self.chain.reach(target, q, free=free, position_only=position_only)
+                if q_retreat is None or self._retreat_strikes(X_OH2, q, q_retreat):
+                    continue
+                if not self._sweeps(obstacle, self._boxes_H1_open, q_retreat, q_end,
+                                    inverse=True):
+                    return q_retreat, distance
+                if first_counting[1] == 0.0:
+                    first_counting = (q_retreat, distance)
+            if first_counting[1] > 0.0:
+                return first_counting
+        return first_counting
+
+    def _rankable(self, results: list[CandidateResult]) -> np.ndarray:
+        """The feasible candidates the ranking chooses among: the fallback positions' ones
+        (:attr:`.candidates.Position.fallback`) only when no other is feasible."""
+        feasible = np.array([r.feasible for r in results])
+        preferred = feasible & ~self._fallback
+        return preferred if preferred.any() else feasible
+
+    def _open_tips_strike(self, X_H1O: RigidTransform, path: list[np.ndarray]) -> bool:
+        """Whether the open second hand's fingertip spheres meet the object at any of
+        avoidance.approach_steps poses spaced evenly along the joint-space polyline `path`
+        (chain configurations, waypoint first). Touching, not within avoidance.margin: a
+        good approach may pass an open fingertip within a millimetre of the object."""
+        steps = self.config.avoidance.approach_steps
+        s = np.linspace(0.0, len(path) - 1, steps)
+        k = np.minimum(s.astype(int), len(path) - 2)
+        path = np.asarray(path)
+        X_OH1 = X_H1O.inverse()
+        return self._tips_strike(self._open_tips_H2, [
+            X_OH1 @ self.chain.X_H1H2(q)
+            for q in path[k] + (s - k)[:, None] * (path[k + 1] - path[k])
+        ])
+
+    def _retreat_strikes(self, X_OH2: RigidTransform, q: np.ndarray, q_retreat: np.ndarray) -> bool:
+        """Whether the open first hand's fingertip spheres pass more than
+        avoidance.retreat_graze into the object, held still by the second hand (X_OH2), on
+        the joint-space line from q to q_retreat (the RETRACT move;
+        avoidance.joint_path_steps poses, the start excluded): a fingertip sweeping deeper
+        can knock the object out of the second hand's pinch."""
+        avoid = self.config.avoidance
+        return self._tips_strike(self._open_tips_H1, [
+            X_OH2 @ self.chain.X_H1H2(q + s * (q_retreat - q)).inverse()
+            for s in np.linspace(0.0, 1.0, avoid.joint_path_steps + 1)[1:]
+        ], graze=avoid.retreat_graze)
+
+    def _tips_strike(self, tips_H: np.ndarray, X_OH: list[RigidTransform],
+                     graze: float = 0.0) -> bool:
+        """Whether fingertip spheres centred at tips_H (in a hand frame H) pass more than
+        `graze` (m) into the object at any of the hand's poses X_OH."""
+        tips_O = np.array([tips_H @ X.rotation().matrix().T + X.translation() for X in X_OH])
+        clearance = self._distance(tips_O) - self.config.hand.fingertip_radius
+        return bool((clearance < -graze).any())
+
+    def _sweeps(
+        self, obstacles: Boxes, moving: Boxes, q_start: np.ndarray, q_end: np.ndarray,
+        inverse: bool = False,
+    ) -> bool:
+        """Whether the boxes `moving` meet `obstacles` on the joint-space line from q_start to
+        q_end (the end itself excluded). moving: the second hand's boxes, obstacles in H1; or
+        with `inverse`, the first hand's, obstacles in H2."""
+        steps = self.config.avoidance.joint_path_steps
+        path = np.array([
+            self.chain.X_H1H2(q_start + s * (q_end - q_start)).GetAsMatrix4()
+            for s in np.linspace(0.0, 1.0, steps, endpoint=False)
+        ])
+        if inverse:
+            path = np.linalg.inv(path)
+        return bool(hands_collide(obstacles, moving, path).any())
+
+    def _object_meets_chest(
+        self, X_H1O: RigidTransform, q_home: np.ndarray, q_waypoint: np.ndarray,
+        q_final: np.ndarray,
+    ) -> bool:
+        """Whether the object's box meets the chest's on the supervisor's joint-space lines:
+        home to the waypoint and on to q_final in the first hand, then (the check) back home
+        in the second hand. The pose selection's avoidance checks only the hands."""
+        steps = self.config.avoidance.joint_path_steps
+        X_H2O = (self.chain.X_H1H2(q_final).inverse() @ X_H1O).GetAsMatrix4()
+        poses = [
+            self.chain.X_WH(q_a + s * (q_b - q_a))[hand].GetAsMatrix4() @ X_HO
+            for q_a, q_b, hand, X_HO in (
+                (q_home, q_waypoint, 0, X_H1O.GetAsMatrix4()),
+                (q_waypoint, q_final, 0, X_H1O.GetAsMatrix4()),
+                (q_final, q_home, 1, X_H2O),
+            )
+            for s in np.linspace(0.0, 1.0, steps)
+        ]
+        bounds = self.model.mesh.bounds
+        box_O = object_box(bounds[0], bounds[1], np.eye(4), self.config.avoidance.margin)
+        return bool(hands_collide(self.chain.chest_box, box_O, np.array(poses)).any())
+
+    def gravity_moment_arm(self, j: int, q_postures: list[np.ndarray]) -> float:
+        """Largest moment arm [m] of the object's weight about candidate j's pinch axis over
+        the chain postures `q_postures`: |((c - p_thumb) x g_hat) . axis| in the world, with
+        the object held by the second hand as it is at X_H1Oj."""
+        X_H2O = RigidTransform(self._X_OOj[j]).inverse()
+        tips_H2 = fingertip_points(self.config.hand, self.second_hand, self.second_proximal[j],
+                                   self.config.avoidance.second_distal)
+        down = np.array([0.0, 0.0, -1.0])
+        arms = []
+        for q in q_postures:
+            _, X_WH2 = self.chain.X_WH(q)
+            tips = X_WH2.multiply(tips_H2.T).T
+            com = (X_WH2 @ X_H2O).multiply(self.model.center_of_mass)
+            arms.append(abs(np.cross(com - tips[0], down) @ pinch_axis(tips)))
+        return float(max(arms))
+
+    def _second_touching_angles(self, X_OH2: RigidTransform) -> np.ndarray | None:
+        """placement.touching_angles of the second hand on a scene built once (None: no reach)."""
+        import open3d as o3d
+
+        if self._scene is None:
+            self._scene = o3d.t.geometry.RaycastingScene()
+            self._scene.add_triangles(
+                o3d.core.Tensor(self.model.mesh.vertices, dtype=o3d.core.float32),
+                o3d.core.Tensor(self.model.mesh.faces, dtype=o3d.core.uint32),
+            )
+            hand = self.config.hand
+            angles = np.linspace(hand.joint_lower, hand.joint_upper, TOUCH_SAMPLES)
+            self._touch_angles = angles
+            self._touch_centers_H = np.concatenate([
+                fingertip_centers(
+                    hand, self.second_hand, finger, angles, self.config.avoidance.second_distal
+                ) for finger in FINGERS
+            ])
+        # Coarse pass on every TOUCH_STRIDE-th angle, then the fine angles before the
+        # first coarse reach (the first fine reach of a finger is in that bracket unless
+        # an earlier reach interval is shorter than the stride, 50 mrad: a graze).
+        R, p = X_OH2.rotation().matrix(), X_OH2.translation()
+        radius = self.config.hand.fingertip_radius - CONTACT_DEPTH
+        centers = self._touch_centers_H.reshape(3, TOUCH_SAMPLES, 3)
+        coarse = np.arange(0, TOUCH_SAMPLES, TOUCH_STRIDE)
+        reach = self._distance(centers[:, coarse] @ R.T + p) <= radius
+        if not reach.any(axis=1).all():  # a grazing reach may hide between coarse angles
+            full = self._distance(centers @ R.T + p) <= radius
+            if not full.any(axis=1).all():
+                return None
+            return self._touch_angles[np.argmax(full, axis=1)]
+        first = coarse[np.argmax(reach, axis=1)]
+        start = np.maximum(first - TOUCH_STRIDE + 1, 0)
+        fine = start[:, None] + np.arange(TOUCH_STRIDE)[None]  # (3, stride), ends at first
+        fine = np.minimum(fine, first[:, None])
+        points = np.take_along_axis(centers, fine[..., None], axis=1)
+        reach_fine = self._distance(points @ R.T + p) <= radius
+        return self._touch_angles[np.take_along_axis(
+            fine, np.argmax(reach_fine, axis=1)[:, None], axis=1)[:, 0]]
+
+    def _distance(self, points_O: np.ndarray) -> np.ndarray:
+        import open3d as o3d
+
+        shape = points_O.shape[:-1]
+        query = o3d.core.Tensor(points_O.reshape(-1, 3), dtype=o3d.core.float32)
+        return self._scene.compute_signed_distance(query).numpy().reshape(shape)
+
+    def _closed_hand_check(self, X_H1O: RigidTransform, boxes_H1, q: np.ndarray) -> str:
+        """Why the second hand, closed at the IK pose q, fails ('' when it grasps).
+
+        q_j* meets the position of X_H1Oj within epsilon but only minimises the
+        orientation error, so the fingers are checked again where the hand is.
+        """
+        X_H1H2 = self.chain.X_H1H2(q)
+        avoid = self.config.avoidance
+        proximal = self._second_touching_angles(X_H1O.inverse() @ X_H1H2)
+        if proximal is None:
+            return "a finger of the second hand cannot reach the object at the IK pose"
+        boxes = hand_boxes(
+            self.config.hand, self.second_hand, proximal, np.full(3, avoid.second_distal),
+            avoid.margin,
+        )
+        if hands_collide(boxes_H1, boxes, X_H1H2.GetAsMatrix4()[None])[0]:
+            return "the closed second hand meets the first hand at the IK pose"
+        return ""
