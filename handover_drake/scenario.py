@@ -71,8 +71,8 @@ class Scenario:
     similar; time_step > 0 (s)."""
     squeeze_effort: float = 0.0
     """Proximal effort of the simple finger closing used by `handover sim` (N m); 0 means
-    from the object's mass m: 0.5 N m plus 3 N m/kg above 0.5 kg, the least effort that held
-    each object (docs/references.md, Finger closing)."""
+    from the object's mass m: 0.5 N m plus 3 N m/kg above 0.5 kg, fitted to the efforts that
+    held the five objects (docs/decisions.md, Squeeze effort of handover sim)."""
     distal_angle: float = 0.3
     """Initial distal joint angle of the fingers (rad)."""
     seed: int = 0

@@ -27,7 +27,8 @@ class AvoidanceConfig:
     """Depth (m) the open first hand's fingertip spheres may pass into the object on the
     retreat's path: the fingers open from contact a few mm off the surface, so a retreat
     that only brushes the object must pass, while one sweeping a fingertip deep into it
-    knocks it out of the second hand (docs/decisions.md, retreat graze)."""
+    knocks it out of the second hand (docs/decisions.md, Pose selection checks and their
+    cases)."""
 
 
 @dataclasses.dataclass
