@@ -34,6 +34,8 @@ SCENARIOS_DIR = MODELS_DIR / "scenarios"
 GRASPS = ("lateral", "top", "bottom")
 CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
 CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
+PLANT_FIELDS = tuple(field.name for field in MultibodyPlantConfig.__fields__)
+"""Drake's plant settings, set under `plant:` (top-level keys in older scenario files)."""
 
 
 def _plant_config() -> MultibodyPlantConfig:
@@ -139,7 +141,9 @@ def load_scenario(path: str | Path | None = None, **overrides: object) -> Scenar
     except (RuntimeError, ValueError, TypeError, AssertionError) as error:
         message = str(error).splitlines()[0]
         fields = ", ".join(f.name for f in dataclasses.fields(Scenario))
-        raise UserInputError(f"{path}: {message} (valid top-level keys: {fields})") from None
+        moved = [name for name in PLANT_FIELDS if f"'{name}'" in message]
+        hint = f"; put {', '.join(moved)} under plant:" if moved else ""
+        raise UserInputError(f"{path}: {message} (valid top-level keys: {fields}{hint})") from None
     for key, value in overrides.items():
         if key not in {f.name for f in dataclasses.fields(Scenario)}:
             raise UserInputError(f"unknown scenario field '{key}'")
