@@ -6,9 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from browser import distinct_colours, rendered_scene
 from pydrake.systems.analysis import Simulator
-from test_pose_selection_user_object import user_object
 
 from handover_drake.grasp.wiring import automatic_grip_strength, set_grasp_start
 from handover_drake.handover.pipeline import build_handover, run_handover
@@ -94,7 +92,7 @@ class TestDiagram:
 
 
 class TestSugarBoxHandover:
-    def test_left_to_right_from_the_cli_with_a_replay(self, tmp_path: Path) -> None:
+    def test_left_to_right_from_the_cli_with_a_replay(self, tmp_path: Path, browser) -> None:
         html = tmp_path / "handover.html"
         result = subprocess.run(
             [sys.executable, "-m", "handover_drake.cli", "run", "--seed", "0", "--json",
@@ -112,8 +110,8 @@ class TestSugarBoxHandover:
             assert payload["stage_seconds"][stage] >= 0
         assert payload["history"][-1][1] == "DONE"
         # The replay renders in Chromium, with the blue kept cloud / selected candidate.
-        image = rendered_scene(html, tmp_path / "handover.png")
-        assert distinct_colours(image) > 200
+        image = browser.rendered_scene(html, tmp_path / "handover.png")
+        assert browser.distinct_colours(image) > 200
         blue = (image[:, :, 2] > 0.6) & (image[:, :, 0] < 0.3) & (image[:, :, 1] < 0.3)
         assert blue.sum() > 20
 
@@ -125,11 +123,10 @@ class TestSugarBoxHandover:
 
 
 class TestUserObjectHandover:
-    def test_an_object_given_only_by_its_yaml_is_handed_over(self, tmp_path, monkeypatch):
+    def test_an_object_given_only_by_its_yaml_is_handed_over(self, tmp_path, user_object):
         """A box from an STL and a YAML (no candidate file, no localizer model on disk):
         candidates and the localizer's model are derived from the mesh."""
-        monkeypatch.setenv("HANDOVER_DRAKE_CACHE", str(tmp_path / "cache"))
-        result = run_handover(load_scenario(object=str(user_object(tmp_path)), seed=0))
+        result = run_handover(load_scenario(object=str(user_object), seed=0))
         assert result.success, result.failure_reason
         assert result.object == "tea_box"
         assert result.localization_error < 0.005

@@ -5,7 +5,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from held_bottle import held_bottle
 
 from handover_drake.errors import UserInputError
 from handover_drake.localization import (
@@ -210,7 +209,7 @@ def mupf():
 class TestFreeSpace:
     """The hand's free space (station.hands.behind_palm) in the refinement and its choice."""
 
-    def test_cloud_biased_into_the_palm(self, mupf):
+    def test_cloud_biased_into_the_palm(self, mupf, held_bottle):
         scene = held_bottle(bias=0.006)
         samples = surface_samples(scene.obj.mesh)
         for seed in range(2):
@@ -224,7 +223,7 @@ class TestFreeSpace:
             assert position < 0.0015
             assert angle < 2.0
 
-    def test_no_effect_on_a_pose_out_of_the_free_space(self, mupf):
+    def test_no_effect_on_a_pose_out_of_the_free_space(self, mupf, held_bottle):
         scene = held_bottle(bias=0.0)
         vision = mupf.localize(scene.cloud_H1, np.random.default_rng(0))
         fused = mupf.localize(scene.cloud_H1, np.random.default_rng(0), hand_C=scene.free_space)

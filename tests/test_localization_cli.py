@@ -5,7 +5,6 @@ import json
 import numpy as np
 import open3d as o3d
 import pytest
-from held_bottle import held_bottle
 
 from handover_drake.cli import main
 from handover_drake.localization.model import surface_samples
@@ -71,7 +70,7 @@ class TestJsonOutput:
         assert runs[0]["pose"] == runs[1]["pose"]
         assert runs[0]["particles"] == 40 and runs[0]["seed"] == 4
 
-    def test_held_by_keeps_the_estimate_in_front_of_the_palm(self, capsys, tmp_path):
+    def test_held_by_keeps_the_estimate_in_front_of_the_palm(self, capsys, tmp_path, held_bottle):
         scene = held_bottle(bias=0.006)
         scene.obj.mesh.export(tmp_path / "bottle.obj")
         np.save(tmp_path / "cloud.npy", scene.cloud_H1)

@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-from held_bottle import held_bottle
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
@@ -109,7 +108,7 @@ class TestEstimate:
         localizer.GetInputPort("contacts").FixValue(context, scene[3])
         assert localizer.GetOutputPort("estimate").Eval(context).num_measurements == 103
 
-    def test_free_space_keeps_the_estimate_in_front_of_the_palm(self):
+    def test_free_space_keeps_the_estimate_in_front_of_the_palm(self, held_bottle):
         scene = held_bottle(bias=0.006)
         samples = surface_samples(scene.obj.mesh)
         depths = []
