@@ -2,9 +2,9 @@
 
 import dataclasses
 import math
-import unittest
 
 import numpy as np
+import pytest
 
 from handover_drake.grasp.tactile import (
     TAXEL_COUNT,
@@ -31,29 +31,31 @@ def three(force, point):
     return np.array([force] * 3), np.array([point] * 3)
 
 
-class TestTaxelModel(unittest.TestCase):
+class TestTaxelModel:
     def test_normals(self):
         n = hemisphere_normals()
-        self.assertEqual(n.shape, (TAXEL_COUNT, 3))
+        assert n.shape == (TAXEL_COUNT, 3)
         np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-15)
-        self.assertTrue(np.all(n[:, 2] > 0.0))
+        assert np.all(n[:, 2] > 0.0)
 
     def test_pad_centre_press_reads_exactly(self):
         taxels = FingertipTaxels(config=TactileConfig())
         force, point = press(angle=0.0, magnitude=2.0)
         f, magnitude, p = taxels.estimate(responses=taxels.responses(force=force, point=point))
-        self.assertAlmostEqual(magnitude, 2.0, places=12)
+        assert magnitude == pytest.approx(2.0, abs=1e-12)
         np.testing.assert_allclose(f, force, atol=1e-12)
         np.testing.assert_allclose(p, point, atol=1e-15)
 
-    def test_off_centre_press_within_tolerance(self):
+    @pytest.mark.parametrize("degrees", [10.0, 20.0, 30.0])
+    def test_off_centre_press_within_tolerance(self, degrees):
+        """Off the pad centre the taxels read low, by less than 10 %, and place the contact
+        within 5 deg of the true point."""
         taxels = FingertipTaxels(config=TactileConfig())
-        for degrees in (10.0, 20.0, 30.0):
-            force, point = press(angle=math.radians(degrees))
-            _, magnitude, p = taxels.estimate(responses=taxels.responses(force=force, point=point))
-            self.assertAlmostEqual(magnitude, 2.0, delta=0.2)
-            angle = math.acos(np.dot(p, point) / RADIUS**2)
-            self.assertLess(angle, math.radians(5.0))
+        force, point = press(angle=math.radians(degrees))
+        _, magnitude, p = taxels.estimate(responses=taxels.responses(force=force, point=point))
+        assert 1.8 < magnitude < 2.0
+        angle = math.acos(np.dot(p, point) / RADIUS**2)
+        assert angle < math.radians(5.0)
 
     def test_pulling_force_gives_no_response(self):
         taxels = FingertipTaxels(config=TactileConfig())
@@ -72,7 +74,7 @@ class TestTaxelModel(unittest.TestCase):
         np.testing.assert_allclose(r.points, points, atol=1e-12)
 
 
-class TestSense(unittest.TestCase):
+class TestSense:
     def test_exact(self):
         forces = np.array([[0.0, 0.0, -3.0], [1.0, 2.0, 2.0], [0.0, 0.0, 0.0]])
         points = np.array([[0.0, 0.0, 0.01], [0.02, 0.0, 0.0], [0.5, 0.5, 0.5]])
@@ -98,21 +100,21 @@ class TestSense(unittest.TestCase):
                          rng=np.random.default_rng(seed), X_WF=identity_poses()).magnitudes
 
         np.testing.assert_array_equal(read(seed=3), read(seed=3))
-        self.assertFalse(np.array_equal(read(seed=3), read(seed=4)))
+        assert not np.array_equal(read(seed=3), read(seed=4))
         np.testing.assert_allclose(read(seed=3), 2.0, atol=0.3)
-        with self.assertRaises(ValueError):
+        with pytest.raises(ValueError, match="noise or dropout is on; pass rng"):
             sense(forces_W=forces, points_W=points, config=config, X_WF=identity_poses())
 
-    def test_dropout_zeroes(self):
+    @pytest.mark.parametrize("mode", ["exact", "taxels"])
+    def test_dropout_zeroes(self, mode):
         forces, points = three(*press(angle=0.0))
-        for mode in ("exact", "taxels"):
-            config = TactileConfig(mode=mode, dropout=1.0)
-            r = sense(forces_W=forces, points_W=points, config=config,
-                      rng=np.random.default_rng(0), X_WF=identity_poses())
-            np.testing.assert_array_equal(r.magnitudes, 0.0)
-            np.testing.assert_array_equal(r.forces, 0.0)
-            np.testing.assert_array_equal(r.points, 0.0)
-            np.testing.assert_array_equal(r.in_contact, False)
+        config = TactileConfig(mode=mode, dropout=1.0)
+        r = sense(forces_W=forces, points_W=points, config=config,
+                  rng=np.random.default_rng(0), X_WF=identity_poses())
+        np.testing.assert_array_equal(r.magnitudes, 0.0)
+        np.testing.assert_array_equal(r.forces, 0.0)
+        np.testing.assert_array_equal(r.points, 0.0)
+        np.testing.assert_array_equal(r.in_contact, False)
 
     def test_quantization_steps(self):
         config = TactileConfig(quantization=0.25)
@@ -126,10 +128,11 @@ class TestSense(unittest.TestCase):
         raw = taxels.responses(force=force, point=point)
         quantized = np.round(raw / 0.25) * 0.25
         r = sense(*three(force, point), config=taxel_config, X_WF=identity_poses())
-        self.assertAlmostEqual(r.magnitudes[0], taxels.estimate(responses=quantized)[1],
-                               places=12)
+        expected = taxels.estimate(responses=quantized)[1]
+        assert r.magnitudes[0] == pytest.approx(expected, abs=1e-12)
+        assert r.magnitudes[0] != pytest.approx(taxels.estimate(responses=raw)[1], abs=1e-6)
 
     def test_unknown_mode(self):
-        with self.assertRaises(ValueError):
+        with pytest.raises(ValueError, match="TactileConfig.mode: got 'skin'"):
             sense(forces_W=np.zeros((3, 3)), points_W=np.zeros((3, 3)),
                   config=TactileConfig(mode="skin"))
