@@ -2,9 +2,9 @@
 
 import dataclasses
 import math
-import unittest
 
 import numpy as np
+import pytest
 from pydrake.common.yaml import yaml_load_typed
 
 from handover_drake.grasp.controllers import (
@@ -61,46 +61,46 @@ class FingerPlant:
             self.q = self.q + self.v * self.substep
 
 
-class TestGripStrength(unittest.TestCase):
+class TestGripStrength:
     def test_eq1(self):
-        self.assertAlmostEqual(grip_strength(forces=[3.0, 1.5, 1.5]), 3.0, places=12)
-        self.assertAlmostEqual(grip_strength(forces=[0.0, 3.0, 0.0]), 1.0, places=12)
+        assert grip_strength(forces=[3.0, 1.5, 1.5]) == pytest.approx(3.0, abs=1e-12)
+        assert grip_strength(forces=[0.0, 3.0, 0.0]) == pytest.approx(1.0, abs=1e-12)
 
-    def test_setpoints_keep_grip_strength(self):
-        for g in (0.5, 3.0, 8.0):
-            for u in (-2.0, -0.3, 0.0, 0.7, 5.0):
-                f = force_setpoints(g=g, u=u)
-                self.assertAlmostEqual(grip_strength(forces=f), g, places=12)
-                self.assertEqual(f[1], f[2])
-                self.assertAlmostEqual(f[0], g - u / 3.0, places=12)
+    @pytest.mark.parametrize("g", [0.5, 3.0, 8.0])
+    @pytest.mark.parametrize("u", [-2.0, -0.3, 0.0, 0.7, 5.0])
+    def test_setpoints_keep_grip_strength(self, g, u):
+        f = force_setpoints(g=g, u=u)
+        assert grip_strength(forces=f) == pytest.approx(g, abs=1e-12)
+        assert f[1] == f[2]
+        assert f[0] == pytest.approx(g - u / 3.0, abs=1e-12)
 
 
-class TestRequiredGripStrength(unittest.TestCase):
+class TestRequiredGripStrength:
     def test_two_pad_minimum_without_moment(self):
-        self.assertAlmostEqual(required_grip_strength(mass=0.5, friction=0.8),
-                               0.5 * 9.81 / 1.6, places=12)
+        assert required_grip_strength(mass=0.5, friction=0.8) == pytest.approx(
+            0.5 * 9.81 / 1.6, abs=1e-12)
 
     def test_moment_term(self):
         base = required_grip_strength(mass=0.2, friction=0.5)
         # d = s / 4 doubles it; d = s multiplies it by 5.
-        self.assertAlmostEqual(required_grip_strength(0.2, 0.5, moment_arm=0.01,
-                                                      finger_spread=0.04), 2 * base, places=12)
-        self.assertAlmostEqual(required_grip_strength(0.2, 0.5, moment_arm=0.03,
-                                                      finger_spread=0.03), 5 * base, places=12)
+        assert required_grip_strength(0.2, 0.5, moment_arm=0.01,
+                                      finger_spread=0.04) == pytest.approx(2 * base, abs=1e-12)
+        assert required_grip_strength(0.2, 0.5, moment_arm=0.03,
+                                      finger_spread=0.03) == pytest.approx(5 * base, abs=1e-12)
 
     def test_bad_spread(self):
-        with self.assertRaisesRegex(ValueError, "finger_spread must be positive"):
+        with pytest.raises(ValueError, match="finger_spread must be positive"):
             required_grip_strength(0.2, 0.5, moment_arm=0.01, finger_spread=0.0)
 
 
-class TestTriangleEdges(unittest.TestCase):
+class TestTriangleEdges:
     def test_right_triangle(self):
         contacts = np.array([[0.0, 0.0, 0.0], [0.03, 0.0, 0.0], [0.03, 0.04, 0.0]])
         np.testing.assert_allclose(triangle_edges(contacts=contacts), [0.03, 0.04, 0.05],
                                    atol=1e-15)
 
 
-class TestObjectPositionAlpha(unittest.TestCase):
+class TestObjectPositionAlpha:
     A, B = np.array([0.0, -0.02, 0.0]), np.array([0.0, 0.02, 0.0])
 
     def alpha(self, centroid):
@@ -111,18 +111,18 @@ class TestObjectPositionAlpha(unittest.TestCase):
                                      p_A=self.A, p_B=self.B)
 
     def test_known_triangles(self):
-        self.assertAlmostEqual(self.alpha([0.04, 0.0, 0.0]), math.pi / 2, places=12)
-        self.assertAlmostEqual(self.alpha([0.04, 0.04, 0.0]), math.pi / 4, places=12)
-        self.assertAlmostEqual(self.alpha([0.04, -0.04, 0.0]), 3 * math.pi / 4, places=12)
-        self.assertAlmostEqual(self.alpha([0.0, 0.0, 0.04]), math.pi / 2, places=12)
+        assert self.alpha([0.04, 0.0, 0.0]) == pytest.approx(math.pi / 2, abs=1e-12)
+        assert self.alpha([0.04, 0.04, 0.0]) == pytest.approx(math.pi / 4, abs=1e-12)
+        assert self.alpha([0.04, -0.04, 0.0]) == pytest.approx(3 * math.pi / 4, abs=1e-12)
+        assert self.alpha([0.0, 0.0, 0.04]) == pytest.approx(math.pi / 2, abs=1e-12)
 
     def test_grows_towards_thumb(self):
         alphas = [self.alpha([0.04, y, 0.0]) for y in (0.01, 0.0, -0.01)]
-        self.assertLess(alphas[0], alphas[1])
-        self.assertLess(alphas[1], alphas[2])
+        assert alphas[0] < alphas[1]
+        assert alphas[1] < alphas[2]
 
 
-class TestApproach(unittest.TestCase):
+class TestApproach:
     def test_closes_at_constant_speed_and_stops_per_finger(self):
         config = ApproachConfig()
         approach = Approach(config=config, effort_limit=EFFORT_LIMIT)
@@ -132,7 +132,7 @@ class TestApproach(unittest.TestCase):
         for k in steps(3.0):
             previous = state.targets.copy()
             state, tau = approach.update(state=state, q=plant.q, forces=plant.force(), dt=PERIOD)
-            self.assertTrue(np.all(np.abs(tau) <= EFFORT_LIMIT))
+            assert np.all(np.abs(tau) <= EFFORT_LIMIT)
             moving = ~state.stopped
             np.testing.assert_allclose(state.targets[moving] - previous[moving],
                                        config.speed * PERIOD, rtol=1e-12)
@@ -142,11 +142,13 @@ class TestApproach(unittest.TestCase):
             plant.advance(tau=tau)
             if Approach.done(state):
                 break
-        self.assertTrue(Approach.done(state))
-        # Each finger stops about when it reaches its wall at 20 deg/s (plus tracking lag).
+        assert Approach.done(state)
+        # Each finger stops once its target has passed its wall at 20 deg/s, within 0.1 s of
+        # tracking lag.
         for i, q_contact in enumerate((0.3, 0.5, 0.7)):
-            self.assertAlmostEqual(stop_times[i], q_contact / config.speed, delta=0.1)
-        self.assertTrue(np.all(plant.force() > 0.0))
+            reach = q_contact / config.speed
+            assert stop_times[i] is not None and reach < stop_times[i] < reach + 0.1
+        assert np.all(plant.force() > 0.0)
 
     def test_close_limit_and_saturation(self):
         config = ApproachConfig(close_limit=0.2, position_gain=100.0)
@@ -157,17 +159,17 @@ class TestApproach(unittest.TestCase):
                                          dt=PERIOD)
         np.testing.assert_array_equal(state.targets, [0.2, 0.2, 0.2])
         np.testing.assert_array_equal(tau, [EFFORT_LIMIT] * 3)
-        self.assertFalse(Approach.done(state))
+        assert not Approach.done(state)
 
     def test_hold_keeps_targets(self):
         approach = Approach(config=ApproachConfig(), effort_limit=EFFORT_LIMIT)
         state = approach.start(q=np.array([0.1, 0.2, 0.3]))
         np.testing.assert_allclose(approach.hold(state=state, q=np.array([0.1, 0.2, 0.3])), 0.0)
         tau = approach.hold(state=state, q=np.array([0.0, 0.2, 0.3]))
-        self.assertAlmostEqual(tau[0], 0.1 * ApproachConfig().position_gain, places=12)
+        assert tau[0] == pytest.approx(0.1 * ApproachConfig().position_gain, abs=1e-12)
 
 
-class TestForcePI(unittest.TestCase):
+class TestForcePI:
     def pressed_plant(self):
         plant = FingerPlant(q=(0.3, 0.3, 0.3))
         plant.advance(tau=np.full(3, 0.005), duration=0.2)
@@ -188,7 +190,7 @@ class TestForcePI(unittest.TestCase):
         np.testing.assert_allclose(history[-1], f_ref, rtol=0.005)
         np.testing.assert_allclose(history[400:], np.broadcast_to(f_ref, history[400:].shape),
                                    rtol=0.02)
-        self.assertTrue(np.all(history.max(axis=0) < 1.1 * f_ref))
+        assert np.all(history.max(axis=0) < 1.1 * f_ref)
 
     def test_centring_spring(self):
         pi = ForcePI(config=ForcePIConfig(), effort_limit=EFFORT_LIMIT)
@@ -214,7 +216,7 @@ class TestForcePI(unittest.TestCase):
         np.testing.assert_allclose(plant.force(), f_ref, rtol=0.03)
 
 
-class TestObjectPositionPID(unittest.TestCase):
+class TestObjectPositionPID:
     """alpha' = kappa (u - d): net squeeze imbalance moves the object, d a gravity offset."""
 
     kappa, disturbance = 0.5, 0.3
@@ -226,10 +228,10 @@ class TestObjectPositionPID(unittest.TestCase):
         for _ in steps(8.0):
             state, f_ref, u = pid.update(state=state, alpha_target=target, alpha=alpha,
                                          dt=PERIOD)
-            self.assertAlmostEqual(grip_strength(forces=f_ref), config.grip_strength, places=12)
+            assert grip_strength(forces=f_ref) == pytest.approx(config.grip_strength, abs=1e-12)
             alpha += self.kappa * (u - self.disturbance) * PERIOD
-        self.assertAlmostEqual(alpha, target, delta=1e-4)
-        self.assertAlmostEqual(u, self.disturbance, delta=1e-3)
+        assert alpha == pytest.approx(target, abs=1e-4)
+        assert u == pytest.approx(self.disturbance, abs=1e-3)
 
     def test_grip_strength_override_keeps_eq1_and_limits(self):
         config = ObjectPositionPIDConfig()
@@ -238,9 +240,9 @@ class TestObjectPositionPID(unittest.TestCase):
         for _ in range(50):
             state, f_ref, u = pid.update(state=state, alpha_target=3.0, alpha=0.0, dt=PERIOD,
                                          grip_strength=9.0)
-            self.assertAlmostEqual(grip_strength(forces=f_ref), 9.0, places=12)
-        self.assertEqual(u, pid.action_limits(grip_strength=9.0)[1])
-        self.assertGreater(pid.action_limits(grip_strength=9.0)[1], pid.action_limits()[1])
+            assert grip_strength(forces=f_ref) == pytest.approx(9.0, abs=1e-12)
+        assert u == pid.action_limits(grip_strength=9.0)[1]
+        assert pid.action_limits(grip_strength=9.0)[1] > pid.action_limits()[1]
 
     def test_saturation_and_anti_windup(self):
         config = ObjectPositionPIDConfig()
@@ -249,15 +251,15 @@ class TestObjectPositionPID(unittest.TestCase):
         state = pid.start()
         for _ in range(50):
             state, f_ref, u = pid.update(state=state, alpha_target=3.0, alpha=0.0, dt=PERIOD)
-        self.assertEqual(u, high)
-        self.assertAlmostEqual(f_ref.min(), config.min_force, places=12)
-        self.assertEqual(state.integral, 0.0)
+        assert u == high
+        assert f_ref.min() == pytest.approx(config.min_force, abs=1e-12)
+        assert state.integral == 0.0
         state, f_ref, u = pid.update(state=state, alpha_target=0.0, alpha=3.0, dt=PERIOD)
-        self.assertEqual(u, low)
-        self.assertAlmostEqual(f_ref.min(), config.min_force, places=12)
+        assert u == low
+        assert f_ref.min() == pytest.approx(config.min_force, abs=1e-12)
 
 
-class TestGraspStateMachine(unittest.TestCase):
+class TestGraspStateMachine:
     points = np.array([[0.03, -0.005, 0.0], [0.06, 0.01, 0.0], [0.06, -0.01, 0.0]])
 
     def run_machine(self, config, duration, grasp=True, machine_state=None, plant=None):
@@ -274,7 +276,7 @@ class TestGraspStateMachine(unittest.TestCase):
     def test_approach_then_stabilize(self):
         config = GraspStabilizerConfig()
         s, plant = self.run_machine(config=config, duration=2.0)
-        self.assertEqual(s.mode, GraspMode.STABILIZE)
+        assert s.mode == GraspMode.STABILIZE
         g = config.object_position.grip_strength
         np.testing.assert_allclose(s.f_ref, [g, g / 2, g / 2], atol=1e-9)
         np.testing.assert_allclose(plant.force(), s.f_ref, rtol=0.02)
@@ -287,23 +289,23 @@ class TestGraspStateMachine(unittest.TestCase):
             s = machine.step(s, grasp=True, q=plant.q, forces=f, points=self.points,
                              in_contact=f > 0.05, grip_strength=6.0)
             plant.advance(tau=s.effort, duration=PERIOD)
-        self.assertEqual(s.mode, GraspMode.STABILIZE)
-        self.assertAlmostEqual(grip_strength(forces=s.f_ref), 6.0, places=9)
-        self.assertAlmostEqual(grip_strength(forces=plant.force()), 6.0, delta=0.12)
+        assert s.mode == GraspMode.STABILIZE
+        assert grip_strength(forces=s.f_ref) == pytest.approx(6.0, abs=1e-9)
+        assert grip_strength(forces=plant.force()) == pytest.approx(6.0, abs=0.12)
 
     def test_baseline_holds_and_release_opens(self):
         config = dataclasses.replace(GraspStabilizerConfig(), stabilization=False)
         s, plant = self.run_machine(config=config, duration=1.5)
-        self.assertEqual(s.mode, GraspMode.HOLD)
-        self.assertTrue(np.all(plant.force() > 0.0))
+        assert s.mode == GraspMode.HOLD
+        assert np.all(plant.force() > 0.0)
         s, plant = self.run_machine(config=config, duration=1.0, grasp=False, machine_state=s,
                                     plant=plant)
-        self.assertEqual(s.mode, GraspMode.OPEN)
+        assert s.mode == GraspMode.OPEN
         np.testing.assert_allclose(plant.force(), 0.0)
         np.testing.assert_allclose(plant.q, 0.0, atol=0.02)
 
 
-class TestConfigYaml(unittest.TestCase):
+class TestConfigYaml:
     def test_load_typed(self):
         config = yaml_load_typed(schema=GraspStabilizerConfig, data="""
 period: 0.004
@@ -312,10 +314,10 @@ open_non_proximal: [0.1, 0.2]
 force: {integral_gain: 0.3}
 object_position: {grip_strength: 6.0}
 """)
-        self.assertEqual(config.period, 0.004)
-        self.assertFalse(config.stabilization)
-        self.assertEqual(config.open_non_proximal, [0.1, 0.2])
-        self.assertEqual(config.force.integral_gain, 0.3)
-        self.assertEqual(config.force.lever_arm, ForcePIConfig().lever_arm)
-        self.assertEqual(config.object_position.grip_strength, 6.0)
-        self.assertEqual(config.approach, ApproachConfig())
+        assert config.period == 0.004
+        assert not config.stabilization
+        assert config.open_non_proximal == [0.1, 0.2]
+        assert config.force.integral_gain == 0.3
+        assert config.force.lever_arm == ForcePIConfig().lever_arm
+        assert config.object_position.grip_strength == 6.0
+        assert config.approach == ApproachConfig()
