@@ -2,9 +2,9 @@
 prismatic joints around a fixed box (point contact, discrete SAP, 2 ms)."""
 
 import dataclasses
-import unittest
 
 import numpy as np
+import pytest
 from pydrake.geometry import AddContactMaterial, Box, ProximityProperties, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import (
@@ -110,7 +110,7 @@ def pressed(config: TactileConfig, efforts, reference_body=None, duration=0.3):
             ("forces", "force_magnitudes", "contact_points", "in_contact")}
 
 
-class TestTactileSensor(unittest.TestCase):
+class TestTactileSensor:
     def test_reads_pressing_force(self):
         out = pressed(config=TactileConfig(), efforts=[3.0, 1.0, 0.0])
         np.testing.assert_allclose(out["force_magnitudes"], [3.0, 1.0, 0.0], atol=0.005)
@@ -139,7 +139,7 @@ class TestTactileSensor(unittest.TestCase):
         a = pressed(config=config, efforts=[2.0, 2.0, 2.0])
         b = pressed(config=config, efforts=[2.0, 2.0, 2.0])
         np.testing.assert_array_equal(a["force_magnitudes"], b["force_magnitudes"])
-        self.assertGreater(np.abs(a["force_magnitudes"] - 2.0).max(), 1e-4)
+        assert np.abs(a["force_magnitudes"] - 2.0).max() > 1e-4
 
 
 def stabilized(config: GraspStabilizerConfig, release_at: float, duration: float,
@@ -183,26 +183,33 @@ def stabilized(config: GraspStabilizerConfig, release_at: float, duration: float
     return samples
 
 
-class TestGraspStabilizer(unittest.TestCase):
+class TestGraspStabilizer:
     def test_holds_force_setpoints_then_releases(self):
         config, reach = finger_configs()
         samples = stabilized(config=config, release_at=2.0, duration=2.5)
-        self.assertEqual(samples[0][0], GraspMode.APPROACH)
+        times = 0.1 * np.arange(1, len(samples) + 1)
+        # Closing until the fingertips reach the box, stabilizing within 0.2 s of it.
+        before = [s for t, s in zip(times, samples, strict=True) if t < reach - 1e-9]
+        assert len(before) == 3
+        assert all(m == GraspMode.APPROACH and np.all(f == 0.0) for m, _, f in before)
+        start = next(t for t, (m, _, _) in zip(times, samples, strict=True)
+                     if m == GraspMode.STABILIZE)
+        assert reach < start <= reach + 0.2
         mode, f_ref, forces = samples[19]
-        self.assertEqual(mode, GraspMode.STABILIZE)
+        assert mode == GraspMode.STABILIZE
         g = config.object_position.grip_strength
         np.testing.assert_allclose(f_ref, [g, g / 2, g / 2], atol=1e-6)
         np.testing.assert_allclose(forces, f_ref, rtol=0.01)
-        self.assertLess(reach, 1.0)
+        assert samples[20][0] == GraspMode.OPEN  # the first sample after the release
         mode, _, forces = samples[-1]
-        self.assertEqual(mode, GraspMode.OPEN)
+        assert mode == GraspMode.OPEN
         np.testing.assert_array_equal(forces, 0.0)
 
     def test_grip_strength_input_replaces_the_config(self):
         config, _ = finger_configs()
         g = 2.0 * config.object_position.grip_strength
         mode, f_ref, forces = stabilized(config=config, release_at=10.0, duration=2.0, grip=g)[-1]
-        self.assertEqual(mode, GraspMode.STABILIZE)
+        assert mode == GraspMode.STABILIZE
         np.testing.assert_allclose(f_ref, [g, g / 2, g / 2], atol=1e-6)
         np.testing.assert_allclose(forces, f_ref, rtol=0.01)
 
@@ -217,9 +224,9 @@ class TestGraspStabilizer(unittest.TestCase):
         config = dataclasses.replace(config, stabilization=False)
         samples = stabilized(config=config, release_at=10.0, duration=1.5)
         mode, f_ref, forces = samples[-1]
-        self.assertEqual(mode, GraspMode.HOLD)
+        assert mode == GraspMode.HOLD
         np.testing.assert_array_equal(f_ref, 0.0)
-        self.assertTrue(np.all(forces > 0.0))
+        assert np.all(forces > 0.0)
 
     def test_hold_alpha_input_keeps_the_first_alpha_instead_of_the_gmms(self):
         gmm = GraspGMM.load(DEFAULT_GMM)
@@ -233,12 +240,11 @@ class TestGraspStabilizer(unittest.TestCase):
                                 ("proximal_positions", np.zeros(3)), ("hold_alpha", [hold])):
                 stabilizer.GetInputPort(name).FixValue(context, value)
             Simulator(stabilizer, context).AdvanceTo(0.1)
-            self.assertEqual(stabilizer.GetOutputPort("mode").Eval(context)[0],
-                             GraspMode.STABILIZE)
+            assert stabilizer.GetOutputPort("mode").Eval(context)[0] == GraspMode.STABILIZE
             alpha, targets[hold] = stabilizer.GetOutputPort("object_position").Eval(context)
-        self.assertEqual(targets[1.0], alpha)
-        self.assertAlmostEqual(targets[0.0], gmm.predict(triangle_edges(points))[0], places=12)
-        self.assertGreater(abs(targets[0.0] - alpha), 0.01)
+        assert targets[1.0] == alpha
+        assert targets[0.0] == pytest.approx(gmm.predict(triangle_edges(points))[0], abs=1e-12)
+        assert abs(targets[0.0] - alpha) > 0.01
 
     def test_contexts_are_independent(self):
         config, _ = finger_configs()
@@ -250,5 +256,5 @@ class TestGraspStabilizer(unittest.TestCase):
                                ("in_contact", 3), ("proximal_positions", 3)):
                 stabilizer.GetInputPort(name).FixValue(context, np.zeros(size))
         Simulator(stabilizer, a).AdvanceTo(0.001)
-        self.assertEqual(stabilizer.GetOutputPort("mode").Eval(a)[0], GraspMode.APPROACH)
-        self.assertEqual(stabilizer.GetOutputPort("mode").Eval(b)[0], GraspMode.OPEN)
+        assert stabilizer.GetOutputPort("mode").Eval(a)[0] == GraspMode.APPROACH
+        assert stabilizer.GetOutputPort("mode").Eval(b)[0] == GraspMode.OPEN
