@@ -263,6 +263,9 @@ class TestReleaseSafety:
 
         trace = run(supervisor(min_hold_force=0.1), first_follows_command, second)
         assert all(s.first_command == GraspCommand.GRASP for _, s, _ in trace)
+        final = trace[-1][1]
+        assert final.failure == "second grasp not stable"
+        assert [name for _, name in final.history].count("SECOND_GRASP") == 3  # max_attempts
 
     def test_grip_below_its_target_is_not_released_to(self) -> None:
         """Held by touch, but gripping at 80 % of the set-points: the first hand stays closed
@@ -283,6 +286,8 @@ class TestReleaseSafety:
         assert trace[-1][1].stage == Stage.DONE
 
     def test_random_touch_never_opens_the_first_hand_unsafely(self) -> None:
+        """Touch switching at random: in each of 20 runs the first hand opens once, and only
+        after the second has held for stable_duration (0.3 s: 31 steps, both ends in)."""
         rng = np.random.default_rng(7)
         sup = supervisor(stable_duration=0.3)
         for _ in range(20):
@@ -292,15 +297,15 @@ class TestReleaseSafety:
                 return HOLDING if np.searchsorted(switches, t) % 2 else OPEN
 
             trace = run(sup, first_follows_command, second, until=20.0)
-            for k, (t, state, _) in enumerate(trace):
-                previous = trace[k - 1][1] if k else sup.initial()
-                opened = (
-                    state.first_command == GraspCommand.RELEASE
-                    and previous.first_command == GraspCommand.GRASP
-                )
-                if opened:
-                    window = [touch for tt, _, touch in trace if t - 0.3 <= tt <= t]
-                    assert all(touch.holds(CONFIG_FORCE) for touch in window)
+            commands = [sup.initial().first_command] + [s.first_command for _, s, _ in trace]
+            opened = [
+                k for k in range(len(trace))
+                if commands[k] == GraspCommand.GRASP and commands[k + 1] == GraspCommand.RELEASE
+            ]
+            assert len(opened) == 1
+            held = [touch.holds(CONFIG_FORCE) for _, _, touch in trace[: opened[0] + 1]]
+            steps_held = held[::-1].index(False) if False in held else len(held)
+            assert steps_held >= round(0.3 / DT) + 1
 
 
 class TestLongestRun:
