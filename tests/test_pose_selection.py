@@ -226,18 +226,21 @@ class TestPresolve:
 
     @pytest.mark.parametrize("name", ["sugar_box", "chips_can"])
     def test_presolve_keeps_every_candidate_solvable_and_no_worse_where_exact(self, name):
-        """With or without the pre-solve, each candidate converges; where Ipopt alone reaches
-        the pose exactly, so does the pre-solved solve."""
+        """With or without the pre-solve, each candidate converges, and the pre-solved solve
+        is no farther from the pose's orientation (to 1e-8, about 3e-3 degrees): exact
+        wherever Ipopt alone is, on at least 4 candidates."""
         model = load_object(name)
         X_H1O = object_pose_in_hand(model, HandConfig(), "left", "lateral")
         targets = X_H1O.GetAsMatrix4() @ load_candidates(model, "right").poses()
         fast, plain = TwoArmChain("left"), TwoArmChain("left", IkConfig(presolve=False))
         q0 = fast.chain_from_arms(HOME_ARM["first"], HOME_ARM["second"])
+        exact = 0
         for X in targets:
             a, b = fast.solve(RigidTransform(X), q0), plain.solve(RigidTransform(X), q0)
             assert a.converged and b.converged
-            if b.orientation_error < 1e-8:  # about 3e-3 degrees
-                assert a.orientation_error < 1e-8
+            assert a.orientation_error <= b.orientation_error + 1e-8
+            exact += b.orientation_error < 1e-8
+        assert exact >= 4
 
 
 class TestRanking:
@@ -646,6 +649,11 @@ class TestOpenFingertips:
         assert turned.reason == (
             "the open second hand's fingertips meet the object on the approach from the "
             "waypoint")
+        # The strike alone keeps it from being selected.
+        feasible_but_5 = [c.feasible or c.index == 5 for c in selection.candidates]
+        assert rank_candidates([c.distance for c in selection.candidates],
+                               [c.manipulability for c in selection.candidates],
+                               feasible_but_5).selected == 5
         assert selection.selected != 5
         # The strike, computed apart: the thumb's sphere on the approach polyline.
         waypoint, approach = engine._solve_approach(turned)
@@ -657,9 +665,10 @@ class TestOpenFingertips:
             for a, b in zip(path[:-1], path[1:], strict=True) for s in np.linspace(0, 1, 9)
         ]
         assert signed_distance(engine.model, np.array(thumb_O)).min() < hand.fingertip_radius
-        # Candidates reached exactly keep their designed approach.
-        assert not any("fingertips meet" in c.reason for c in selection.candidates
-                       if c.orientation_error <= 1e-4)
+        # Candidates reached exactly (most of them) keep their designed approach.
+        exact = [c for c in selection.candidates if c.orientation_error <= 1e-4]
+        assert len(exact) >= 5
+        assert not any("fingertips meet" in c.reason for c in exact)
 
 
 class TestChest:
