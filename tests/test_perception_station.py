@@ -61,7 +61,17 @@ class TestKinematicFilterOnStation:
         counts = run.filtered.counts
         assert counts["blob"] == counts["input"] == len(run.raw)
         assert counts["coarse"] == run.coarse and counts["hand"] == len(run.filtered)
-        assert run.scores.object_reference <= run.coarse <= len(run.raw)
+        # The coarse box drops the forearm, the hand filter the hand.
+        assert counts["hand"] < counts["coarse"] < counts["input"]
+        # The scores' reference: the object's points among the registered cloud's in the box.
+        box = load_scenario().perception.cloud_filter.coarse.box(run.first_hand)
+        inside = run.registered.indices[coarse_box_filter(run.registered.points, box)]
+        assert len(inside) == run.coarse
+        assert run.scores.object_reference == np.count_nonzero(
+            run.labels[inside] == run.object_label)
+        assert run.scores.object_kept == np.count_nonzero(
+            run.labels[run.filtered.indices] == run.object_label)
+        assert run.scores.recall == run.scores.object_kept / run.scores.object_reference
 
 
 class TestColorFilterOnStation:
