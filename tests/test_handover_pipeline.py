@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from pydrake.systems.analysis import Simulator
 
 from handover_drake.grasp.wiring import automatic_grip_strength, set_grasp_start
@@ -24,6 +25,38 @@ STAGES = [
     "FIRST_GRASP", "GAZE", "PERCEIVE", "APPROACH", "SECOND_GRASP",
     "RELEASE", "RETRACT", "CHECK", "DONE",
 ]
+RUN_STEP = 0.1
+"""run_handover advances the simulation this long (s) between checks of the supervisor."""
+SLACK = 0.05
+"""A timed stage may overrun its duration by a few supervisor updates (s)."""
+
+
+def assert_clocks(result: dict) -> None:
+    """The stages tile the simulated time; the real-time factor is simulated over wall."""
+    stages = {name.lower() for _, name in result["history"]}
+    assert sum(result["stage_seconds"][name] for name in stages) == pytest.approx(
+        result["simulated_seconds"], abs=1e-9)
+    assert result["real_time_factor"] == pytest.approx(
+        result["simulated_seconds"] / result["wall_seconds"], rel=1e-12)
+
+
+def assert_stage_timings(result: dict, config) -> None:
+    """A handover without retries: each stage as long as the supervisor's config makes it."""
+    seconds = result["stage_seconds"]
+    assert seconds["gaze"] == pytest.approx(2 * config.gaze_duration, abs=SLACK)
+    assert seconds["approach"] == pytest.approx(
+        config.approach_duration + config.final_duration + config.arrive_settle, abs=SLACK)
+    assert seconds["release"] == pytest.approx(config.release_duration, abs=SLACK)
+    assert seconds["retract"] == pytest.approx(config.retreat_duration, abs=SLACK)
+    assert seconds["check"] == pytest.approx(config.check_duration, abs=SLACK)
+    assert config.settle <= seconds["first_grasp"] < config.first_grasp_timeout
+    assert config.stable_duration <= seconds["second_grasp"] < config.second_grasp_timeout
+    assert seconds["perceive"] < SLACK  # one supervisor update pulls the whole perception
+    assert seconds["done"] <= RUN_STEP + 1e-9
+    # Each perception step took wall time, all of it within the run's.
+    walls = [seconds[f"{name}_wall"] for name in ("perception", "localization", "pose_selection")]
+    assert min(walls) > 0.0
+    assert sum(walls) < result["wall_seconds"]
 
 
 class TestDiagram:
@@ -105,10 +138,10 @@ class TestSugarBoxHandover:
         assert payload["failure_reason"] == ""
         assert payload["localization_error"] < 0.005
         assert payload["selected_candidate"] >= 0
-        assert payload["real_time_factor"] > 0
-        for stage in ("first_grasp", "perceive", "approach", "second_grasp", "check"):
-            assert payload["stage_seconds"][stage] >= 0
-        assert payload["history"][-1][1] == "DONE"
+        assert [name for _, name in payload["history"]] == STAGES
+        assert payload["retries"] == []
+        assert_clocks(payload)
+        assert_stage_timings(payload, load_scenario().supervisor)
         # The replay renders in Chromium, with the blue kept cloud / selected candidate.
         image = browser.rendered_scene(html, tmp_path / "handover.png")
         assert browser.distinct_colours(image) > 200
@@ -120,6 +153,7 @@ class TestSugarBoxHandover:
         assert result.success, result.failure_reason
         assert [name for _, name in result.history][-5:] == STAGES[-5:]
         assert result.localization_error < 0.005
+        assert_clocks(result.as_dict())
 
 
 class TestUserObjectHandover:
