@@ -156,7 +156,12 @@ class TestCli:
         payload = json.loads(result.stdout)
         assert payload["object"] == "chips_can"
         assert payload["fell"] is False
-        assert payload["real_time_factor"] > 0
+        assert payload["duration"] == 0.3
+        assert payload["real_time_factor"] == pytest.approx(
+            payload["duration"] / payload["wall_seconds"], rel=1e-12)
+        # Held: every fingertip presses (4 to 9 N here).
+        assert set(payload["fingertip_forces"]) == set(FINGERS)
+        assert min(payload["fingertip_forces"].values()) > 0.5
 
     def test_sim_unknown_object_exits_2(self) -> None:
         result = self.run("sim", "--object", "teapot", "--duration", "0.1")
