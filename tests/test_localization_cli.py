@@ -1,12 +1,15 @@
 """`handover localize`: output, file formats, bad inputs (one-line error, exit code 2)."""
 
 import json
+import time
 
 import numpy as np
 import open3d as o3d
 import pytest
 
 from handover_drake.cli import main
+from handover_drake.cli.localize import load_mesh
+from handover_drake.localization import MemoryUnscentedParticleFilter, MeshDistanceModel
 from handover_drake.localization.model import surface_samples
 from handover_drake.localization.views import random_pose, render_view
 from handover_drake.objects import load_object
@@ -41,6 +44,7 @@ def localize(capsys, *args: str) -> tuple[int, str, str]:
 class TestJsonOutput:
     def test_pose_seconds_likelihood(self, capsys, files):
         folder, obj, X_CO = files
+        start = time.perf_counter()
         code, out, _ = localize(
             capsys,
             "--mesh",
@@ -49,13 +53,22 @@ class TestJsonOutput:
             str(folder / "cloud.npy"),
             "--json",
         )
+        elapsed = time.perf_counter() - start
         assert code == 0
         result = json.loads(out)
         pose = np.array(result["pose"])
         assert pose.shape == (4, 4)
         np.testing.assert_array_equal(pose[3], [0, 0, 0, 1])
-        assert result["seconds"] > 0
-        assert np.isfinite(result["log_likelihood"])
+        assert 0.0 < result["seconds"] <= elapsed  # the filter's time, within the command's
+        # The filter's own estimate of the same files with the default seed 0.
+        mupf = MemoryUnscentedParticleFilter(MeshDistanceModel(load_mesh(folder / "box.obj")))
+        estimate = mupf.localize(np.load(folder / "cloud.npy"), np.random.default_rng(0))
+        np.testing.assert_array_equal(pose, estimate.X_CO)
+        assert result["log_likelihood"] == estimate.log_likelihood
+        assert result["mean_distance"] == estimate.mean_distance
+        # At the true pose the points lie off the surface by the view's noise (1.5 mm per
+        # axis): its mean absolute normal component, 1.5 mm * sqrt(2 / pi).
+        assert result["mean_distance"] == pytest.approx(0.0015 * np.sqrt(2 / np.pi), rel=0.15)
         assert result["dropped_points"] == 0
         np.testing.assert_allclose(pose[:3, 3], X_CO[:3, 3], atol=0.003)
         R = X_CO[:3, :3].T @ pose[:3, :3]
