@@ -5,7 +5,9 @@ import csv
 import io
 import sys
 
+import numpy as np
 import pytest
+from matplotlib.image import imread
 
 from handover_drake.cli import main
 from handover_drake.experiments.campaign import (
@@ -109,8 +111,10 @@ class TestProcessBackend:
         assert "| Sugar box | lateral | 1/2 | slippery surface 1 | uninformative point cloud |" \
             in tables
         assert "| Sugar box | (a) +0 deg | 50 % (1/2) | 90 % |" in tables
-        assert (tmp_path / "success_rates.png").stat().st_size > 0
-        assert (tmp_path / "initial_poses.png").stat().st_size > 0
+        for name in ("success_rates.png", "initial_poses.png"):  # drawn plots, not blank
+            image = imread(tmp_path / name)
+            assert image.ndim == 3 and min(image.shape[:2]) >= 200
+            assert len(np.unique(image.reshape(-1, image.shape[2]), axis=0)) > 10
 
     def test_same_seeds_same_results(self, tmp_path):
         campaign(tmp_path / "one", sugar_specs(2), workers=1)
