@@ -68,7 +68,7 @@ class TestDownsample:
         chosen = downsample(points, 100, np.random.default_rng(1))
         assert chosen.shape == (100, 3)
         assert len(np.unique(chosen, axis=0)) == 100
-        assert np.isin(chosen, points).all()
+        assert {tuple(p) for p in chosen} <= {tuple(p) for p in points}
 
     def test_fewer_points_than_requested_uses_all(self):
         points = np.random.default_rng(0).uniform(size=(12, 3))

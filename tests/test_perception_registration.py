@@ -67,7 +67,7 @@ class TestRegisterCloud:
         registered = register_cloud(cloud, scene.hand, HandRegistrationConfig())
         np.testing.assert_allclose(registered.points, points + registered.hand_shift)
         assert registered.registration_note == ""
-        assert registered.counts["registration"] > 0
+        assert registered.counts["registration"] >= HandRegistrationConfig().min_points
         np.testing.assert_array_equal(registered.indices, cloud.indices)
 
     def test_only_grey_points_are_fitted(self):
