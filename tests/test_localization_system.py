@@ -161,6 +161,7 @@ class TestOncePerAcquisition:
         assert np.all(log == log[0])
 
 
-def test_estimate_defaults():
-    estimate = LocalizationEstimate()
-    assert not estimate.ok and estimate.reason == "no cloud yet"
+class TestLocalizationEstimate:
+    def test_defaults(self):
+        estimate = LocalizationEstimate()
+        assert not estimate.ok and estimate.reason == "no cloud yet"
