@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-from held_bottle import held_bottle
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
@@ -109,7 +108,7 @@ class TestEstimate:
         localizer.GetInputPort("contacts").FixValue(context, scene[3])
         assert localizer.GetOutputPort("estimate").Eval(context).num_measurements == 103
 
-    def test_free_space_keeps_the_estimate_in_front_of_the_palm(self):
+    def test_free_space_keeps_the_estimate_in_front_of_the_palm(self, held_bottle):
         scene = held_bottle(bias=0.006)
         samples = surface_samples(scene.obj.mesh)
         depths = []
@@ -162,6 +161,7 @@ class TestOncePerAcquisition:
         assert np.all(log == log[0])
 
 
-def test_estimate_defaults():
-    estimate = LocalizationEstimate()
-    assert not estimate.ok and estimate.reason == "no cloud yet"
+class TestLocalizationEstimate:
+    def test_defaults(self):
+        estimate = LocalizationEstimate()
+        assert not estimate.ok and estimate.reason == "no cloud yet"
