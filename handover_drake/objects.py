@@ -16,6 +16,7 @@ an object name is accepted.
 import dataclasses
 import functools
 import hashlib
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,13 @@ from handover_drake.errors import UserInputError
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 OBJECTS_DIR = MODELS_DIR / "objects"
 AXES = {"x": 0, "y": 1, "z": 2}
+MAX_EXTENT = 1.0
+"""m: an object the hands pass is smaller than this along every axis; a larger mesh is in other
+units than metres (millimetres, most often)."""
+MIN_EXTENT = 0.005
+"""m: an object the fingertips can touch is at least this large along some axis; a smaller mesh
+is in other units than metres (or scaled twice)."""
+LOG = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass
@@ -86,12 +94,8 @@ class ObjectModel:
 
     @functools.cached_property
     def mesh(self) -> trimesh.Trimesh:
-        """The mesh in the object frame, in metres."""
-        loaded = trimesh.load(self.mesh_path, force="mesh")
-        if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-            raise UserInputError(f"{self.mesh_path}: not a triangle mesh; give an obj/ply/stl/off")
-        loaded.apply_scale(self.spec.mesh_scale)
-        return loaded
+        """The mesh in the object frame, in metres, closed (:func:`checked_mesh`)."""
+        return checked_mesh(self.mesh_path, self.spec.mesh_scale, self.yaml_path).copy()
 
     @property
     def dimensions(self) -> np.ndarray:
@@ -104,19 +108,16 @@ class ObjectModel:
         hull = self.mesh.convex_hull.vertices
         return float(np.max(np.linalg.norm(hull[:, None] - hull[None], axis=-1)))
 
-    def _solid(self) -> trimesh.Trimesh:
-        return self.mesh if self.mesh.is_watertight else self.mesh.convex_hull
-
     @property
     def center_of_mass(self) -> np.ndarray:
-        """p_OBcm_O at uniform density (convex hull if the mesh is not closed)."""
-        return np.asarray(self._solid().center_mass, dtype=float)
+        """p_OBcm_O at uniform density."""
+        return np.asarray(self.mesh.center_mass, dtype=float)
 
     @property
     def inertia(self) -> np.ndarray:
         """Rotational inertia about the centre of mass, object axes (kg m^2)."""
-        solid = self._solid()
-        return np.asarray(solid.moment_inertia, dtype=float) * self.spec.mass / solid.volume
+        mesh = self.mesh
+        return np.asarray(mesh.moment_inertia, dtype=float) * self.spec.mass / mesh.volume
 
     def symmetry_rotations(self) -> np.ndarray:
         """The finite symmetry group as an array (K, 3, 3) of R_OO', identity first."""
@@ -149,7 +150,7 @@ def _validate(spec: ObjectSpec, source: Path) -> None:
         raise bad("'name' is missing; add name: <identifier>")
     if not spec.mesh:
         raise bad("'mesh' is missing; add mesh: <file readable by trimesh>")
-    if not spec.mass > 0:
+    if not 0 < spec.mass < np.inf:
         raise bad(f"'mass' must be positive (kg), got {spec.mass}")
     for rgba in [spec.rgba] + [band.rgba for band in spec.color_bands]:
         if len(rgba) != 4 or not all(0.0 <= c <= 1.0 for c in rgba):
@@ -159,8 +160,68 @@ def _validate(spec: ObjectSpec, source: Path) -> None:
             raise bad(f"colour band {band} needs axis x|y|z and lower < upper")
     if spec.symmetry.axis not in AXES or spec.symmetry.order < 1:
         raise bad("symmetry needs axis x|y|z and order >= 1")
-    if not spec.friction > 0 or not spec.mesh_scale > 0:
-        raise bad("'friction' and 'mesh_scale' must be positive")
+    if not 0 < spec.friction < np.inf or not 0 < spec.mesh_scale < np.inf:
+        raise bad("'friction' and 'mesh_scale' must be positive numbers")
+
+
+def read_mesh(path: Path) -> trimesh.Trimesh:
+    """The triangle mesh in a file trimesh reads (obj, ply, stl, off, ...), or a UserInputError
+    naming the file."""
+    try:
+        mesh = trimesh.load(path, force="mesh")
+    except Exception as error:  # noqa: BLE001 - trimesh raises many types for unreadable files
+        reason = str(error).splitlines()[0] if str(error).strip() else type(error).__name__
+        raise UserInputError(f"{path}: not a mesh ({reason}); give an obj/ply/stl/off") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise UserInputError(f"{path}: not a triangle mesh; give an obj/ply/stl/off with faces")
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise UserInputError(f"{path}: the mesh has NaN or infinite vertices; export it again")
+    return mesh
+
+
+def checked_mesh(path: Path, scale: float, source: Path) -> trimesh.Trimesh:
+    """The mesh of `path` times `scale`, in metres and closed, or a UserInputError naming `source`.
+
+    Its extents must lie in [MIN_EXTENT, MAX_EXTENT] (else the units are wrong); a mesh with
+    holes has them filled, with a one-line warning (the inertia, the fingertips' touch and the
+    localizer's signed distances need a closed surface); one that stays open or encloses no
+    volume is refused. Cached per file contents, so the warning is given once per process.
+    """
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    return _checked_mesh(path, digest, scale, source)
+
+
+@functools.lru_cache(maxsize=32)
+def _checked_mesh(path: Path, digest: str, scale: float, source: Path) -> trimesh.Trimesh:
+    mesh = read_mesh(path)
+    mesh.apply_scale(scale)
+    size = float(np.max(mesh.extents))
+    if size > MAX_EXTENT:
+        raise UserInputError(
+            f"{source}: the mesh is {size:.4g} m across (mesh_scale {scale:g}), larger than "
+            f"{MAX_EXTENT:g} m; for a mesh in millimetres set mesh_scale: 0.001"
+        )
+    if size < MIN_EXTENT:
+        raise UserInputError(
+            f"{source}: the mesh is {size:.3g} m across (mesh_scale {scale:g}), smaller than "
+            f"{MIN_EXTENT:g} m; set mesh_scale so that the mesh is in metres (1 if it already is)"
+        )
+    if not mesh.is_watertight:
+        mesh.merge_vertices()
+    if not mesh.is_watertight:
+        open_edges = len(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1))
+        trimesh.repair.fill_holes(mesh)
+        if not mesh.is_watertight:
+            raise UserInputError(
+                f"{source}: the mesh {path.name} is not closed ({open_edges} open edges) and its "
+                "holes cannot be filled; export a closed (watertight) mesh"
+            )
+        LOG.warning("warning: %s: the mesh %s had holes (%d open edges); filled them",
+                    source, path.name, open_edges)
+    trimesh.repair.fix_inversion(mesh)
+    if not mesh.volume > 0.0:
+        raise UserInputError(f"{source}: the mesh {path.name} encloses no volume; give a solid")
+    return mesh
 
 
 def registered_objects() -> list[str]:
@@ -191,7 +252,9 @@ def load_object(name_or_path: str | Path) -> ObjectModel:
     mesh_path = (yaml_path.parent / spec.mesh).resolve()
     if not mesh_path.is_file():
         raise UserInputError(f"{yaml_path}: mesh file {mesh_path} does not exist")
-    return ObjectModel(spec=spec, yaml_path=yaml_path, mesh_path=mesh_path)
+    model = ObjectModel(spec=spec, yaml_path=yaml_path, mesh_path=mesh_path)
+    model.mesh  # noqa: B018 - read and check the mesh now, before anything is simulated
+    return model
 
 
 def color_parts(model: ObjectModel) -> list[tuple[trimesh.Trimesh, list[float]]]:

@@ -46,18 +46,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def load_mesh(path: Path):
     """A trimesh.Trimesh from any file trimesh reads, or a UserInputError."""
-    import trimesh
+    from handover_drake.objects import read_mesh
 
     if not path.is_file():
         raise UserInputError(f"mesh file {path} does not exist; give an obj/ply/stl/off file")
-    try:
-        mesh = trimesh.load(path, force="mesh")
-    except Exception as error:  # trimesh raises many types for unreadable files
-        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise UserInputError(f"{path}: not a mesh ({reason}); give an obj/ply/stl/off") from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise UserInputError(f"{path}: not a triangle mesh; give an obj/ply/stl/off with faces")
-    return mesh
+    return read_mesh(path)
 
 
 def load_points(path: Path, what: str) -> np.ndarray:

@@ -22,7 +22,8 @@ from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem, State
 from pydrake.systems.primitives import MatrixGain
 
-from handover_drake.grasp.controllers import FINGERS, required_grip_strength
+from handover_drake.errors import UserInputError
+from handover_drake.grasp.controllers import FINGERS, GRAVITY, required_grip_strength
 from handover_drake.grasp.gmm import GraspGMM
 from handover_drake.grasp.stabilizer import GraspMode, GraspStabilizerConfig
 from handover_drake.grasp.systems import GraspStabilizer, TactileSensor
@@ -31,10 +32,12 @@ from handover_drake.objects import ObjectModel
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import OPEN_PROXIMAL, Station
 from handover_drake.station.hands import (
+    HandConfig,
     finger_base,
     fingertip_body,
     joint_names,
     model_name,
+    pinch_aperture,
     proximal_selector,
 )
 from handover_drake.station.icub import SIDES, prefix
@@ -86,6 +89,31 @@ def automatic_grip_strength(
     if role == "first":
         g = min(g, MAX_FIRST_GRIP)
     return max(MIN_GRIP, g)
+
+
+def check_holdable(model: ObjectModel, hand: HandConfig) -> None:
+    """Raise UserInputError unless the hands can pinch and carry the object.
+
+    Every in-hand grasp and generated candidate pinches the object across x_O (the hand's f,
+    station.placement), so its width there must be at most the pinch aperture; and the least
+    grip that holds its weight, m g / (2 mu) (required_grip_strength, no moment arm), at most
+    MAX_FIRST_GRIP, the strongest grip the first hand's controller asks.
+    """
+    source = model.yaml_path
+    width = float(model.dimensions[0])
+    aperture = pinch_aperture(hand)
+    if width > aperture:
+        raise UserInputError(
+            f"{source}: the object is {width:.3f} m wide along its x axis, the hand pinches at "
+            f"most {aperture:.3f} m; turn the mesh so a side narrower than that is along x"
+        )
+    mass, friction = model.spec.mass, model.spec.friction
+    if required_grip_strength(mass, friction) > MAX_FIRST_GRIP:
+        most = 2.0 * friction * MAX_FIRST_GRIP / GRAVITY
+        raise UserInputError(
+            f"{source}: mass {mass:g} kg with friction {friction:g} needs more grip than the "
+            f"hand's {MAX_FIRST_GRIP:g} N; give at most {most:.2f} kg (or more friction)"
+        )
 
 
 def stabilizer_config(scenario: Scenario, model: ObjectModel, side: str) -> GraspStabilizerConfig:

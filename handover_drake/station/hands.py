@@ -123,6 +123,12 @@ def finger_base(config: HandConfig, side: str, finger: str) -> np.ndarray:
     return d.to_H(config.finger_base_f, t, palm_top)
 
 
+def pinch_aperture(config: HandConfig) -> float:
+    """The widest object the fingertips pinch (m): the distance along f between the thumb's
+    and the fingers' bases, from which the fingers close towards each other."""
+    return config.finger_base_f - config.thumb_base_f
+
+
 def behind_palm(config: HandConfig, side: str, reach: float) -> HandShapes:
     """The palm of `side` and the space behind it, in H: the palm's outline, from its face
     `reach` deep away from n (the back of the hand and the wrist). An object held by the
