@@ -1,12 +1,12 @@
 """The whole handover in simulation (paper Fig. 1): both directions, the CLI, the Diagram."""
 
-import json
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 from browser import distinct_colours, rendered_scene
+from jsonstrict import strict_loads
 from pydrake.systems.analysis import Simulator
 from test_pose_selection_user_object import user_object
 
@@ -102,7 +102,7 @@ class TestSugarBoxHandover:
             capture_output=True, text=True, cwd=REPO,
         )
         assert result.returncode == 0, result.stderr
-        payload = json.loads(result.stdout)
+        payload = strict_loads(result.stdout)
         assert payload["success"] is True
         assert payload["failure_reason"] == ""
         assert payload["localization_error"] < 0.005

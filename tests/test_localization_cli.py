@@ -1,11 +1,10 @@
 """`handover localize`: output, file formats, bad inputs (one-line error, exit code 2)."""
 
-import json
-
 import numpy as np
 import open3d as o3d
 import pytest
 from held_bottle import held_bottle
+from jsonstrict import strict_loads
 
 from handover_drake.cli import main
 from handover_drake.localization.model import surface_samples
@@ -51,7 +50,7 @@ class TestJsonOutput:
             "--json",
         )
         assert code == 0
-        result = json.loads(out)
+        result = strict_loads(out)
         pose = np.array(result["pose"])
         assert pose.shape == (4, 4)
         np.testing.assert_array_equal(pose[3], [0, 0, 0, 1])
@@ -66,8 +65,8 @@ class TestJsonOutput:
     def test_seed_reproducible_and_particles(self, capsys, files):
         folder = files[0]
         args = ["--mesh", str(folder / "box.stl"), "--cloud", str(folder / "cloud.pcd"), "--json"]
-        runs = [json.loads(localize(capsys, *args, "--seed", "4", "--particles", "40")[1])]
-        runs.append(json.loads(localize(capsys, *args, "--seed", "4", "--particles", "40")[1]))
+        runs = [strict_loads(localize(capsys, *args, "--seed", "4", "--particles", "40")[1])]
+        runs.append(strict_loads(localize(capsys, *args, "--seed", "4", "--particles", "40")[1]))
         assert runs[0]["pose"] == runs[1]["pose"]
         assert runs[0]["particles"] == 40 and runs[0]["seed"] == 4
 
@@ -77,8 +76,8 @@ class TestJsonOutput:
         np.save(tmp_path / "cloud.npy", scene.cloud_H1)
         args = ["--mesh", str(tmp_path / "bottle.obj"), "--cloud", str(tmp_path / "cloud.npy")]
         samples = surface_samples(scene.obj.mesh)
-        plain = json.loads(localize(capsys, *args, "--json")[1])
-        held = json.loads(localize(capsys, *args, "--held-by", "left", "--json")[1])
+        plain = strict_loads(localize(capsys, *args, "--json")[1])
+        held = strict_loads(localize(capsys, *args, "--held-by", "left", "--json")[1])
         assert plain["held_by"] is None and held["held_by"] == "left"
         assert scene.penetration(np.array(plain["pose"]), samples) > 0.004
         assert scene.penetration(np.array(held["pose"]), samples) < 0.0005
@@ -89,7 +88,7 @@ class TestJsonOutput:
             capsys, "--mesh", str(folder / "box.off"), "--cloud", str(folder / "nan.npy"), "--json"
         )
         assert code == 0
-        assert json.loads(out)["dropped_points"] == 3
+        assert strict_loads(out)["dropped_points"] == 3
         assert "dropped 3 non-finite cloud points" in err
 
     def test_text_output(self, capsys, files):

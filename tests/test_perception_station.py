@@ -2,12 +2,12 @@
 
 import dataclasses
 import functools
-import json
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+from jsonstrict import strict_loads
 
 from handover_drake.objects import registered_objects
 from handover_drake.perception.cloud_filter import filter_cloud
@@ -97,7 +97,7 @@ class TestCloudCli:
             "--object", "little_cup", "--filter", "kinematic", "--out", str(out), "--json"
         )
         assert done.returncode == 0, done.stderr
-        payload = json.loads(done.stdout)
+        payload = strict_loads(done.stdout)
         assert payload["method"] == "kinematic" and payload["ok"]
         assert payload["scores"]["precision"] == 1.0
         assert payload["files"] == {"filtered": str(out), "raw": str(tmp_path / "cup.raw.ply")}

@@ -1,10 +1,10 @@
 """Pose selection: candidates, Eq. 9 chain IK, Eq. 10-11 ranking, avoidance, system, CLI."""
 
-import json
 import math
 
 import numpy as np
 import pytest
+from jsonstrict import strict_loads
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
@@ -729,7 +729,7 @@ class TestPoseSelector:
 class TestCli:
     def test_json(self, capsys):
         assert main(["select-pose", "--object", "sugar_box", "--json", "--seed", "1"]) == 0
-        data = json.loads(capsys.readouterr().out)
+        data = strict_loads(capsys.readouterr().out)
         assert set(data) >= {"selected", "seconds", "candidates"}
         assert len(data["candidates"]) == 8
         assert all(len(c["q"]) == 14 for c in data["candidates"])

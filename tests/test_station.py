@@ -1,12 +1,12 @@
 """The simulated station: build, camera, held object, scenario errors, CLI."""
 
-import json
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from jsonstrict import strict_loads
 
 from handover_drake.errors import UserInputError
 from handover_drake.objects import registered_objects
@@ -153,7 +153,7 @@ class TestCli:
     def test_sim_json(self) -> None:
         result = self.run("sim", "--object", "chips_can", "--duration", "0.3", "--json")
         assert result.returncode == 0, result.stderr
-        payload = json.loads(result.stdout)
+        payload = strict_loads(result.stdout)
         assert payload["object"] == "chips_can"
         assert payload["fell"] is False
         assert payload["real_time_factor"] > 0

@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -17,17 +18,31 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, help="random seed")
 
 
+def checked_object(name_or_path: str, hand=None):
+    """The object (load_object) once the hands are known to hold it (check_holdable with
+    `hand`, a HandConfig; None: the default hand), so bad objects fail before any simulation."""
+    from handover_drake.grasp.wiring import check_holdable
+    from handover_drake.objects import load_object
+    from handover_drake.station.hands import HandConfig
+
+    model = load_object(name_or_path)
+    check_holdable(model, hand or HandConfig())
+    return model
+
+
 def scenario_from(args: argparse.Namespace):
-    """The scenario named by the common options."""
+    """The scenario named by the common options, its object checked (:func:`checked_object`)."""
     from handover_drake.scenario import load_scenario
 
-    return load_scenario(
+    scenario = load_scenario(
         args.scenario,
         object=args.object,
         first_hand=args.first_hand,
         grasp=args.grasp,
         seed=args.seed,
     )
+    checked_object(scenario.object, scenario.hand)
+    return scenario
 
 
 def add_grasp_options(parser: argparse.ArgumentParser) -> None:
@@ -80,6 +95,34 @@ def finish_meshcat(args: argparse.Namespace, record: str | None) -> None:
         input("Meshcat is serving the replay; press Enter to exit. ")
 
 
+JSON_HELP = "print one strict JSON object on stdout (null: a value this run does not define)"
+
+
+def add_json_option(parser: argparse.ArgumentParser) -> None:
+    """--json: the result as one strict JSON object (see :func:`strict_json`)."""
+    parser.add_argument("--json", action="store_true", help=JSON_HELP)
+
+
+def strict_json(value):
+    """`value` made strict JSON (RFC 8259, no NaN or Infinity): every non-finite float becomes
+    None, numpy scalars and arrays Python numbers and lists, tuples lists.
+
+    null in a --json output means the quantity is not defined in this run: alpha_o before
+    stabilization starts, a candidate's moment arm where no finger reaches, the waypoint
+    errors when no candidate is feasible, a precision when no point is kept.
+    """
+    if isinstance(value, dict):
+        return {str(k): strict_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [strict_json(v) for v in value]
+    if hasattr(value, "tolist") and not isinstance(value, str):  # numpy arrays and scalars
+        return strict_json(value.tolist())
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    return value
+
+
 def print_json(payload: dict) -> None:
-    json.dump(payload, sys.stdout, indent=2)
+    """The payload on stdout as strict JSON (:func:`strict_json`), one object."""
+    json.dump(strict_json(payload), sys.stdout, indent=2, allow_nan=False)
     sys.stdout.write("\n")

@@ -4,7 +4,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from handover_drake.cli._common import add_scenario_options, print_json, scenario_from
+from handover_drake.cli._common import (
+    add_json_option,
+    add_scenario_options,
+    print_json,
+    scenario_from,
+)
 from handover_drake.errors import UserInputError
 
 
@@ -36,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="serve Meshcat: the robot, the raw points in their colours, the kept points in blue",
     )
-    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    add_json_option(parser)
     parser.set_defaults(func=run)
 
 

@@ -4,6 +4,7 @@ import argparse
 import os
 from pathlib import Path
 
+from handover_drake.cli._common import checked_object
 from handover_drake.errors import UserInputError
 
 INITIAL_POSES = ("a", "b", "c", "d", "e", "f")
@@ -54,7 +55,6 @@ def run(args: argparse.Namespace) -> int:
         trial_specs,
     )
     from handover_drake.experiments.report import write_report
-    from handover_drake.objects import load_object
     from handover_drake.scenario import load_scenario
 
     if args.max_time is not None and not args.max_time > 0:
@@ -67,10 +67,10 @@ def run(args: argparse.Namespace) -> int:
                                 grasp_model=str(args.grasp_model or ""))
     if args.scenario:
         settings.scenario = args.scenario
-    load_scenario(settings.scenario)
+    hand = load_scenario(settings.scenario).hand
     objects = args.objects or list(PAPER_OBJECTS)
     for obj in objects:
-        load_object(obj)
+        checked_object(obj, hand)
     if not args.report_only:
         specs = trial_specs(objects, args.grasps, args.initial_poses, args.trials,
                             args.stabilization, args.seed)

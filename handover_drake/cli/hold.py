@@ -5,6 +5,7 @@ from pathlib import Path
 
 from handover_drake.cli._common import (
     add_grasp_options,
+    add_json_option,
     add_scenario_options,
     grasp_from,
     print_json,
@@ -25,7 +26,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_grasp_options(parser)
     parser.add_argument("--plot", type=Path, default=Path("out/hold.png"),
                         help="PNG of forces, grip strength and alpha_o (default: out/hold.png)")
-    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    add_json_option(parser)
+    parser.add_argument("--series", action="store_true",
+                        help="with --json, add the time series sampled every 10 ms")
     parser.set_defaults(func=run)
 
 
@@ -38,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = hold_object(scenario, args.motion, gmm=gmm, plot=args.plot)
     if args.json:
-        print_json(result.as_dict())
+        print_json(result.as_dict(series=args.series))
     else:
         state = "on" if result.stabilization else "off"
         print(

@@ -1,13 +1,13 @@
 """`handover localize`: the pose of a mesh in a point cloud with the MUPF (paper Sec. 3.3)."""
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from handover_drake.cli._common import add_json_option, print_json
 from handover_drake.errors import UserInputError
 
 CLOUD_SUFFIXES = (".npy", ".ply", ".pcd")
@@ -40,7 +40,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--particles", type=int, help="number of particles N (default 80)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_json_option(parser)
     parser.set_defaults(func=run)
 
 
@@ -130,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         "held_by": args.held_by,
     }
     if args.json:
-        print(json.dumps(result))
+        print_json(result)
     else:
         with np.printoptions(precision=5, suppress=True):
             print(f"X_CO (mesh frame in cloud frame):\n{estimate.X_CO}")

@@ -4,6 +4,7 @@ import argparse
 
 from handover_drake.cli._common import (
     add_grasp_options,
+    add_json_option,
     add_meshcat_options,
     add_scenario_options,
     finish_meshcat,
@@ -29,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="simulated seconds at most (default: the supervisor's longest run, "
                              "all retries included)")
     add_meshcat_options(parser)
-    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    add_json_option(parser)
     parser.set_defaults(func=run)
 
 

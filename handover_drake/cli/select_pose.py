@@ -4,6 +4,7 @@ import argparse
 import json
 from pathlib import Path
 
+from handover_drake.cli._common import add_json_option, checked_object, print_json
 from handover_drake.errors import UserInputError
 
 LOCALIZATION_NOISE = (0.002, 0.035)  # m, rad: the --seed perturbation of the in-hand pose
@@ -23,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--seed", type=int,
         help="perturb X_H1O by a seeded localization error (2 mm, 2 deg standard deviation)",
     )
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json_option(parser)
     parser.add_argument("--png", type=Path, help="write the Fig. 16-style picture here")
     parser.set_defaults(func=run)
 
@@ -49,13 +50,12 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     from pydrake.math import RigidTransform, RollPitchYaw
 
-    from handover_drake.objects import load_object
     from handover_drake.pose_selection.system import PoseSelectionEngine
     from handover_drake.station.builder import HOME_ARM
     from handover_drake.station.hands import HandConfig
     from handover_drake.station.placement import object_pose_in_hand
 
-    model = load_object(args.object)
+    model = checked_object(args.object)
     if args.object_pose is not None:
         X_H1O = _read_pose(args.object_pose)
     else:
@@ -72,9 +72,10 @@ def run(args: argparse.Namespace) -> int:
         from handover_drake.pose_selection.picture import save_png
 
         save_png(model, X_H1O, selection, args.png)
+    found = 0 if selection.selected >= 0 else 1
     if args.json:
-        print(json.dumps(selection.to_json_dict()))
-        return 0
+        print_json(selection.to_json_dict())
+        return found
     print(f"{model.name}: {len(selection.candidates)} candidates in {selection.seconds:.3f} s, "
           f"selected {selection.selected}")
     for j in selection.order:
@@ -83,4 +84,4 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {j:2d} {c.name:12s} score {c.score:5.1f}  d {c.distance:.3f} m  "
               f"m {c.manipulability:.4f}  pos {c.position_error:.1e} m  "
               f"rot {c.orientation_error:.3f}  {status}")
-    return 0
+    return found

@@ -3,6 +3,7 @@
 import argparse
 
 from handover_drake.cli._common import (
+    add_json_option,
     add_meshcat_options,
     add_scenario_options,
     finish_meshcat,
@@ -20,7 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_scenario_options(parser)
     parser.add_argument("--duration", type=float, default=3.0, help="simulated seconds")
     add_meshcat_options(parser)
-    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    add_json_option(parser)
     parser.set_defaults(func=run)
 
 

@@ -16,6 +16,7 @@ import concurrent.futures
 import csv
 import dataclasses
 import hashlib
+import math
 import multiprocessing
 import os
 import sys
@@ -95,7 +96,8 @@ class TrialSpec:
 
 
 TrialFn = Callable[[TrialSpec, CampaignSettings], dict]
-"""Runs one trial; returns the result columns of COLUMNS (missing ones are left empty)."""
+"""Runs one trial; returns the result columns of COLUMNS (missing, None and non-finite ones
+are left empty: not defined for that trial)."""
 
 
 def on_off(value: bool) -> str:
@@ -172,7 +174,7 @@ def _run_one(trial_fn: TrialFn, spec: TrialSpec, settings: CampaignSettings) -> 
         if isinstance(value, bool):
             value = int(value)
         elif isinstance(value, float):
-            value = f"{value:.6g}"
+            value = f"{value:.6g}" if math.isfinite(value) else None
         row[column] = "" if value is None else str(value).replace("\n", " ")
     row["cause"] = classify(row["failure_reason"], _float(row["localization_error"]))
     return row
@@ -227,10 +229,10 @@ class ProgressBar:
         filled = self.width * self.done // max(self.total, 1)
         ran = self.done - self._skipped
         elapsed = time.perf_counter() - self._start
-        left = (self.total - self.done) * elapsed / ran if ran else float("nan")
+        left = f"~{(self.total - self.done) * elapsed / ran:.0f} s" if ran else "? s"
         self.stream.write(
             f"\r[{'#' * filled}{'.' * (self.width - filled)}] {self.done}/{self.total} trials, "
-            f"{self.successes} of {ran} new succeeded, {elapsed:.0f} s, ~{left:.0f} s left"
+            f"{self.successes} of {ran} new succeeded, {elapsed:.0f} s, {left} left"
         )
         self.stream.flush()
 
