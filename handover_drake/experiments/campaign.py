@@ -8,14 +8,20 @@ interrupted campaign loses nothing and a rerun skips the trials already in the f
 trial's seed depends on its object, grasp, initial pose, index and the campaign's base seed,
 not on stabilization: both settings of Tables 1 and 3 meet the same noise draws.
 
+Each trial's log messages (Drake's, such as Ipopt's "terminated after exceeding the maximum
+iteration limit", and this package's) go to DIR/logs/<trial>.log, not to the terminal, so the
+progress bar stays one line.
+
 Backends: "process" (a ProcessPoolExecutor; each worker builds its own station) and "ray"
 (remote tasks on a Ray cluster: a local one by default, or the one at `address`).
 """
 
 import concurrent.futures
+import contextlib
 import csv
 import dataclasses
 import hashlib
+import logging
 import math
 import multiprocessing
 import os
@@ -42,6 +48,10 @@ REALISTIC_SCENARIO = Path(__file__).resolve().parent / "realistic.scenario.yaml"
 """The campaigns' default scenario: the default handover under realistic noise."""
 BACKENDS = ("process", "ray")
 RESULTS = "results.csv"
+LOGS = "logs"
+TRIAL_LOGGERS = ("drake", "handover_drake")
+"""The loggers whose records of a trial go to its log file: Drake's C++ messages reach Python's
+logging under "drake" (pydrake.common), ours are under "handover_drake"."""
 COLUMNS = (
     "object", "grasp", "initial_pose", "stabilization", "trial", "seed",
     "success", "failure_reason", "cause", "localization_error", "selected_candidate",
@@ -66,6 +76,9 @@ class CampaignSettings:
     supervisor's longest run."""
     base_seed: int = 0
     """Mixed into every trial's seed: another base seed is another campaign."""
+    log_dir: str = ""
+    """Where each trial's log file goes (run_campaign sets DIR/logs); empty: the messages go
+    where logging sends them."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,6 +106,12 @@ class TrialSpec:
 
     def row(self) -> dict[str, str]:
         return dict(zip(KEY, self.key, strict=True)) | {"seed": str(self.seed)}
+
+    @property
+    def log_name(self) -> str:
+        """The trial's log file name: its key, the object by its name (a YAML file by stem)."""
+        name = Path(self.object).stem if self.object.endswith((".yaml", ".yml")) else self.object
+        return "-".join([name, *self.key[1:]]) + ".log"
 
 
 TrialFn = Callable[[TrialSpec, CampaignSettings], dict]
@@ -161,10 +180,36 @@ def handover_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
     }
 
 
-def _run_one(trial_fn: TrialFn, spec: TrialSpec, settings: CampaignSettings) -> dict:
-    """The spec's CSV row: the trial's result, or its exception as the failure reason."""
+@contextlib.contextmanager
+def trial_log(path: Path | None):
+    """While open, the records of TRIAL_LOGGERS go to the file `path` (created at the first
+    record) and nowhere else; None: leave logging as it is."""
+    if path is None:
+        yield
+        return
+    handler = logging.FileHandler(path, mode="w", delay=True)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    loggers = [logging.getLogger(name) for name in TRIAL_LOGGERS]
+    propagate = [logger.propagate for logger in loggers]
+    for logger in loggers:
+        logger.addHandler(handler)
+        logger.propagate = False
     try:
-        result = trial_fn(spec, settings)
+        yield
+    finally:
+        for logger, before in zip(loggers, propagate, strict=True):
+            logger.removeHandler(handler)
+            logger.propagate = before
+        handler.close()
+
+
+def _run_one(trial_fn: TrialFn, spec: TrialSpec, settings: CampaignSettings) -> dict:
+    """The spec's CSV row: the trial's result, or its exception as the failure reason; its log
+    messages in settings.log_dir (:func:`trial_log`)."""
+    log = Path(settings.log_dir) / spec.log_name if settings.log_dir else None
+    try:
+        with trial_log(log):
+            result = trial_fn(spec, settings)
     except Exception as error:  # noqa: BLE001 - one broken trial must not end the campaign
         result = {"success": False,
                   "failure_reason": f"trial raised {type(error).__name__}: {error}"}
@@ -303,9 +348,9 @@ def run_campaign(
         raise UserInputError(f"--backend '{backend}': choose one of {', '.join(BACKENDS)}")
     if workers < 1:
         raise UserInputError(f"--workers must be at least 1, got {workers}")
-    settings = settings or CampaignSettings()
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / LOGS).mkdir(parents=True, exist_ok=True)
+    settings = dataclasses.replace(settings or CampaignSettings(), log_dir=str(out_dir / LOGS))
     done = {tuple(row[k] for k in KEY) for row in read_results(out_dir)}
     todo = [spec for spec in specs if spec.key not in done]
     skipped = len(specs) - len(todo)
