@@ -17,14 +17,14 @@ import dataclasses
 import functools
 import hashlib
 import logging
+import re
 from pathlib import Path
 
 import numpy as np
 import trimesh
-from pydrake.common.yaml import yaml_load_typed
 
 from handover_drake.cache import cache_dir
-from handover_drake.errors import UserInputError
+from handover_drake.errors import UserInputError, load_yaml_file
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 OBJECTS_DIR = MODELS_DIR / "objects"
@@ -146,8 +146,8 @@ def _validate(spec: ObjectSpec, source: Path) -> None:
     def bad(what: str) -> UserInputError:
         return UserInputError(f"{source}: {what}")
 
-    if not spec.name:
-        raise bad("'name' is missing; add name: <identifier>")
+    if not re.fullmatch(r"[A-Za-z0-9_-]+", spec.name):
+        raise bad(f"'name' {spec.name!r} must be letters, digits, _ and - (it names files)")
     if not spec.mesh:
         raise bad("'mesh' is missing; add mesh: <file readable by trimesh>")
     if not 0 < spec.mass < np.inf:
@@ -243,11 +243,7 @@ def load_object(name_or_path: str | Path) -> ObjectModel:
             raise UserInputError(
                 f"unknown object '{name_or_path}'; choose one of {names} or give an object .yaml"
             )
-    try:
-        spec = yaml_load_typed(schema=ObjectSpec, filename=str(yaml_path))
-    except (RuntimeError, ValueError, TypeError, AssertionError) as error:
-        message = str(error).splitlines()[0]
-        raise UserInputError(f"{yaml_path}: {message}") from None
+    spec = load_yaml_file(ObjectSpec, yaml_path)
     _validate(spec, yaml_path)
     mesh_path = (yaml_path.parent / spec.mesh).resolve()
     if not mesh_path.is_file():

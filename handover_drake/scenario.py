@@ -10,9 +10,7 @@ import dataclasses
 import math
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_load_typed
-
-from handover_drake.errors import UserInputError
+from handover_drake.errors import UserInputError, load_yaml_file
 from handover_drake.grasp.controllers import ObjectPositionPIDConfig
 from handover_drake.grasp.stabilizer import GraspStabilizerConfig
 from handover_drake.handover.supervisor import PerceptionGate, SupervisorConfig
@@ -165,12 +163,8 @@ def load_scenario(path: str | Path | None = None, **overrides: object) -> Scenar
     path = Path(path) if path is not None else SCENARIOS_DIR / "default.scenario.yaml"
     if not path.is_file():
         raise UserInputError(f"scenario file {path} does not exist")
-    try:
-        scenario = yaml_load_typed(schema=Scenario, filename=str(path))
-    except (RuntimeError, ValueError, TypeError, AssertionError) as error:
-        message = str(error).splitlines()[0]
-        fields = ", ".join(f.name for f in dataclasses.fields(Scenario))
-        raise UserInputError(f"{path}: {message} (valid top-level keys: {fields})") from None
+    fields = ", ".join(f.name for f in dataclasses.fields(Scenario))
+    scenario = load_yaml_file(Scenario, path, f" (valid top-level keys: {fields})")
     for key, value in overrides.items():
         if key not in {f.name for f in dataclasses.fields(Scenario)}:
             raise UserInputError(f"unknown scenario field '{key}'")

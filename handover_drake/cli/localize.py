@@ -70,7 +70,7 @@ def load_points(path: Path, what: str) -> np.ndarray:
                 str(path), remove_nan_points=False, remove_infinite_points=False
             )
             points = np.asarray(cloud.points)
-    except (OSError, ValueError) as error:
+    except (OSError, ValueError, EOFError) as error:
         raise UserInputError(f"{path}: cannot read {what} ({str(error)[:80]})") from None
     if points.ndim != 2 or points.shape[1] != 3 or not np.issubdtype(points.dtype, np.number):
         raise UserInputError(

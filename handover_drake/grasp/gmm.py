@@ -21,9 +21,9 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed
 
-from handover_drake.errors import UserInputError
+from handover_drake.errors import UserInputError, load_yaml_file
 from handover_drake.objects import MODELS_DIR
 
 DEFAULT_GMM = MODELS_DIR / "grasp" / "grasp_gmm.yaml"
@@ -137,7 +137,7 @@ class GraspGMM:
         if not Path(path).is_file():
             raise UserInputError(f"grasp model {path}: no such file; give a YAML written by "
                                  "GraspGMM.save (see models/grasp/)")
-        return cls(yaml_load_typed(schema=GraspGMMParameters, filename=str(path)))
+        return cls(load_yaml_file(GraspGMMParameters, Path(path)))
 
     @staticmethod
     def _check(edges: np.ndarray) -> np.ndarray:

@@ -38,11 +38,11 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from handover_drake.cache import cache_dir
-from handover_drake.errors import UserInputError
+from handover_drake.errors import UserInputError, load_yaml_file
 from handover_drake.objects import (
     MODELS_DIR,
     OBJECTS_DIR,
@@ -353,10 +353,11 @@ def check_candidates(candidates: CandidateSet, model: ObjectModel, source: Path)
         raise bad(f"config max_weight_moment {candidates.config.max_weight_moment} is not "
                   "positive (N m)")
     rotations = symmetry_rotations(model.spec.symmetry)
-    poses = candidates.poses()
     for j, c in enumerate(candidates.candidates):
         if len(c.xyz) != 3 or len(c.rpy) != 3 or not np.all(np.isfinite([*c.xyz, *c.rpy])):
             raise bad(f"candidate {j} needs finite xyz and rpy of 3 numbers")
+    poses = candidates.poses()
+    for j, c in enumerate(candidates.candidates):
         if not 0 <= c.base <= j or not 0 <= c.symmetry < len(rotations):
             raise bad(f"candidate {j} has base {c.base} / symmetry {c.symmetry} out of range")
         expected = np.eye(4)
@@ -408,11 +409,7 @@ def load_candidates(model: ObjectModel, second_hand: str, path: Path | None = No
             f"{path}: no candidate file for {model.name} ({second_hand} hand); "
             "run scripts/generate_candidates.py"
         )
-    try:
-        candidates = yaml_load_typed(schema=CandidateSet, filename=str(path))
-    except RuntimeError as error:
-        message = str(error).splitlines()[0]
-        raise UserInputError(f"{path}: {message}") from error
+    candidates = load_yaml_file(CandidateSet, path)
     check_candidates(candidates, model, path)
     if candidates.second_hand != second_hand:
         raise UserInputError(f"{path}: candidates are for the {candidates.second_hand} hand")
