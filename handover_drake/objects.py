@@ -35,6 +35,9 @@ units than metres (millimetres, most often)."""
 MIN_EXTENT = 0.005
 """m: an object the fingertips can touch is at least this large along some axis; a smaller mesh
 is in other units than metres (or scaled twice)."""
+UNIT_SCALES = (1.0, 0.001, 0.01, 0.0254)
+"""mesh_scale of a mesh in metres, millimetres, centimetres, inches: the fix an out-of-range
+size suggests, the first that brings it within [MIN_EXTENT, MAX_EXTENT]."""
 LOG = logging.getLogger(__name__)
 
 
@@ -182,7 +185,8 @@ def read_mesh(path: Path) -> trimesh.Trimesh:
 def checked_mesh(path: Path, scale: float, source: Path) -> trimesh.Trimesh:
     """The mesh of `path` times `scale`, in metres and closed, or a UserInputError naming `source`.
 
-    Its extents must lie in [MIN_EXTENT, MAX_EXTENT] (else the units are wrong); a mesh with
+    Its extents must lie in [MIN_EXTENT, MAX_EXTENT] (else the units are wrong: the error
+    suggests a mesh_scale from UNIT_SCALES); a mesh with
     holes has them filled, with a one-line warning (the inertia, the fingertips' touch and the
     localizer's signed distances need a closed surface); one that stays open or encloses no
     volume is refused. Cached per file contents, so the warning is given once per process.
@@ -196,15 +200,13 @@ def _checked_mesh(path: Path, digest: str, scale: float, source: Path) -> trimes
     mesh = read_mesh(path)
     mesh.apply_scale(scale)
     size = float(np.max(mesh.extents))
-    if size > MAX_EXTENT:
+    if not MIN_EXTENT <= size <= MAX_EXTENT:
+        bound = (f"larger than {MAX_EXTENT:g} m" if size > MAX_EXTENT
+                 else f"smaller than {MIN_EXTENT:g} m")
+        fits = [s for s in UNIT_SCALES if MIN_EXTENT <= size / scale * s <= MAX_EXTENT]
+        fix = f"set mesh_scale: {fits[0]:g}" if fits else "give the mesh in metres"
         raise UserInputError(
-            f"{source}: the mesh is {size:.4g} m across (mesh_scale {scale:g}), larger than "
-            f"{MAX_EXTENT:g} m; for a mesh in millimetres set mesh_scale: 0.001"
-        )
-    if size < MIN_EXTENT:
-        raise UserInputError(
-            f"{source}: the mesh is {size:.3g} m across (mesh_scale {scale:g}), smaller than "
-            f"{MIN_EXTENT:g} m; set mesh_scale so that the mesh is in metres (1 if it already is)"
+            f"{source}: the mesh is {size:.4g} m across (mesh_scale {scale:g}), {bound}; {fix}"
         )
     if not mesh.is_watertight:
         mesh.merge_vertices()

@@ -26,9 +26,8 @@ BOX = trimesh.creation.box([0.04, 0.06, 0.1])
 
 
 @pytest.mark.parametrize(("scale", "message"), [
-    ("1000", r"is 100 m across \(mesh_scale 1000\), larger than 1 m; for a mesh in millimetres "
-             r"set mesh_scale: 0.001"),
-    ("0.01", r"is 0.001 m across \(mesh_scale 0.01\), smaller than 0.005 m; set mesh_scale"),
+    ("1000", r"is 100 m across \(mesh_scale 1000\), larger than 1 m; set mesh_scale: 1$"),
+    ("0.01", r"is 0.001 m across \(mesh_scale 0.01\), smaller than 0.005 m; set mesh_scale: 1$"),
 ])
 def test_wrong_units(tmp_path, scale, message):
     with pytest.raises(UserInputError, match=message):
@@ -38,8 +37,12 @@ def test_wrong_units(tmp_path, scale, message):
 def test_mesh_exported_in_millimetres(tmp_path):
     mm = BOX.copy()
     mm.apply_scale(1000.0)
-    with pytest.raises(UserInputError, match="is 100 m across .*set mesh_scale: 0.001"):
+    with pytest.raises(UserInputError, match="is 100 m across .*set mesh_scale: 0.001$"):
         load_object(object_file(tmp_path, mm))
+    huge = BOX.copy()
+    huge.apply_scale(1e6)
+    with pytest.raises(UserInputError, match="is 1e.05 m across .*; give the mesh in metres$"):
+        load_object(object_file(tmp_path, huge))
 
 
 def test_hole_filled_with_a_warning(tmp_path, caplog):
