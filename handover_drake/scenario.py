@@ -11,10 +11,9 @@ import dataclasses
 import math
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
-from handover_drake.errors import UserInputError
+from handover_drake.errors import UserInputError, load_yaml_file
 from handover_drake.grasp.config import GraspStabilizerConfig, ObjectPositionPIDConfig
 from handover_drake.handover.config import PerceptionGate, SupervisorConfig
 from handover_drake.localization.config import MupfConfig
@@ -137,14 +136,14 @@ def load_scenario(path: str | Path | None = None, **overrides: object) -> Scenar
     path = Path(path) if path is not None else SCENARIOS_DIR / "default.scenario.yaml"
     if not path.is_file():
         raise UserInputError(f"scenario file {path} does not exist")
+    fields = ", ".join(f.name for f in dataclasses.fields(Scenario))
     try:
-        scenario = yaml_load_typed(schema=Scenario, filename=str(path))
-    except (RuntimeError, ValueError, TypeError, AssertionError) as error:
-        message = str(error).splitlines()[0]
-        fields = ", ".join(f.name for f in dataclasses.fields(Scenario))
-        moved = [name for name in PLANT_FIELDS if f"'{name}'" in message]
-        hint = f"; put {', '.join(moved)} under plant:" if moved else ""
-        raise UserInputError(f"{path}: {message} (valid top-level keys: {fields}{hint})") from None
+        scenario = load_yaml_file(Scenario, path, f" (valid top-level keys: {fields})")
+    except UserInputError as error:
+        moved = [name for name in PLANT_FIELDS if f"'{name}'" in str(error)]
+        if not moved:
+            raise
+        raise UserInputError(f"{error}; put {', '.join(moved)} under plant:") from None
     for key, value in overrides.items():
         if key not in {f.name for f in dataclasses.fields(Scenario)}:
             raise UserInputError(f"unknown scenario field '{key}'")

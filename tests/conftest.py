@@ -4,6 +4,7 @@ user's object given only by its mesh and YAML."""
 
 import dataclasses
 import functools
+import json
 import shutil
 import subprocess
 import tempfile
@@ -138,3 +139,14 @@ def user_object(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
         "symmetry: {axis: z, order: 2, flip: true}\n"
     )
     return path
+
+
+def _refuse_constant(constant: str) -> None:
+    raise ValueError(f"{constant} is not JSON")
+
+
+@pytest.fixture(scope="session")
+def strict_loads() -> Callable[[str], object]:
+    """json.loads that raises ValueError on NaN, Infinity and -Infinity (RFC 8259 has none;
+    Python's json.loads takes them), for the tests of every `--json` output."""
+    return lambda text: json.loads(text, parse_constant=_refuse_constant)

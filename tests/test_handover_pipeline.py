@@ -1,6 +1,5 @@
 """The whole handover in simulation (paper Fig. 1): both directions, the CLI, the Diagram."""
 
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -125,7 +124,9 @@ class TestDiagram:
 
 
 class TestSugarBoxHandover:
-    def test_left_to_right_from_the_cli_with_a_replay(self, tmp_path: Path, browser) -> None:
+    def test_left_to_right_from_the_cli_with_a_replay(
+        self, tmp_path: Path, browser, strict_loads
+    ) -> None:
         html = tmp_path / "handover.html"
         result = subprocess.run(
             [sys.executable, "-m", "handover_drake.cli", "run", "--seed", "0", "--json",
@@ -133,7 +134,7 @@ class TestSugarBoxHandover:
             capture_output=True, text=True, cwd=REPO,
         )
         assert result.returncode == 0, result.stderr
-        payload = json.loads(result.stdout)
+        payload = strict_loads(result.stdout)
         assert payload["success"] is True
         assert payload["failure_reason"] == ""
         assert payload["localization_error"] < 0.005

@@ -1,6 +1,5 @@
 """`handover localize`: output, file formats, bad inputs (one-line error, exit code 2)."""
 
-import json
 import time
 
 import numpy as np
@@ -42,7 +41,7 @@ def localize(capsys, *args: str) -> tuple[int, str, str]:
 
 
 class TestJsonOutput:
-    def test_pose_seconds_likelihood(self, capsys, files):
+    def test_pose_seconds_likelihood(self, capsys, files, strict_loads):
         folder, obj, X_CO = files
         start = time.perf_counter()
         code, out, _ = localize(
@@ -55,7 +54,7 @@ class TestJsonOutput:
         )
         elapsed = time.perf_counter() - start
         assert code == 0
-        result = json.loads(out)
+        result = strict_loads(out)
         pose = np.array(result["pose"])
         assert pose.shape == (4, 4)
         np.testing.assert_array_equal(pose[3], [0, 0, 0, 1])
@@ -75,33 +74,35 @@ class TestJsonOutput:
         traces = np.einsum("kij,ij->k", obj.symmetry_rotations(), R)
         assert traces.max() > 1 + 2 * np.cos(np.radians(3))
 
-    def test_seed_reproducible_and_particles(self, capsys, files):
+    def test_seed_reproducible_and_particles(self, capsys, files, strict_loads):
         folder = files[0]
         args = ["--mesh", str(folder / "box.stl"), "--cloud", str(folder / "cloud.pcd"), "--json"]
-        runs = [json.loads(localize(capsys, *args, "--seed", "4", "--particles", "40")[1])]
-        runs.append(json.loads(localize(capsys, *args, "--seed", "4", "--particles", "40")[1]))
+        runs = [strict_loads(localize(capsys, *args, "--seed", "4", "--particles", "40")[1])]
+        runs.append(strict_loads(localize(capsys, *args, "--seed", "4", "--particles", "40")[1]))
         assert runs[0]["pose"] == runs[1]["pose"]
         assert runs[0]["particles"] == 40 and runs[0]["seed"] == 4
 
-    def test_held_by_keeps_the_estimate_in_front_of_the_palm(self, capsys, tmp_path, held_bottle):
+    def test_held_by_keeps_the_estimate_in_front_of_the_palm(
+        self, capsys, tmp_path, held_bottle, strict_loads
+    ):
         scene = held_bottle(bias=0.006)
         scene.obj.mesh.export(tmp_path / "bottle.obj")
         np.save(tmp_path / "cloud.npy", scene.cloud_H1)
         args = ["--mesh", str(tmp_path / "bottle.obj"), "--cloud", str(tmp_path / "cloud.npy")]
         samples = surface_samples(scene.obj.mesh)
-        plain = json.loads(localize(capsys, *args, "--json")[1])
-        held = json.loads(localize(capsys, *args, "--held-by", "left", "--json")[1])
+        plain = strict_loads(localize(capsys, *args, "--json")[1])
+        held = strict_loads(localize(capsys, *args, "--held-by", "left", "--json")[1])
         assert plain["held_by"] is None and held["held_by"] == "left"
         assert scene.penetration(np.array(plain["pose"]), samples) > 0.004
         assert scene.penetration(np.array(held["pose"]), samples) < 0.0005
 
-    def test_nan_points_dropped_and_counted(self, capsys, files):
+    def test_nan_points_dropped_and_counted(self, capsys, files, strict_loads):
         folder = files[0]
         code, out, err = localize(
             capsys, "--mesh", str(folder / "box.off"), "--cloud", str(folder / "nan.npy"), "--json"
         )
         assert code == 0
-        assert json.loads(out)["dropped_points"] == 3
+        assert strict_loads(out)["dropped_points"] == 3
         assert "dropped 3 non-finite cloud points" in err
 
     def test_text_output(self, capsys, files):

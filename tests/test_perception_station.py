@@ -2,7 +2,6 @@
 
 import dataclasses
 import functools
-import json
 import subprocess
 import sys
 
@@ -99,7 +98,7 @@ class TestCloudCli:
             check=False,
         )
 
-    def test_json_and_ply_files(self, tmp_path):
+    def test_json_and_ply_files(self, tmp_path, strict_loads):
         import open3d as o3d
 
         out = tmp_path / "cup.ply"
@@ -107,7 +106,7 @@ class TestCloudCli:
             "--object", "little_cup", "--filter", "kinematic", "--out", str(out), "--json"
         )
         assert done.returncode == 0, done.stderr
-        payload = json.loads(done.stdout)
+        payload = strict_loads(done.stdout)
         assert payload["method"] == "kinematic" and payload["ok"]
         assert payload["scores"]["precision"] == 1.0
         assert payload["files"] == {"filtered": str(out), "raw": str(tmp_path / "cup.raw.ply")}

@@ -1,6 +1,5 @@
 """Pose selection: candidates, Eq. 9 chain IK, Eq. 10-11 ranking, avoidance, system, CLI."""
 
-import json
 import math
 
 import numpy as np
@@ -734,9 +733,9 @@ class TestPoseSelector:
 
 
 class TestCli:
-    def test_json(self, capsys):
+    def test_json(self, capsys, strict_loads):
         assert main(["select-pose", "--object", "sugar_box", "--json", "--seed", "1"]) == 0
-        data = json.loads(capsys.readouterr().out)
+        data = strict_loads(capsys.readouterr().out)
         assert set(data) >= {"selected", "seconds", "candidates"}
         assert len(data["candidates"]) == 8
         assert all(len(c["q"]) == 14 for c in data["candidates"])

@@ -1,6 +1,5 @@
 """The simulated station: build, camera, held object, scenario errors, CLI."""
 
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -150,10 +149,10 @@ class TestCli:
             cwd=REPO,
         )
 
-    def test_sim_json(self) -> None:
+    def test_sim_json(self, strict_loads) -> None:
         result = self.run("sim", "--object", "chips_can", "--duration", "0.3", "--json")
         assert result.returncode == 0, result.stderr
-        payload = json.loads(result.stdout)
+        payload = strict_loads(result.stdout)
         assert payload["object"] == "chips_can"
         assert payload["fell"] is False
         assert payload["duration"] == 0.3

@@ -1,13 +1,13 @@
 """`handover localize`: the pose of a mesh in a point cloud with the MUPF (paper Sec. 3.3)."""
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from handover_drake.cli._common import add_json_option, print_json
 from handover_drake.errors import UserInputError
 
 CLOUD_SUFFIXES = (".npy", ".ply", ".pcd")
@@ -40,24 +40,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--particles", type=int, help="number of particles N (default 80)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_json_option(parser)
     parser.set_defaults(func=run)
 
 
 def load_mesh(path: Path):
     """A trimesh.Trimesh from any file trimesh reads, or a UserInputError."""
-    import trimesh
+    from handover_drake.objects import read_mesh
 
     if not path.is_file():
         raise UserInputError(f"mesh file {path} does not exist; give an obj/ply/stl/off file")
-    try:
-        mesh = trimesh.load(path, force="mesh")
-    except Exception as error:  # trimesh raises many types for unreadable files
-        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise UserInputError(f"{path}: not a mesh ({reason}); give an obj/ply/stl/off") from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise UserInputError(f"{path}: not a triangle mesh; give an obj/ply/stl/off with faces")
-    return mesh
+    return read_mesh(path)
 
 
 def load_points(path: Path, what: str) -> np.ndarray:
@@ -77,7 +70,7 @@ def load_points(path: Path, what: str) -> np.ndarray:
                 str(path), remove_nan_points=False, remove_infinite_points=False
             )
             points = np.asarray(cloud.points)
-    except (OSError, ValueError) as error:
+    except (OSError, ValueError, EOFError) as error:
         raise UserInputError(f"{path}: cannot read {what} ({str(error)[:80]})") from None
     if points.ndim != 2 or points.shape[1] != 3 or not np.issubdtype(points.dtype, np.number):
         raise UserInputError(
@@ -137,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         "held_by": args.held_by,
     }
     if args.json:
-        print(json.dumps(result))
+        print_json(result)
     else:
         with np.printoptions(precision=5, suppress=True):
             print(f"X_CO (mesh frame in cloud frame):\n{estimate.X_CO}")
