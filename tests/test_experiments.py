@@ -103,12 +103,12 @@ class TestProcessBackend:
         assert rows[0]["localization_error"] == "0.004"
         assert rows[0]["real_time_factor"] == "1250"
         tables = write_report(tmp_path, rows).read_text()
-        assert "| Sugar box | lateral | 50 % (1/2) | 90 % |" in tables
-        assert "| Sugar box | lateral | - | 50 % |" in tables
+        assert "| Sugar box | lateral | 50 % (1/2; 9-91 %) | 90 % (9/10; 60-98 %) |" in tables
+        assert "| Sugar box | lateral | - | 50 % (5/10; 24-76 %) |" in tables
         assert "| Sugar box | 0.12 ± 0.00 | 3.10 | 8 | 0.25 ± 0.00 |" in tables
         assert "| Sugar box | lateral | 1/2 | slippery surface 1 | uninformative point cloud |" \
             in tables
-        assert "| Sugar box | (a) +0 deg | 50 % (1/2) | 90 % |" in tables
+        assert "| Sugar box | (a) +0 deg | 50 % (1/2; 9-91 %) | 90 % (9/10; 60-98 %) |" in tables
         assert (tmp_path / "success_rates.png").stat().st_size > 0
         assert (tmp_path / "initial_poses.png").stat().st_size > 0
 
@@ -178,7 +178,7 @@ class TestRayBackend:
                 ("0", "1", NONE), ("1", "0", SLIPPERY)]
             assert campaign(tmp_path, sugar_specs(2), backend="ray").skipped == 2
             tables = write_report(tmp_path, rows).read_text()
-            assert "| Sugar box | lateral | 50 % (1/2) | 90 % |" in tables
+            assert "| Sugar box | lateral | 50 % (1/2; 9-91 %) | 90 % (9/10; 60-98 %) |" in tables
         finally:
             ray.shutdown()
 
@@ -220,12 +220,12 @@ class TestReport:
         ]
         tables = tables_markdown(rows)
         assert "4 trials, 2 succeeded." in tables
-        assert "| Little cup | lateral | 0 % (0/1) | 20 % |" in tables
-        assert "| Little cup | lateral | 67 % (2/3) | 50 % |" in tables
+        assert "| Little cup | lateral | 0 % (0/1; 0-79 %) | 20 % (2/10; 6-51 %) |" in tables
+        assert "| Little cup | lateral | 67 % (2/3; 21-94 %) | 50 % (5/10; 24-76 %) |" in tables
         assert "| Little cup | 1.50 ± 0.00 | 7.02 | 16 | - |" in tables
         assert "| Little cup | lateral | 1/3 | fingers overlapping 1 | fingers overlapping |" \
             in tables
-        assert "| Chocolate box | (e) +25 deg | - | 100 % |" in tables
+        assert "| Chocolate box | (e) +25 deg | - | 100 % (10/10; 72-100 %) |" in tables
 
 
 class TestCli:
@@ -235,7 +235,8 @@ class TestCli:
                      "--report-only"])
         assert code == 0
         assert capsys.readouterr().out == f"tables: {tmp_path / 'tables.md'}\n"
-        assert "| Sugar box | lateral | 50 % (1/2) | 90 % |" in (tmp_path / "tables.md").read_text()
+        assert "| Sugar box | lateral | 50 % (1/2; 9-91 %) | 90 % (9/10; 60-98 %) |" \
+            in (tmp_path / "tables.md").read_text()
 
     def test_user_errors_exit_2(self, tmp_path, capsys):
         assert main(["experiments", "--out", str(tmp_path), "--report-only"]) == 2

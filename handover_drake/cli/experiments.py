@@ -21,8 +21,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="in-hand grasps (default: each object's of Tables 1 and 3)")
     parser.add_argument("--initial-poses", nargs="+", choices=INITIAL_POSES, default=["a"],
                         help="initial poses of Table 5 (default: a)")
-    parser.add_argument("--trials", type=int, default=10,
-                        help="trials per condition (default: 10, as the paper)")
+    parser.add_argument("--trials", type=int, default=20,
+                        help="trials per condition (default: 20, the size of a published "
+                             "campaign; the paper ran 10, too few to tell 90 %% from 100 %%)")
     parser.add_argument("--stabilization", choices=["on", "off", "both"], default="both",
                         help="grasp stabilization (on: Table 3, off: Table 1; default both)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
@@ -39,7 +40,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-time", type=float,
                         help="simulated seconds at most per trial (default: the supervisor's "
                              "longest run, all retries included)")
-    parser.add_argument("--seed", type=int, default=0, help="base seed of the trials' seeds")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="base seed mixed into every trial's seed (default: 0); give each "
+                             "published campaign a fresh one and name it beside its tables "
+                             "(docs/results.md)")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing; rewrite the tables from DIR/results.csv")
     parser.set_defaults(func=run)

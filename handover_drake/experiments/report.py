@@ -19,6 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402 - after choosing the file backend
 
 from handover_drake.experiments.campaign import PAPER_GRASPS, PAPER_OBJECTS  # noqa: E402
 from handover_drake.experiments.classifier import CAUSES  # noqa: E402
+from handover_drake.experiments.stats import wilson_interval  # noqa: E402
 from handover_drake.station.placement import INITIAL_POSES  # noqa: E402
 
 NAMES = {
@@ -74,11 +75,21 @@ def _name(obj: str) -> str:
     return NAMES.get(obj, obj)
 
 
+PAPER_TRIALS = 10
+"""Trials per cell of the paper's Tables 1, 3 and 5."""
+
+
+def _interval(wins: int, trials: int) -> str:
+    low, high = wilson_interval(wins, trials)
+    return f"{100 * low:.0f}-{100 * high:.0f} %"
+
+
 def _rate(rows: Rows) -> str:
+    """Success rate, wins/trials and the Wilson 95 % interval of the rate."""
     if not rows:
         return "-"
     wins = sum(row["success"] == "1" for row in rows)
-    return f"{100 * wins / len(rows):.0f} % ({wins}/{len(rows)})"
+    return f"{100 * wins / len(rows):.0f} % ({wins}/{len(rows)}; {_interval(wins, len(rows))})"
 
 
 def _fraction(rows: Rows) -> float:
@@ -86,7 +97,11 @@ def _fraction(rows: Rows) -> float:
 
 
 def _paper(value: float | None) -> str:
-    return "-" if value is None else f"{100 * value:.0f} %"
+    """The paper's rate of PAPER_TRIALS trials with its Wilson 95 % interval."""
+    if value is None:
+        return "-"
+    wins = round(value * PAPER_TRIALS)
+    return f"{100 * value:.0f} % ({wins}/{PAPER_TRIALS}; {_interval(wins, PAPER_TRIALS)})"
 
 
 def _table(header: list[str], lines: list[list[str]]) -> str:
@@ -169,7 +184,8 @@ def tables_markdown(rows: Rows) -> str:
         "# Handover experiments: our tables beside the paper's (Vezzani et al. 2017, Sec. 4)",
         f"{total} trials, {wins} succeeded. Success: the object held by the second hand "
         "without falling while the arms move (Table 3's criterion). Tables 1, 3 and 4 count "
-        "the trials of initial tilt 0 ((a)/(d)).",
+        "the trials of initial tilt 0 ((a)/(d)). Each rate is given as wins/trials and its "
+        "Wilson 95 % score interval (the paper's of its 10 trials a cell).",
         "## Table 1: success without grasp stabilization",
         success_table(rows, "off", PAPER_TABLE1),
         "## Table 2: computation time of pose selection (wall time, 2-core machine)",
