@@ -44,6 +44,20 @@ class NoiseConfig:
 
     depth_std: float = 0.0
     """Standard deviation of the additive Gaussian noise on every depth pixel (m)."""
+    depth_std_per_z2: float = 0.0
+    """Stereo-like depth noise: each pixel's independent Gaussian error has standard deviation
+    this times its depth squared (1/m), as a disparity error does (docs/references.md)."""
+    depth_warp_per_z2: float = 0.0
+    """Stereo-like low-frequency warp of the depth image: a smooth Gaussian field of standard
+    deviation this times each pixel's depth squared (1/m)."""
+    depth_warp_length: float = 0.0
+    """Correlation length of that warp (px): its correlation between two pixels r apart is
+    exp(-r^2 / (2 length^2)); must be positive when depth_warp_per_z2 is."""
+    depth_hole_jump: float = 0.0
+    """Holes at depth edges: pixels next to a neighbour whose true depth differs by more than
+    this (m) have no depth (0: no holes)."""
+    depth_hole_radius: float = 0.0
+    """Pixels within this many pixels (Chebyshev distance) of such an edge have no depth too."""
     calibration_translation_std: float = 0.0
     """Camera-to-arm calibration error: standard deviation of each component of a fixed
     translation between the true camera frame and the one perception uses (m)."""
@@ -54,6 +68,9 @@ class NoiseConfig:
     """Joint encoder error: standard deviation of a fixed offset on each controlled joint
     (torso, neck, arms; rad). The joint servos track the reading, so the joints stop `offset`
     short of every command while the reading the pipeline sees equals the command."""
+    arm_joint_offset_std: float = 0.0
+    """Kinematic error of each arm: standard deviation of a fixed offset on each of its seven
+    joints (rad), added to encoder_std's and applied the same way."""
     tactile_std: float = 0.0
     """Standard deviation of the Gaussian noise on each fingertip force reading (N), both
     hands (grasp.tactile.TactileConfig.noise_std)."""
@@ -148,6 +165,8 @@ def validate(scenario: Scenario) -> Scenario:
         value = getattr(scenario.noise, field.name)
         if value < 0:
             raise UserInputError(f"noise.{field.name} must be >= 0, got {value}")
+    if scenario.noise.depth_warp_per_z2 > 0 and not scenario.noise.depth_warp_length > 0:
+        raise UserInputError("noise.depth_warp_length must be positive with depth_warp_per_z2")
     for name in ("friction_variation", "mass_variation"):
         value = getattr(scenario.noise, name)
         if value >= 1:

@@ -142,7 +142,7 @@ def handover_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
     path = Path(settings.grasp_model) if settings.grasp_model else DEFAULT_GMM
     gmm = GraspGMM.load(path) if path.is_file() else None
     result = run_handover(scenario, gmm=gmm, max_time=settings.max_time)
-    draws = draw_noise(scenario.noise, scenario.seed, len(controlled_joints()))
+    draws = draw_noise(scenario.noise, scenario.seed, controlled_joints())
     return {
         "success": result.success,
         "failure_reason": result.failure_reason,

@@ -258,7 +258,7 @@ def registration_case(scenario: Scenario, gaze: bool = False) -> RegistrationCas
                          X_WH1 @ station.X_H1O_start.translation(), scenario.camera)
     head = station.plant.GetBodyByName("head", station.icub).body_frame()
     X_WC = head.CalcPoseInWorld(plant_context) @ X_head_camera(scenario.camera)
-    X_CCb = draw_noise(scenario.noise, scenario.seed, len(controlled_joints())).X_CCb
+    X_CCb = draw_noise(scenario.noise, scenario.seed, controlled_joints()).X_CCb
     return RegistrationCase(
         cloud=diagram.GetOutputPort("perception.cloud").Eval(context),
         shapes=diagram.GetOutputPort("perception.hand_model_shapes").Eval(context),

@@ -54,6 +54,7 @@ from handover_drake.station.noise import (
     DepthNoise,
     draw_noise,
     encoder_offset_systems,
+    has_depth_noise,
     varied_object_sdf,
 )
 from handover_drake.station.placement import object_pose_in_hand, touching_angles
@@ -151,7 +152,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     icub = add_icub(plant, scenario.icub)
     hands = {side: add_hand(plant, scenario.hand, side, icub) for side in SIDES}
     object_model = load_object(scenario.object)
-    draws = draw_noise(scenario.noise, scenario.seed, len(controlled_joints()))
+    draws = draw_noise(scenario.noise, scenario.seed, controlled_joints())
     if draws.varies_object:
         sdf = varied_object_sdf(object_sdf(object_model), draws.friction_scale, draws.mass_scale)
         (object_instance,) = Parser(plant).AddModelsFromString(sdf, "sdf")
@@ -210,10 +211,8 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     builder.Connect(plant.get_body_poses_output_port(), X_WC.get_input_port())
     builder.ExportOutput(X_WC.get_output_port(), "camera.X_WC")
     depth_port = camera.depth_image_32F_output_port()
-    if scenario.noise.depth_std > 0:
-        noise = builder.AddSystem(
-            DepthNoise(scenario.camera, scenario.noise.depth_std, scenario.seed)
-        )
+    if has_depth_noise(scenario.noise):
+        noise = builder.AddSystem(DepthNoise(scenario.camera, scenario.noise, scenario.seed))
         builder.Connect(depth_port, noise.get_input_port())
         depth_port = noise.get_output_port()
     to_cloud = builder.AddSystem(
