@@ -33,7 +33,8 @@ def scenario_from(args: argparse.Namespace):
 def add_grasp_options(parser: argparse.ArgumentParser) -> None:
     """--no-stabilization and --grasp-model: the grasp controller of Sec. 3.1."""
     parser.add_argument("--no-stabilization", action="store_true",
-                        help="only close the fingers until contact (the paper's baseline)")
+                        help="the paper's baseline: close each finger as the original "
+                             "does (until contact or stall), then hold the reached angles")
     parser.add_argument("--grasp-model", type=Path,
                         help="GMM of stable grasps (YAML); default models/grasp/grasp_gmm.yaml "
                              "if present, else alpha_o is held at its first value")

@@ -2,8 +2,9 @@
 
 open -> approach (close at constant speed until every fingertip touches) ->
 stabilize (force PI per finger under the alpha_o PID, targets from the GMM),
-or -> hold (the paper's baseline: only closing until contact) when
-stabilization is off; a release command returns to open from any mode.
+or -> hold (the paper's baseline: the original's closing until contact or stall, then
+holding the reached angles, grasp.baseline) when stabilization is off; a release command
+returns to open from any mode.
 """
 
 import dataclasses
@@ -12,6 +13,7 @@ import math
 
 import numpy as np
 
+from handover_drake.grasp.baseline import BaselineClosing, BaselineConfig, BaselineState
 from handover_drake.grasp.controllers import (
     Approach,
     ApproachConfig,
@@ -51,8 +53,8 @@ class GraspStabilizerConfig:
     period: control period [s]. The original looped every 20 ms on geared
       motors; the simulated fingers are damping-dominated and the centring
       spring needs <= 2.5 ms (see controllers), so 2 ms, the plant's step.
-    stabilization: False gives the paper's baseline: close until contact, then
-      hold the proximal targets.
+    stabilization: False gives the paper's baseline: close as the original does
+      (`baseline`), then hold the reached angles.
     effort_limit: saturation of the proximal efforts [N m].
     open_proximal: proximal angles of the open hand [rad] (thumb, index, middle).
     open_non_proximal: non-proximal joint targets [rad] outside stabilization;
@@ -69,6 +71,7 @@ class GraspStabilizerConfig:
     thumb_base: list[float] = dataclasses.field(default_factory=lambda: [0.0, -0.02, 0.0])
     middle_base: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.02, 0.0])
     approach: ApproachConfig = dataclasses.field(default_factory=ApproachConfig)
+    baseline: BaselineConfig = dataclasses.field(default_factory=BaselineConfig)
     force: ForcePIConfig = dataclasses.field(default_factory=ForcePIConfig)
     object_position: ObjectPositionPIDConfig = dataclasses.field(
         default_factory=ObjectPositionPIDConfig)
@@ -85,7 +88,7 @@ class StabilizerState:
     """
 
     mode: GraspMode
-    approach: ApproachState
+    approach: ApproachState | BaselineState
     force: ForcePIState
     position: ObjectPositionState
     q_grasp: np.ndarray
@@ -106,7 +109,10 @@ class GraspStateMachine:
                              f"config has {n} (open_non_proximal); refit or fix the config")
         self.config = config
         self.gmm = gmm
-        self.approach = Approach(config.approach, config.effort_limit)
+        self.approach = (
+            Approach(config.approach, config.effort_limit) if config.stabilization
+            else BaselineClosing(config.baseline, config.approach, config.effort_limit,
+                                 config.period))
         self.force = ForcePI(config.force, config.effort_limit)
         self.position = ObjectPositionPID(config.object_position)
         self.open_non_proximal = np.asarray(config.open_non_proximal, dtype=float)
@@ -153,7 +159,7 @@ class GraspStateMachine:
         if s.mode == GraspMode.APPROACH:
             approach, tau = self.approach.update(s.approach, q, forces, dt)
             s = dataclasses.replace(s, approach=approach, effort=tau)
-            if not Approach.done(approach):
+            if not self.approach.done(approach):
                 return s
             if not c.stabilization:
                 s = dataclasses.replace(s, mode=GraspMode.HOLD)
