@@ -75,9 +75,9 @@ def main() -> None:
     print()
     print("| calibration error | 10 % | median | 90 % |")
     print("|---|---|---|---|")
-    for name, values, unit in (("translation (mm)", 1e3 * t, 1), ("rotation (deg)", angle, 1),
-                               ("a point 0.35 m ahead moves (mm)", 1e3 * moved, 1)):
-        q = np.percentile(values * unit, [10, 50, 90])
+    for name, values in (("translation (mm)", 1e3 * t), ("rotation (deg)", angle),
+                         ("a point 0.35 m ahead moves (mm)", 1e3 * moved)):
+        q = np.percentile(values, [10, 50, 90])
         print(f"| {name} | {q[0]:.1f} | {q[1]:.1f} | {q[2]:.1f} |")
 
     print()
