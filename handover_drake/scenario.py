@@ -111,8 +111,9 @@ class Scenario:
     """Initial distal joint angle of the fingers (rad)."""
     seed: int = 0
     stabilization: bool = True
-    """Tactile grasp stabilization (Sec. 3.1); False is the paper's baseline (Table 1): close
-    until contact only. It sets grasp_controller.stabilization."""
+    """Tactile grasp stabilization (Sec. 3.1); False is the paper's baseline (Table 1): each
+    finger closes until contact or stall, then holds the angle it reached (grasp.baseline).
+    It sets grasp_controller.stabilization."""
     grasp_controller: GraspStabilizerConfig = dataclasses.field(
         default_factory=lambda: GraspStabilizerConfig(
             object_position=ObjectPositionPIDConfig(grip_strength=0.0)))
