@@ -86,14 +86,37 @@ class ObjectPositionPIDConfig:
 
 
 @dataclasses.dataclass
+class BaselineConfig:
+    """The original's approach rules (SI units; the windows in seconds, counted in periods).
+
+    median_window: the fingertip force is the median of its last readings over this [s].
+    calibration_time: after the median fills, the fingers stay still this long [s] while the
+      untouched median's mean and maximum are measured.
+    threshold_scale, threshold_max_factor: a finger is in contact once its median exceeds
+      max(mean + threshold_scale (max - mean), threshold_max_factor max).
+    stall_window, stall_angle, stall_delay: a finger has stalled when it moved less than
+      stall_angle [rad] over the last stall_window [s], checked from stall_delay [s] after
+      the start of closing.
+    """
+
+    median_window: float = 0.06
+    calibration_time: float = 0.2
+    threshold_scale: float = 1.5
+    threshold_max_factor: float = 1.2
+    stall_window: float = 0.5
+    stall_angle: float = math.radians(1.5)
+    stall_delay: float = 0.7
+
+
+@dataclasses.dataclass
 class GraspStabilizerConfig:
     """Everything the stabilizer of one hand needs (SI units).
 
     period: control period [s]. The original looped every 20 ms on geared
       motors; the simulated fingers are damping-dominated and the centring
       spring needs <= 2.5 ms (see controllers), so 2 ms, the plant's step.
-    stabilization: False gives the paper's baseline: close until contact, then
-      hold the proximal targets.
+    stabilization: False gives the paper's baseline: close as the original does
+      (`baseline`), then hold the reached angles.
     effort_limit: saturation of the proximal efforts [N m].
     open_proximal: proximal angles of the open hand [rad] (thumb, index, middle).
     open_non_proximal: non-proximal joint targets [rad] outside stabilization;
@@ -110,6 +133,7 @@ class GraspStabilizerConfig:
     thumb_base: list[float] = dataclasses.field(default_factory=lambda: [0.0, -0.02, 0.0])
     middle_base: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.02, 0.0])
     approach: ApproachConfig = dataclasses.field(default_factory=ApproachConfig)
+    baseline: BaselineConfig = dataclasses.field(default_factory=BaselineConfig)
     force: ForcePIConfig = dataclasses.field(default_factory=ForcePIConfig)
     object_position: ObjectPositionPIDConfig = dataclasses.field(
         default_factory=ObjectPositionPIDConfig)

@@ -2,8 +2,9 @@
 
 open -> approach (close at constant speed until every fingertip touches) ->
 stabilize (force PI per finger under the alpha_o PID, targets from the GMM),
-or -> hold (the paper's baseline: only closing until contact) when
-stabilization is off; a release command returns to open from any mode.
+or -> hold (the paper's baseline: the original's closing until contact or stall, then
+holding the reached angles, grasp.baseline) when stabilization is off; a release command
+returns to open from any mode.
 """
 
 import dataclasses
@@ -12,6 +13,7 @@ import math
 
 import numpy as np
 
+from handover_drake.grasp.baseline import BaselineClosing, BaselineState
 from handover_drake.grasp.config import GraspStabilizerConfig
 from handover_drake.grasp.controllers import (
     Approach,
@@ -53,7 +55,7 @@ class StabilizerState:
     """
 
     mode: GraspMode
-    approach: ApproachState
+    approach: ApproachState | BaselineState
     force: ForcePIState
     position: ObjectPositionState
     q_grasp: np.ndarray
@@ -74,7 +76,10 @@ class GraspStateMachine:
                              f"config has {n} (open_non_proximal); refit or fix the config")
         self.config = config
         self.gmm = gmm
-        self.approach = Approach(config.approach, config.effort_limit)
+        self.approach = (
+            Approach(config.approach, config.effort_limit) if config.stabilization
+            else BaselineClosing(config.baseline, config.approach, config.effort_limit,
+                                 config.period))
         self.force = ForcePI(config.force, config.effort_limit)
         self.position = ObjectPositionPID(config.object_position)
         self.open_non_proximal = np.asarray(config.open_non_proximal, dtype=float)
@@ -121,7 +126,7 @@ class GraspStateMachine:
         if s.mode == GraspMode.APPROACH:
             approach, tau = self.approach.update(s.approach, q, forces, dt)
             s = dataclasses.replace(s, approach=approach, effort=tau)
-            if not Approach.done(approach):
+            if not self.approach.done(approach):
                 return s
             if not c.stabilization:
                 s = dataclasses.replace(s, mode=GraspMode.HOLD)
