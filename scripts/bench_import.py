@@ -1,11 +1,12 @@
-"""Import time of package modules, each in fresh interpreters: best wall time of N runs and
-which handover_drake modules (and heavy third-party packages) the import loads.
+"""Import time of package modules, each in fresh interpreters: the best wall and CPU time
+of N runs and which handover_drake modules (and heavy third-party packages) it loads.
 
     python scripts/bench_import.py handover_drake.station.builder handover_drake.scenario
     python scripts/bench_import.py --root /path/to/other/tree handover_drake.station.builder
 
 --root imports the package from another checkout (e.g. an older commit exported with
-`git archive`), for a before/after comparison on the same machine.
+`git archive`), for a before/after comparison on the same machine. The CPU time (user + system
+of the importing process) depends less on the machine's load than the wall time.
 """
 
 import argparse
@@ -19,11 +20,12 @@ HEAVY = ("open3d", "trimesh", "scipy", "pydrake.multibody.inverse_kinematics", "
 
 PROBE = """
 import json, sys, time
-start = time.perf_counter()
+start, cpu = time.perf_counter(), time.process_time()
 import {module}
-seconds = time.perf_counter() - start
+seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
 print(json.dumps({{
     "seconds": seconds,
+    "cpu_seconds": cpu,
     "package": sorted(m for m in sys.modules if m.startswith("handover_drake")),
     "heavy": [h for h in {heavy!r} if h in sys.modules],
 }}))
@@ -38,8 +40,9 @@ def measure(module: str, root: Path, runs: int) -> dict:
                                   check=True, capture_output=True, text=True).stdout)
         for _ in range(runs)
     ]
-    best = min(results, key=lambda r: r["seconds"])
-    return {"module": module, "best_seconds": round(best["seconds"], 3),
+    best = min(results, key=lambda r: r["cpu_seconds"])
+    return {"module": module, "best_seconds": round(min(r["seconds"] for r in results), 3),
+            "best_cpu_seconds": round(best["cpu_seconds"], 3),
             "package_modules": len(best["package"]), "heavy": best["heavy"],
             "loads": best["package"]}
 
@@ -55,12 +58,12 @@ def main() -> None:
     if args.json:
         print(json.dumps(rows, indent=1))
         return
-    print(f"| module | best of {args.runs} (s) | handover_drake modules loaded "
-          "| heavy packages loaded |")
-    print("|---|---|---|---|")
+    print(f"| module | wall, best of {args.runs} (s) | CPU, best of {args.runs} (s) "
+          "| handover_drake modules loaded | heavy packages loaded |")
+    print("|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['module']} | {r['best_seconds']} | {r['package_modules']} | "
-              f"{', '.join(r['heavy']) or '-'} |")
+        print(f"| {r['module']} | {r['best_seconds']} | {r['best_cpu_seconds']} | "
+              f"{r['package_modules']} | {', '.join(r['heavy']) or '-'} |")
 
 
 if __name__ == "__main__":
