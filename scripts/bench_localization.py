@@ -11,22 +11,40 @@ surface at the true pose (zero for any symmetric equivalent). Second table: clou
 show a single face (an object axis square to the camera), vision only versus vision plus
 three fingertip contacts on the far side (tactile fusion).
 
-Run: .venv/bin/python scripts/bench_localization.py [--runs 20] [--out out/bench_localization.md]
+Third table, the stress set (issue 24): shapes that are not the shipped objects (boxes of
+several aspect ratios, solids of revolution, asymmetric ones: an L, a wedge, a mug), made
+here with trimesh; ray-cast partial views at several noise levels, three fingertip-sized
+patches hidden, residual hand points at several shares scattered 5-25 mm around the
+surface (localization.views). Ours (the call `handover localize` makes) and Open3D on the
+same clouds; the error is ADD for the asymmetric shapes, ADD-S for the others.
+
+Run: .venv/bin/python scripts/bench_localization.py [--runs 20] [--stress-runs 2]
+     [--sections shipped faces stress] [--out out/bench_localization.md]
 """
 
 import argparse
 import dataclasses
+import itertools
 import time
 from pathlib import Path
 
 import numpy as np
 import open3d as o3d
+import trimesh
 from scipy.spatial.transform import Rotation
 
 from handover_drake.localization import MemoryUnscentedParticleFilter, MeshDistanceModel, MupfConfig
 from handover_drake.localization.model import surface_samples
 from handover_drake.localization.mupf import AXIS_PERMUTATIONS
-from handover_drake.localization.views import add_s, far_side_contacts, random_pose, render_view
+from handover_drake.localization.views import (
+    add,
+    add_residual_points,
+    add_s,
+    far_side_contacts,
+    hide_patches,
+    random_pose,
+    render_view,
+)
 from handover_drake.objects import load_object, registered_objects
 
 VOXEL = 0.005
@@ -88,22 +106,153 @@ def single_face_pose(rng: np.random.Generator) -> np.ndarray:
     return X_CO
 
 
-def rate(values: list[float], bound: float) -> str:
+def prism(outline: list[tuple[float, float]], thickness: float) -> trimesh.Trimesh:
+    """The outline (counter-clockwise in x-y, star-shaped from its first vertex) extruded
+    `thickness` along z, centred on z = 0; caps fanned from the first vertex."""
+    ring = np.asarray(outline, dtype=float)
+    n = len(ring)
+    vertices = np.vstack(
+        [np.c_[ring, np.full(n, -thickness / 2)], np.c_[ring, np.full(n, thickness / 2)]]
+    )
+    faces = [[0, k + 1, k] for k in range(1, n - 1)]
+    faces += [[n, n + k, n + k + 1] for k in range(1, n - 1)]
+    for k in range(n):
+        j = (k + 1) % n
+        faces += [[k, j, n + j], [k, n + j, n + k]]
+    mesh = trimesh.Trimesh(vertices, np.asarray(faces))
+    mesh.fix_normals()
+    return mesh
+
+
+def stress_shapes() -> dict[str, tuple[str, trimesh.Trimesh]]:
+    """The stress set: name -> (class, mesh centred on its centroid), 10 shapes of 3 classes;
+    class "asymmetric" has no rotational symmetry (its error is ADD)."""
+    box = trimesh.creation.box
+    handle = [
+        box([0.022, 0.012, 0.008], trimesh.transformations.translation_matrix([0.051, 0, z]))
+        for z in (-0.026, 0.026)
+    ] + [box([0.008, 0.012, 0.044], trimesh.transformations.translation_matrix([0.058, 0, 0]))]
+    cup = trimesh.creation.annulus(r_min=0.035, r_max=0.04, height=0.09, sections=40)
+    bottom = trimesh.creation.cylinder(
+        0.0349, 0.006, sections=40,
+        transform=trimesh.transformations.translation_matrix([0, 0, -0.042]),
+    )
+    shapes = {
+        "box 6x6x6 cm": ("box", box([0.06, 0.06, 0.06])),
+        "box 12x8x3 cm": ("box", box([0.12, 0.08, 0.03])),
+        "box 16x4.5x4.5 cm": ("box", box([0.16, 0.045, 0.045])),
+        "box 10x10x1.5 cm": ("box", box([0.10, 0.10, 0.015])),
+        "cylinder r4 h6 cm": ("revolution", trimesh.creation.cylinder(0.04, 0.06, sections=40)),
+        "cylinder r3 h16 cm": ("revolution", trimesh.creation.cylinder(0.03, 0.16, sections=40)),
+        "cone r4 h8 cm": ("revolution", trimesh.creation.cone(0.04, 0.08, sections=40)),
+        "L 10x6x4 cm": (
+            "asymmetric",
+            prism([(0, 0), (0.1, 0), (0.1, 0.03), (0.03, 0.03), (0.03, 0.06), (0, 0.06)], 0.04),
+        ),
+        "wedge 9x5x4 cm": ("asymmetric", prism([(0, 0), (0.09, 0), (0, 0.05)], 0.04)),
+        "mug r4 h9 cm": ("asymmetric", trimesh.util.concatenate([cup, bottom, *handle])),
+    }
+    for _, mesh in shapes.values():
+        mesh.apply_translation(-mesh.bounds.mean(axis=0))
+    return shapes
+
+
+def stress_view(
+    mesh: trimesh.Trimesh, rng: np.random.Generator, noise: float, share: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(cloud, X_CO): a random pose's ray-cast view with `noise` (m), three fingertip patches
+    hidden and residual hand points at `share` of the cloud."""
+    X_CO = random_pose(rng)
+    view = hide_patches(render_view(mesh, X_CO, rng, noise=noise), rng)
+    return add_residual_points(view, share, rng), X_CO
+
+
+def rate(values, bound: float) -> str:
     return f"{100 * np.mean(np.asarray(values) < bound):.0f} %"
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=20, help="random poses per object")
-    parser.add_argument("--face-runs", type=int, default=10, help="single-face views per object")
-    parser.add_argument(
-        "--paper-runs", type=int, default=3, help="runs per object with the paper's parameters"
-    )
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("out/bench_localization.md"))
-    args = parser.parse_args()
+@dataclasses.dataclass
+class Tally:
+    """Errors (m), errors over the diameter and wall times (s) of one method on a group."""
+
+    errors: list[float] = dataclasses.field(default_factory=list)
+    relative: list[float] = dataclasses.field(default_factory=list)
+    seconds: list[float] = dataclasses.field(default_factory=list)
+
+    def add(self, error: float, diameter: float, seconds: float) -> None:
+        self.errors.append(error)
+        self.relative.append(error / diameter)
+        self.seconds.append(seconds)
+
+    def row(self, *labels: str) -> str:
+        e = np.asarray(self.errors)
+        return (
+            f"| {' | '.join(labels)} | {len(e)} | {1000 * np.median(e):.2f} | "
+            f"{1000 * e.max():.1f} | {rate(self.relative, 0.1)} | {rate(e, 0.005)} | "
+            f"{np.median(self.seconds):.3f} |"
+        )
+
+
+STRESS_HEADER = [
+    "| {} | method | views | median error mm | max error mm | error < 10 % diam. | "
+    "error < 5 mm | median s |",
+    "|---|---|---|---|---|---|---|---|",
+]
+
+
+def stress_section(args: argparse.Namespace) -> list[str]:
+    """The stress set's tables: per shape class and residual share, per noise and share, and
+    per shape at the goal share."""
+    methods = ["MUPF (ours)", "Open3D RANSAC+ICP"]
+    by_class, by_noise, by_shape = {}, {}, {}
+    for index, (name, (kind, mesh)) in enumerate(stress_shapes().items()):
+        model = MeshDistanceModel(mesh)
+        samples = surface_samples(mesh)
+        ours = MemoryUnscentedParticleFilter(model)
+        baseline = Open3DBaseline(mesh)
+        estimators = {
+            methods[0]: lambda c, s, f=ours: f.localize(c, np.random.default_rng(s)).X_CO,
+            methods[1]: lambda c, s, b=baseline: b.localize(c),
+        }
+        views = itertools.product(args.shares, args.noises, range(args.stress_runs))
+        for share, noise, run in views:
+            rng = np.random.default_rng([args.seed, 2000 + run, index, int(1e3 * share),
+                                         int(1e4 * noise)])
+            cloud, X_true = stress_view(mesh, rng, noise, share)
+            for method, estimate in estimators.items():
+                start = time.perf_counter()
+                X_est = estimate(cloud, run)
+                seconds = time.perf_counter() - start
+                error = (
+                    add(samples, X_est, X_true) if kind == "asymmetric"
+                    else add_s(model, samples, X_est, X_true)
+                )
+                for table, key in (
+                    (by_class, (kind, share)), (by_class, ("**all**", share)),
+                    (by_noise, (noise, share)), (by_shape, (name, share)),
+                ):
+                    table.setdefault(key + (method,), Tally()).add(error, model.diameter, seconds)
+        print(f"{name} done", flush=True)
+    lines = [
+        f"Stress set: {len(stress_shapes())} shapes, random poses, ray-cast views, three "
+        f"fingertip patches (1 cm) hidden, residual points 5-25 mm off the surface; noise "
+        f"{', '.join(f'{1000 * n:g}' for n in args.noises)} mm, {args.stress_runs} views per "
+        f"shape, noise and share, seed {args.seed}. Error: ADD (asymmetric), ADD-S (others).",
+        "",
+        STRESS_HEADER[0].format("class | residual share"), STRESS_HEADER[1] + "---|",
+    ]
+    lines += [t.row(k[0], f"{100 * k[1]:g} %", k[2]) for k, t in by_class.items()]
+    lines += ["", STRESS_HEADER[0].format("noise | residual share"), STRESS_HEADER[1] + "---|"]
+    lines += [t.row(f"{1000 * k[0]:g} mm", f"{100 * k[1]:g} %", k[2])
+              for k, t in sorted(by_noise.items())]
+    lines += ["", STRESS_HEADER[0].format("shape | residual share"), STRESS_HEADER[1] + "---|"]
+    lines += [t.row(k[0], f"{100 * k[1]:g} %", k[2]) for k, t in by_shape.items()]
+    return lines
+
+
+def shipped_section(args: argparse.Namespace) -> list[str]:
+    """The five shipped objects' clean views (and, with "faces", single-face views)."""
     o3d.utility.random.seed(args.seed)
-    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     methods = ["MUPF (ours)", "MUPF, no refinement", "MUPF, paper parameters", "Open3D RANSAC+ICP"]
     rows, totals = [], {m: {"t": [], "e": [], "d": []} for m in methods}
     face_rows, face_totals = [], {"vision": ([], []), "vision + contacts": ([], [])}
@@ -150,7 +299,7 @@ def main() -> None:
                 f"{rate(s['e'], 0.1 * obj.diameter)} | {rate(s['e'], 0.005)} |"
             )
         errors = {"vision": [], "vision + contacts": []}
-        for run in range(args.face_runs):
+        for run in range(args.face_runs if "faces" in args.sections else 0):
             rng = np.random.default_rng([args.seed, 1000 + run, len(name)])
             X_true = single_face_pose(rng)
             cloud = render_view(obj.mesh, X_true, rng)
@@ -176,13 +325,12 @@ def main() -> None:
             f"{1000 * np.median(t['e']):.2f} "
             f"| {1000 * np.max(t['e']):.1f} | {rate(t['d'], 0.1)} | {rate(t['e'], 0.005)} |"
         )
-    for label, (values, relative) in face_totals.items():
+    for label, (values, relative) in face_totals.items() if face_rows else ():
         face_rows.append(
             f"| **all** | {label} | {1000 * np.median(values):.2f} | {1000 * np.max(values):.1f} "
             f"| {rate(relative, 0.1)} | {rate(values, 0.005)} |"
         )
-    table = "\n".join(
-        [
+    return [
             f"Random poses, ray-cast partial views, 1.5 mm noise, L = 100; {args.runs} runs per "
             f"object, seed {args.seed}.",
             "",
@@ -199,7 +347,35 @@ def main() -> None:
             "|---|---|---|---|---|---|",
             *face_rows,
         ]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=20, help="random poses per object")
+    parser.add_argument("--face-runs", type=int, default=10, help="single-face views per object")
+    parser.add_argument(
+        "--paper-runs", type=int, default=0, help="runs per object with the paper's parameters"
     )
+    parser.add_argument(
+        "--stress-runs", type=int, default=2, help="views per stress shape, noise and share"
+    )
+    parser.add_argument("--shares", type=float, nargs="+", default=[0.0, 0.03, 0.1])
+    parser.add_argument("--noises", type=float, nargs="+", default=[0.0005, 0.0015, 0.003])
+    parser.add_argument(
+        "--sections", nargs="+", default=["shipped", "faces", "stress"],
+        choices=["shipped", "faces", "stress"],
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("out/bench_localization.md"))
+    args = parser.parse_args()
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+    lines = []
+    if "shipped" in args.sections:
+        lines += shipped_section(args) + [""]
+    if "stress" in args.sections:
+        o3d.utility.random.seed(args.seed)
+        lines += stress_section(args)
+    table = "\n".join(lines)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(table + "\n")
     print(table)

@@ -4,7 +4,8 @@ A view is what a depth camera at the origin of the cloud frame C, looking along
 +z, sees of the object at X_CO: the first ray hits on the mesh, on a grid of
 rays `spacing` apart at the object's distance, with Gaussian noise. Fingertip
 contacts are points on the far side of the object, where a hand holding it in
-front of the camera would touch it.
+front of the camera would touch it. The in-hand disturbances: fingertip patches
+hidden from a view, and residual hand points scattered around the object.
 """
 
 import numpy as np
@@ -64,6 +65,33 @@ def far_side_contacts(
     return candidates[rng.choice(len(candidates), size=count, replace=False)]
 
 
+def hide_patches(
+    points: np.ndarray, rng: np.random.Generator, count: int = 3, radius: float = 0.01
+) -> np.ndarray:
+    """The view points (N, 3) without those within `radius` (m) of `count` of them drawn at
+    random: what the fingertips (about 1 cm, perception.synthetic) of a holding hand hide."""
+    centres = points[rng.choice(len(points), size=count, replace=False)]
+    near = np.linalg.norm(points[:, None] - centres[None], axis=-1).min(axis=1) < radius
+    return points[~near]
+
+
+def add_residual_points(
+    points: np.ndarray,
+    share: float,
+    rng: np.random.Generator,
+    offsets: tuple[float, float] = (0.005, 0.025),
+) -> np.ndarray:
+    """The view points (N, 3) with residual points appended so that they are `share` of the
+    result: view points moved in a random direction by a distance uniform in `offsets` (m),
+    as points of the hand that the perception filters left scatter around the object."""
+    count = int(round(share * len(points) / (1.0 - share)))
+    base = points[rng.integers(len(points), size=count)]
+    direction = rng.normal(size=(count, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    distance = rng.uniform(*offsets, size=(count, 1))
+    return np.vstack([points, base + distance * direction])
+
+
 def add_s(
     model: MeshDistanceModel,
     samples_O: np.ndarray,
@@ -76,3 +104,11 @@ def add_s(
     X_true_estimate = np.linalg.solve(X_CO_true, X_CO_estimate)
     moved = samples_O @ X_true_estimate[:3, :3].T + X_true_estimate[:3, 3]
     return float(model.distances(moved).mean())
+
+
+def add(samples_O: np.ndarray, X_CO_estimate: np.ndarray, X_CO_true: np.ndarray) -> float:
+    """ADD (m): mean distance between the model points placed at the estimated and at the
+    true pose; the error for objects without a symmetry."""
+    X_true_estimate = np.linalg.solve(X_CO_true, X_CO_estimate)
+    moved = samples_O @ X_true_estimate[:3, :3].T + X_true_estimate[:3, 3]
+    return float(np.linalg.norm(moved - samples_O, axis=1).mean())
