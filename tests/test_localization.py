@@ -21,6 +21,7 @@ from handover_drake.localization.euler import (
     random_rotations,
 )
 from handover_drake.localization.model import surface_samples
+from handover_drake.localization.mupf import isolated, log_proximity
 from handover_drake.localization.views import add_s, far_side_contacts, random_pose, render_view
 from handover_drake.objects import load_object, registered_objects
 from handover_drake.station.hands import HandConfig, behind_palm
@@ -195,7 +196,10 @@ class TestTactileFusion:
         state = np.zeros(6)
         point = np.array([[0.019 + 0.001, 0.0, 0.0]])  # 1 mm off the +x face
         value = mupf.log_likelihood(state, point, np.array([1e-6]))
-        assert value == pytest.approx(-0.5 * (1.0 + np.log(2 * np.pi * 1e-6)), rel=1e-4)
+        c = mupf.config
+        gaussian = -0.5 * (1.0 + np.log(2 * np.pi * 1e-6)) + np.log1p(-c.outlier_share)
+        expected = np.logaddexp(gaussian, np.log(c.outlier_share / c.outlier_range))
+        assert value == pytest.approx(expected, rel=1e-4)
         far = point + [0.009, 0.0, 0.0]  # 10 mm off: a sharp contact noise punishes it more
         assert mupf.log_likelihood(state, far, np.array([1e-6])) < mupf.log_likelihood(
             state, far, np.array([1e-4])
@@ -278,3 +282,55 @@ class TestRefinementStarts:
         error, mean_distance = self.localize(MupfConfig())
         assert error < 0.0025
         assert mean_distance < 0.0035
+
+
+class TestOutliers:
+    """The outlier mixture of the proximity likelihood, the refinement's weights and the
+    isolation gate before the down-sampling."""
+
+    def test_inlier_probability(self):
+        distance = np.array([0.0, 0.003, 0.006, 0.015])
+        log_value, inlier = log_proximity(distance, 0.0015**2, 0.1, 0.05)
+        # Even at 2 sigma nearly an inlier, past 4 sigma nearly an outlier.
+        assert inlier[0] > 0.99 and 0.9 < inlier[1] < 0.95
+        assert 0.03 < inlier[2] < 0.05
+        assert inlier[3] < 1e-19
+        # A point far off costs a pose no more than the outlier floor log(share / range).
+        assert log_value[3] == pytest.approx(np.log(0.1 / 0.05), rel=1e-9)
+        np.testing.assert_array_equal(log_proximity(distance, 1e-6, 0.0, 0.05)[1], 1.0)
+
+    def test_isolated_points(self):
+        rng = np.random.default_rng(0)
+        grid = np.stack(np.meshgrid(*[np.arange(0, 0.06, 0.002)] * 2), -1).reshape(-1, 2)
+        surface = np.c_[grid, np.zeros(len(grid))]
+        stray = rng.uniform([0, 0, 0.01], [0.06, 0.06, 0.03], size=(20, 3))
+        mask = isolated(np.vstack([surface, stray]), 8, 3.0)
+        assert not mask[: len(surface)].any()
+        assert mask[len(surface):].all()
+
+    def test_fingertip_points_in_front_of_a_box(self):
+        """Two fingertip-sized patches of the view repeated 12 mm towards the camera (6 % of
+        the cloud, as dense as the surface): counted at full weight (no mixture, no isolation
+        gate) they pull the box about 1 mm off; the defaults keep it within 0.5 mm."""
+        mesh = trimesh.creation.box([0.12, 0.08, 0.03])
+        model = MeshDistanceModel(mesh)
+        samples = surface_samples(mesh)
+        rng = np.random.default_rng(0)
+        X_true = random_pose(rng)
+        view = render_view(mesh, X_true, rng, noise=0.001)
+        centres = view[rng.choice(len(view), 2, replace=False)]
+        patches = np.vstack([view[np.linalg.norm(view - c, axis=1) < 0.012] for c in centres])
+        fingers = patches * (1.0 - 0.012 / np.linalg.norm(patches, axis=1, keepdims=True))
+        cloud = np.vstack([view, fingers])
+        assert 0.05 < len(fingers) / len(cloud) < 0.07
+        errors = [
+            add_s(model, samples, found.X_CO, X_true)
+            for config in (MupfConfig(), MupfConfig(outlier_share=0.0, isolation_neighbours=0))
+            for found in [
+                MemoryUnscentedParticleFilter(model, config).localize(
+                    cloud, np.random.default_rng(0)
+                )
+            ]
+        ]
+        assert errors[0] < 0.0005
+        assert errors[1] > 0.0009

@@ -38,6 +38,13 @@ refined by damped Gauss-Newton on the exact distances (the same measurements and
 likelihood), keeping the most likely result. Without it (refine_candidates = 0) the output
 is the MAP particle of Eq. 8.
 
+Ours, outliers (residual hand points, mixed pixels): points that lie off every densely
+sampled surface are dropped before the down-sampling (the isolation gate; farthest-point
+sampling would pick them first); each measurement's proximity likelihood is a mixture of
+the Gaussian of Eq. 7 and a uniform outlier density, in the weights, the choice of the
+result and, as its inlier probability, in the unscented correction (the noise is divided by
+it) and in the refinement's weights (at a noise scale estimated from the distances).
+
 Ours, the hand's free space (the paper's future work: what the robot knows of its
 hand, fused into the localization): given the space the object held in the hand
 cannot take (:func:`handover_drake.station.hands.behind_palm`, in the cloud
@@ -54,6 +61,7 @@ import itertools
 import math
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from handover_drake.errors import UserInputError
 from handover_drake.localization.euler import (
@@ -127,6 +135,12 @@ class MupfConfig:
     within refine_iterations; the second particle's starts reach the true pose."""
     refine_iterations: int = 10
     """Ours: Gauss-Newton iterations per refined start."""
+    refine_prune_after: int = 3
+    """Ours: after this many Gauss-Newton iterations only the refine_keep most likely starts
+    (Eqs. 6-7 with the free-space term) go on; the other axis permutations are then several
+    millimetres worse and the remaining iterations cost in proportion to the starts."""
+    refine_keep: int = 8
+    """Ours: the starts kept after refine_prune_after iterations (see there)."""
     free_space: bool = True
     """Ours: in the handover pipeline, keep the object out of the first hand's palm and the
     space behind it (station.hands.behind_palm, given to :meth:`localize` as hand_C); False:
@@ -137,6 +151,29 @@ class MupfConfig:
     contact_noise. Off by default: with it, the realistic-noise campaign's 80 trials of
     Table 3's cells with stabilization succeeded in 73, against 75 without, with the hand
     registration of commit 972b18e (README)."""
+    outlier_share: float = 0.1
+    """Ours: epsilon, the prior share of measurements that are not on the object (residual
+    hand points, mixed pixels). Each point's proximity likelihood is the mixture
+    (1 - epsilon) N(d; 0, sigma^2) + epsilon / outlier_range, so that a point far from the
+    surface at a pose costs that pose at most log(epsilon / outlier_range) instead of
+    d^2 / (2 sigma^2); 0: the paper's pure Gaussian."""
+    outlier_range: float = 0.05
+    """Ours: the outliers' distances to the surface are taken uniform on [0, outlier_range]
+    (m); the hand's points lie within a few centimetres of the object it holds."""
+    refine_noise_floor: float = 0.001
+    """Ours: the least noise scale (m) of the refinement's outlier weights. Per start and
+    Gauss-Newton iteration the scale is max(floor, 1.4826 median distance) of the
+    measurements (a median absolute deviation, unaffected by up to half outliers), and each
+    measurement's weight 1 / sigma^2 is multiplied by its inlier probability under the
+    mixture of `outlier_share` at that scale: at the converged pose the filter's 5 mm would
+    keep points 15 mm off at nearly full weight."""
+    isolation_neighbours: int = 8
+    """Ours: k of the isolation gate before the down-sampling; 0 disables it. A point whose
+    k-th nearest cloud neighbour is more than isolation_ratio times the cloud's median
+    k-th neighbour distance lies off any sampled surface and is dropped: farthest-point
+    sampling would pick such points first and multiply their share several times."""
+    isolation_ratio: float = 3.0
+    """Ours: the ratio of the isolation gate (see isolation_neighbours)."""
     hand_noise: float = 1e-6
     """Ours: sigma^2 (m^2) of the free-space measurements, one per object surface sample in
     the hand's space at its depth (sigma = 1 mm: the palm does not yield)."""
@@ -193,6 +230,28 @@ def downsample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.n
         chosen[k] = int(np.argmax(nearest))
         nearest = np.minimum(nearest, np.linalg.norm(points - points[chosen[k]], axis=1))
     return points[chosen]
+
+
+def isolated(points: np.ndarray, neighbours: int, ratio: float) -> np.ndarray:
+    """Mask (N,) of the points whose `neighbours`-th nearest other point is more than `ratio`
+    times the median such distance away: points off every densely sampled surface."""
+    if neighbours < 1 or len(points) <= neighbours:
+        return np.zeros(len(points), dtype=bool)
+    distance = cKDTree(points).query(points, k=neighbours + 1)[0][:, -1]
+    return distance > ratio * np.median(distance)
+
+
+def log_proximity(
+    distance: np.ndarray, variance: np.ndarray | float, share: float, spread: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(log likelihood, inlier probability) of distances d to the surface: the mixture
+    (1 - share) N(d; 0, variance) + share / spread of an object point and an outlier."""
+    log_inlier = -0.5 * (distance**2 / variance + np.log(2 * math.pi * variance))
+    if share <= 0.0:
+        return log_inlier, np.ones_like(log_inlier)
+    log_inlier = log_inlier + math.log1p(-share)
+    total = np.logaddexp(log_inlier, math.log(share / spread))
+    return total, np.exp(log_inlier - total)
 
 
 def state_to_transform(state: np.ndarray) -> np.ndarray:
@@ -301,11 +360,13 @@ class MemoryUnscentedParticleFilter:
     def log_likelihood(
         self, states: np.ndarray, points: np.ndarray, variances: np.ndarray
     ) -> np.ndarray:
-        """Sum of log proximity likelihoods (Eqs. 6-7) of points (M, 3) for states (..., 6)."""
+        """Sum of log proximity likelihoods (Eqs. 6-7, with the outlier mixture of
+        `outlier_share`) of points (M, 3) for states (..., 6)."""
         if len(points) == 0:
             return np.zeros(states.shape[:-1])
+        c = self.config
         distance = self.model.distances(self._to_object(states, points))
-        return -0.5 * (distance**2 / variances + np.log(2 * math.pi * variances)).sum(-1)
+        return log_proximity(distance, variances, c.outlier_share, c.outlier_range)[0].sum(-1)
 
     def _predicted_measurements(self, sigma: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Closest points of the mesh posed at each sigma point (N, S, 6) to y, in C."""
@@ -334,7 +395,8 @@ class MemoryUnscentedParticleFilter:
     ) -> MupfEstimate:
         """Estimate X_CO from finite cloud points (N >= 1, 3) and optional contacts (K, 3).
 
-        The cloud is down-sampled to L points; contacts, when given, are processed first
+        Isolated points are dropped (unless fewer than MIN_POINTS would stay) and the cloud is
+        down-sampled to L points; contacts, when given, are processed first
         with their own noise and stay in every memory window. `hand_C`, when given, is the
         space in C that the object held in the hand cannot take; the refinement keeps the
         object out of it (the free-space term).
@@ -342,7 +404,9 @@ class MemoryUnscentedParticleFilter:
         c = self.config
         if len(points_C) == 0:
             raise ValueError("the MUPF needs at least one cloud point")
-        cloud = downsample(np.asarray(points_C, dtype=np.float64), c.num_measurements, rng)
+        points_C = np.asarray(points_C, dtype=np.float64)
+        kept = points_C[~isolated(points_C, c.isolation_neighbours, c.isolation_ratio)]
+        cloud = downsample(kept if len(kept) >= MIN_POINTS else points_C, c.num_measurements, rng)
         contacts = np.zeros((0, 3)) if contacts_C is None else np.asarray(contacts_C, float)
         measurements = np.vstack([contacts, cloud])
         variances = np.concatenate(
@@ -392,7 +456,10 @@ class MemoryUnscentedParticleFilter:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One prediction (Eq. 5) and unscented correction with measurement y for all particles
         at once: corrected means (N, 6), covariances (N, 6, 6), and the Cholesky factors of the
-        predicted covariances (the transition density of the weights)."""
+        predicted covariances (the transition density of the weights). The measurement noise
+        r is divided by y's inlier probability under the outlier mixture (at its distance
+        from the predicted measurement), so that a point off the surface barely moves a
+        particle."""
         predicted_cov = covariances + np.diag(self.config.process_noise)
         root = _sqrt_psd(self._spread * predicted_cov)
         offsets = np.concatenate(
@@ -407,7 +474,12 @@ class MemoryUnscentedParticleFilter:
         y_mean = self._wm @ y_hat
         dy = y_hat - y_mean[:, None]
         weighted_dy = self._wc[:, None] * dy
-        p_yy = np.swapaxes(weighted_dy, 1, 2) @ dy + r * np.eye(3)
+        c = self.config
+        inlier = log_proximity(
+            np.linalg.norm(y - y_mean, axis=-1), r, c.outlier_share, c.outlier_range
+        )[1]
+        r_robust = r / np.maximum(inlier, 1e-6)
+        p_yy = np.swapaxes(weighted_dy, 1, 2) @ dy + r_robust[:, None, None] * np.eye(3)
         p_xy = np.swapaxes(offsets, 1, 2) @ weighted_dy
         gain = p_xy @ np.linalg.inv(p_yy)
         corrected = states + (gain @ (y - y_mean)[..., None])[..., 0]
@@ -481,7 +553,7 @@ class MemoryUnscentedParticleFilter:
         transforms[:, :3, :3] = np.einsum(
             "kij,ajl->kail", starts[:, :3, :3], AXIS_PERMUTATIONS
         ).reshape(-1, 3, 3)
-        for _ in range(c.refine_iterations):
+        for iteration in range(c.refine_iterations):
             rotation, position = transforms[:, :3, :3], transforms[:, :3, 3]
             p_O = (points[None] - position[:, None]) @ rotation
             closest_O, normals_O = self.model.closest_points_and_normals(p_O)
@@ -493,14 +565,28 @@ class MemoryUnscentedParticleFilter:
                 distance > 1e-7, offset / np.maximum(distance, 1e-7), face_normals_C
             )
             measured = np.broadcast_to(points, closest_C.shape)
-            weights = np.broadcast_to(1.0 / variances, closest_C.shape[:2])
-            if hand_C is not None:
-                rows = zip((closest_C, normals_C, measured, weights),
-                           self._free_space(transforms, hand_C), strict=True)
-                closest_C, normals_C, measured, weights = (
-                    np.concatenate(pair, axis=1) for pair in rows
+            scale = np.maximum(c.refine_noise_floor, 1.4826 * np.median(distance[..., 0], axis=1))
+            inlier = log_proximity(
+                distance[..., 0], scale[:, None] ** 2, c.outlier_share, c.outlier_range
+            )[1]
+            weights = inlier / variances
+            rows = (closest_C, normals_C, measured, weights)
+            free = None if hand_C is None else self._free_space(transforms, hand_C)
+            if iteration == c.refine_prune_after and len(transforms) > c.refine_keep:
+                score = log_proximity(
+                    distance[..., 0], variances, c.outlier_share, c.outlier_range
+                )[0].sum(-1)
+                if free is not None:
+                    score -= 0.5 * (free[3] * ((free[0] - free[2]) ** 2).sum(-1)).sum(-1)
+                keep = np.argsort(-score)[: c.refine_keep]
+                transforms = transforms[keep]
+                rows = tuple(a[keep] for a in rows)
+                free = None if free is None else tuple(a[keep] for a in free)
+            if free is not None:
+                rows = tuple(
+                    np.concatenate(pair, axis=1) for pair in zip(rows, free, strict=True)
                 )
-            transforms = _gauss_newton_step(transforms, closest_C, normals_C, measured, weights)
+            transforms = _gauss_newton_step(transforms, *rows)
         states = np.concatenate(
             [transforms[:, :3, 3], matrix_to_euler_zyz(transforms[:, :3, :3])], axis=1
         )
