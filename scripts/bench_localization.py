@@ -18,8 +18,11 @@ patches hidden, residual hand points at several shares scattered 5-25 mm around 
 surface (localization.views). Ours (the call `handover localize` makes) and Open3D on the
 same clouds; the error is ADD for the asymmetric shapes, ADD-S for the others.
 
+Fourth table: the time of one look on a campaign cloud of the pipeline, by cloud size and
+with parts of the localizer switched off.
+
 Run: .venv/bin/python scripts/bench_localization.py [--runs 20] [--stress-runs 2]
-     [--sections shipped faces stress] [--out out/bench_localization.md]
+     [--sections shipped faces stress pipeline] [--out out/bench_localization.md]
 """
 
 import argparse
@@ -46,6 +49,7 @@ from handover_drake.localization.views import (
     render_view,
 )
 from handover_drake.objects import load_object, registered_objects
+from handover_drake.station.hands import HandConfig, behind_palm
 
 VOXEL = 0.005
 
@@ -250,6 +254,74 @@ def stress_section(args: argparse.Namespace) -> list[str]:
     return lines
 
 
+PIPELINE_CLOUD = (
+    Path(__file__).parent.parent / "tests/data/mustard_bottle_bottom_333692299.cloud_H1.npy"
+)
+PIPELINE_X_H1O = np.array([
+    [0.999037, -0.043163, -0.007916, -0.000758],
+    [-0.041616, -0.989118, 0.141119, 0.003023],
+    [-0.013921, -0.140654, -0.989961, -0.111773],
+    [0.0, 0.0, 0.0, 1.0],
+])
+"""A campaign trial's cloud in H1 (the mustard bottle held from below by the left hand,
+realistic noise) and its true pose, as in tests/test_localization.py."""
+
+PIPELINE_VARIANTS = {
+    "defaults": {},
+    "no free space": {"free_space": False},
+    "1 refinement start": {"refine_candidates": 1},
+    "no pruning of the starts": {"refine_keep": 48},
+    "no thinning": {"max_cloud_points": 10**6},
+    "filter only": {"refine_candidates": 0},
+}
+
+
+def pipeline_section(args: argparse.Namespace) -> list[str]:
+    """CPU and wall time of one look on the pipeline's cloud (the call InHandLocalizer makes,
+    with the first hand's free space), whole and thinned at random, and with parts of the
+    localizer switched off: what the cloud size, the free-space term and the refinement
+    starts cost."""
+    obj = load_object("mustard_bottle")
+    model = MeshDistanceModel(obj.mesh)
+    samples = surface_samples(obj.mesh)
+    hand = behind_palm(HandConfig(), "left", obj.diameter)
+    full = np.load(PIPELINE_CLOUD)
+    rows = []
+    for size in (2000, 5000, len(full)):
+        cloud = full[np.random.default_rng(size).permutation(len(full))[:size]]
+        for label, change in PIPELINE_VARIANTS.items():
+            if size != len(full) and change:
+                continue
+            if not all(hasattr(MupfConfig(), key) for key in change):
+                continue
+            config = dataclasses.replace(MupfConfig(), **change)
+            mupf = MemoryUnscentedParticleFilter(model, config)
+            wall, cpu, errors = [], [], []
+            for seed in range(args.pipeline_runs):
+                start, clock = time.perf_counter(), time.process_time()
+                found = mupf.localize(
+                    cloud, np.random.default_rng(seed), hand_C=hand if config.free_space else None
+                )
+                wall.append(time.perf_counter() - start)
+                cpu.append(time.process_time() - clock)
+                errors.append(add_s(model, samples, found.X_CO, PIPELINE_X_H1O))
+            rows.append(
+                f"| {size} | {label} | {np.median(cpu):.3f} | {np.median(wall):.3f} | "
+                f"{1000 * np.median(errors):.2f} | {1000 * np.max(errors):.1f} |"
+            )
+        print(f"pipeline cloud {size} done", flush=True)
+    return [
+        f"One look on a campaign cloud in H1 (mustard bottle, realistic noise, "
+        f"{len(full)} points, thinned at random to the size given), with the free space of "
+        f"the left hand; {args.pipeline_runs} seeds.",
+        "",
+        "| cloud points | localizer | median CPU s | median wall s | median ADD-S mm | "
+        "max ADD-S mm |",
+        "|---|---|---|---|---|---|",
+        *rows,
+    ]
+
+
 def shipped_section(args: argparse.Namespace) -> list[str]:
     """The five shipped objects' clean views (and, with "faces", single-face views)."""
     o3d.utility.random.seed(args.seed)
@@ -362,9 +434,10 @@ def main() -> None:
     parser.add_argument("--shares", type=float, nargs="+", default=[0.0, 0.03, 0.1])
     parser.add_argument("--noises", type=float, nargs="+", default=[0.0005, 0.0015, 0.003])
     parser.add_argument(
-        "--sections", nargs="+", default=["shipped", "faces", "stress"],
-        choices=["shipped", "faces", "stress"],
+        "--sections", nargs="+", default=["shipped", "faces", "stress", "pipeline"],
+        choices=["shipped", "faces", "stress", "pipeline"],
     )
+    parser.add_argument("--pipeline-runs", type=int, default=3, help="seeds per pipeline row")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("out/bench_localization.md"))
     args = parser.parse_args()
@@ -374,7 +447,9 @@ def main() -> None:
         lines += shipped_section(args) + [""]
     if "stress" in args.sections:
         o3d.utility.random.seed(args.seed)
-        lines += stress_section(args)
+        lines += stress_section(args) + [""]
+    if "pipeline" in args.sections:
+        lines += pipeline_section(args)
     table = "\n".join(lines)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(table + "\n")

@@ -270,13 +270,6 @@ class TestRefinementStarts:
         return add_s(model, surface_samples(obj.mesh), found.X_CO, self.X_H1O), (
             found.mean_distance)
 
-    def test_the_map_particle_alone_refined_6_mm_off_on_a_campaign_cloud(self):
-        """From the MAP particle alone the estimate stayed 6.4 mm off, within the handover's
-        6 mm gate on the mean distance, and the second hand dropped the bottle."""
-        error, mean_distance = self.localize(MupfConfig(refine_candidates=1))
-        assert error > 0.006
-        assert mean_distance < 0.006
-
     def test_the_default_two_starts_find_it(self):
         assert MupfConfig().refine_candidates == 2
         error, mean_distance = self.localize(MupfConfig())

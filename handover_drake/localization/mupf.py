@@ -98,6 +98,10 @@ class MupfConfig:
     num_particles: int = 80
     """N. The paper uses 1200; a search region centred on the cloud and the refinement need
     fewer, and the cost is linear in N."""
+    max_cloud_points: int = 4000
+    """Ours: a larger cloud is first thinned to this many points drawn at random; the
+    isolation gate and the farthest-point sampling cost in proportion to the points, and
+    4000 points still sample a hand-held object's visible side every few millimetres."""
     num_measurements: int = 100
     """L, the cloud is down-sampled to L points (farthest-point sampling)."""
     memory: int | None = 15
@@ -130,9 +134,8 @@ class MupfConfig:
     the object. Orientations are uniform on SO(3)."""
     refine_candidates: int = 2
     """Ours: number of best distinct particles refined by ICP (each from 24 orientations)
-    after the filter; 0 disables the refinement. From the MAP particle alone, one
-    realistic-noise campaign cloud of the mustard bottle refined to 6.4 mm off (ADD-S)
-    within refine_iterations; the second particle's starts reach the true pose."""
+    after the filter; 0 disables the refinement. A partial view can leave the MAP particle
+    in a basin whose 24 turns all miss the pose; a second distinct particle covers another."""
     refine_iterations: int = 10
     """Ours: Gauss-Newton iterations per refined start."""
     refine_prune_after: int = 3
@@ -395,16 +398,18 @@ class MemoryUnscentedParticleFilter:
     ) -> MupfEstimate:
         """Estimate X_CO from finite cloud points (N >= 1, 3) and optional contacts (K, 3).
 
-        Isolated points are dropped (unless fewer than MIN_POINTS would stay) and the cloud is
-        down-sampled to L points; contacts, when given, are processed first
-        with their own noise and stay in every memory window. `hand_C`, when given, is the
-        space in C that the object held in the hand cannot take; the refinement keeps the
-        object out of it (the free-space term).
+        The cloud is thinned to max_cloud_points, isolated points are dropped (unless fewer
+        than MIN_POINTS would stay) and the rest down-sampled to L points; contacts, when
+        given, are processed first with their own noise and stay in every memory window.
+        `hand_C`, when given, is the space in C that the object held in the hand cannot
+        take; the refinement keeps the object out of it (the free-space term).
         """
         c = self.config
         if len(points_C) == 0:
             raise ValueError("the MUPF needs at least one cloud point")
         points_C = np.asarray(points_C, dtype=np.float64)
+        if len(points_C) > c.max_cloud_points:
+            points_C = points_C[rng.choice(len(points_C), c.max_cloud_points, replace=False)]
         kept = points_C[~isolated(points_C, c.isolation_neighbours, c.isolation_ratio)]
         cloud = downsample(kept if len(kept) >= MIN_POINTS else points_C, c.num_measurements, rng)
         contacts = np.zeros((0, 3)) if contacts_C is None else np.asarray(contacts_C, float)
@@ -457,9 +462,9 @@ class MemoryUnscentedParticleFilter:
         """One prediction (Eq. 5) and unscented correction with measurement y for all particles
         at once: corrected means (N, 6), covariances (N, 6, 6), and the Cholesky factors of the
         predicted covariances (the transition density of the weights). The measurement noise
-        r is divided by y's inlier probability under the outlier mixture (at its distance
-        from the predicted measurement), so that a point off the surface barely moves a
-        particle."""
+        r is divided by y's inlier probability under the outlier mixture (its distance from
+        the predicted measurement against r plus the sigma points' spread), so that a point
+        off the surface barely moves a particle that already knows where the surface is."""
         predicted_cov = covariances + np.diag(self.config.process_noise)
         root = _sqrt_psd(self._spread * predicted_cov)
         offsets = np.concatenate(
@@ -474,12 +479,15 @@ class MemoryUnscentedParticleFilter:
         y_mean = self._wm @ y_hat
         dy = y_hat - y_mean[:, None]
         weighted_dy = self._wc[:, None] * dy
+        spread_yy = np.swapaxes(weighted_dy, 1, 2) @ dy
         c = self.config
         inlier = log_proximity(
-            np.linalg.norm(y - y_mean, axis=-1), r, c.outlier_share, c.outlier_range
+            np.linalg.norm(y - y_mean, axis=-1),
+            r + np.trace(spread_yy, axis1=1, axis2=2) / 3,
+            c.outlier_share,
+            c.outlier_range,
         )[1]
-        r_robust = r / np.maximum(inlier, 1e-6)
-        p_yy = np.swapaxes(weighted_dy, 1, 2) @ dy + r_robust[:, None, None] * np.eye(3)
+        p_yy = spread_yy + (r / np.maximum(inlier, 1e-6))[:, None, None] * np.eye(3)
         p_xy = np.swapaxes(offsets, 1, 2) @ weighted_dy
         gain = p_xy @ np.linalg.inv(p_yy)
         corrected = states + (gain @ (y - y_mean)[..., None])[..., 0]
