@@ -463,8 +463,8 @@ class MemoryUnscentedParticleFilter:
         at once: corrected means (N, 6), covariances (N, 6, 6), and the Cholesky factors of the
         predicted covariances (the transition density of the weights). The measurement noise
         r is divided by y's inlier probability under the outlier mixture (its distance from
-        the predicted measurement against r plus the sigma points' spread), so that a point
-        off the surface barely moves a particle that already knows where the surface is."""
+        the predicted measurement against r), so that a point off the surface barely moves a
+        particle."""
         predicted_cov = covariances + np.diag(self.config.process_noise)
         root = _sqrt_psd(self._spread * predicted_cov)
         offsets = np.concatenate(
@@ -479,15 +479,13 @@ class MemoryUnscentedParticleFilter:
         y_mean = self._wm @ y_hat
         dy = y_hat - y_mean[:, None]
         weighted_dy = self._wc[:, None] * dy
-        spread_yy = np.swapaxes(weighted_dy, 1, 2) @ dy
         c = self.config
         inlier = log_proximity(
-            np.linalg.norm(y - y_mean, axis=-1),
-            r + np.trace(spread_yy, axis1=1, axis2=2) / 3,
-            c.outlier_share,
-            c.outlier_range,
+            np.linalg.norm(y - y_mean, axis=-1), r, c.outlier_share, c.outlier_range
         )[1]
-        p_yy = spread_yy + (r / np.maximum(inlier, 1e-6))[:, None, None] * np.eye(3)
+        p_yy = np.swapaxes(weighted_dy, 1, 2) @ dy + (r / np.maximum(inlier, 1e-6))[
+            :, None, None
+        ] * np.eye(3)
         p_xy = np.swapaxes(offsets, 1, 2) @ weighted_dy
         gain = p_xy @ np.linalg.inv(p_yy)
         corrected = states + (gain @ (y - y_mean)[..., None])[..., 0]
