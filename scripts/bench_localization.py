@@ -328,7 +328,7 @@ def shipped_section(args: argparse.Namespace) -> list[str]:
     methods = ["MUPF (ours)", "MUPF, no refinement", "MUPF, paper parameters", "Open3D RANSAC+ICP"]
     rows, totals = [], {m: {"t": [], "e": [], "d": []} for m in methods}
     face_rows, face_totals = [], {"vision": ([], []), "vision + contacts": ([], [])}
-    for name in registered_objects():
+    for name in args.objects:
         obj = load_object(name)
         model = MeshDistanceModel(obj.mesh)
         samples = surface_samples(obj.mesh)
@@ -438,6 +438,9 @@ def main() -> None:
         choices=["shipped", "faces", "stress", "pipeline"],
     )
     parser.add_argument("--pipeline-runs", type=int, default=3, help="seeds per pipeline row")
+    parser.add_argument(
+        "--objects", nargs="+", default=registered_objects(), help="shipped objects to run"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("out/bench_localization.md"))
     args = parser.parse_args()
