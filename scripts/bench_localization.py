@@ -271,7 +271,6 @@ PIPELINE_VARIANTS = {
     "no free space": {"free_space": False},
     "1 refinement start": {"refine_candidates": 1},
     "no pruning of the starts": {"refine_keep": 48},
-    "no thinning": {"max_cloud_points": 10**6},
     "filter only": {"refine_candidates": 0},
 }
 

@@ -98,10 +98,6 @@ class MupfConfig:
     num_particles: int = 80
     """N. The paper uses 1200; a search region centred on the cloud and the refinement need
     fewer, and the cost is linear in N."""
-    max_cloud_points: int = 4000
-    """Ours: a larger cloud is first thinned to this many points drawn at random; the
-    isolation gate and the farthest-point sampling cost in proportion to the points, and
-    4000 points still sample a hand-held object's visible side every few millimetres."""
     num_measurements: int = 100
     """L, the cloud is down-sampled to L points (farthest-point sampling)."""
     memory: int | None = 15
@@ -398,9 +394,9 @@ class MemoryUnscentedParticleFilter:
     ) -> MupfEstimate:
         """Estimate X_CO from finite cloud points (N >= 1, 3) and optional contacts (K, 3).
 
-        The cloud is thinned to max_cloud_points, isolated points are dropped (unless fewer
-        than MIN_POINTS would stay) and the rest down-sampled to L points; contacts, when
-        given, are processed first with their own noise and stay in every memory window.
+        Isolated points are dropped (unless fewer than MIN_POINTS would stay) and the rest
+        down-sampled to L points; contacts, when given, are processed first with their own
+        noise and stay in every memory window.
         `hand_C`, when given, is the space in C that the object held in the hand cannot
         take; the refinement keeps the object out of it (the free-space term).
         """
@@ -408,8 +404,6 @@ class MemoryUnscentedParticleFilter:
         if len(points_C) == 0:
             raise ValueError("the MUPF needs at least one cloud point")
         points_C = np.asarray(points_C, dtype=np.float64)
-        if len(points_C) > c.max_cloud_points:
-            points_C = points_C[rng.choice(len(points_C), c.max_cloud_points, replace=False)]
         kept = points_C[~isolated(points_C, c.isolation_neighbours, c.isolation_ratio)]
         cloud = downsample(kept if len(kept) >= MIN_POINTS else points_C, c.num_measurements, rng)
         contacts = np.zeros((0, 3)) if contacts_C is None else np.asarray(contacts_C, float)
