@@ -270,7 +270,7 @@ PIPELINE_VARIANTS = {
     "defaults": {},
     "no free space": {"free_space": False},
     "1 refinement start": {"refine_candidates": 1},
-    "no pruning of the starts": {"refine_keep": 48},
+    "8 of the 48 starts after 3 iterations": {"refine_keep": 8},
     "filter only": {"refine_candidates": 0},
 }
 

@@ -136,10 +136,12 @@ class MupfConfig:
     """Ours: Gauss-Newton iterations per refined start."""
     refine_prune_after: int = 3
     """Ours: after this many Gauss-Newton iterations only the refine_keep most likely starts
-    (Eqs. 6-7 with the free-space term) go on; the other axis permutations are then several
-    millimetres worse and the remaining iterations cost in proportion to the starts."""
-    refine_keep: int = 8
-    """Ours: the starts kept after refine_prune_after iterations (see there)."""
+    (Eqs. 6-7 with the free-space term) go on; the remaining iterations cost in proportion
+    to the starts."""
+    refine_keep: int | None = None
+    """Ours: the starts kept after refine_prune_after iterations; None: all. Off by default:
+    an object without symmetry has one right start of the 48, and after 3 iterations it is
+    not always among the most likely (scripts/bench_localization.py, docs/decisions.md)."""
     free_space: bool = True
     """Ours: in the handover pipeline, keep the object out of the first hand's palm and the
     space behind it (station.hands.behind_palm, given to :meth:`localize` as hand_C); False:
@@ -572,7 +574,8 @@ class MemoryUnscentedParticleFilter:
             weights = inlier / variances
             rows = (closest_C, normals_C, measured, weights)
             free = None if hand_C is None else self._free_space(transforms, hand_C)
-            if iteration == c.refine_prune_after and len(transforms) > c.refine_keep:
+            keep_all = c.refine_keep is None or len(transforms) <= c.refine_keep
+            if iteration == c.refine_prune_after and not keep_all:
                 score = log_proximity(
                     distance[..., 0], variances, c.outlier_share, c.outlier_range
                 )[0].sum(-1)
