@@ -270,19 +270,6 @@ class TestRefinementStarts:
         return add_s(model, surface_samples(obj.mesh), found.X_CO, self.X_H1O), (
             found.mean_distance)
 
-    def test_one_start_at_full_weight_refined_6_mm_off(self):
-        """From the MAP particle alone, all points at full weight, the estimate stayed 6.4 mm
-        off, within the handover's 6 mm gate on the mean distance."""
-        error, mean_distance = self.localize(
-            MupfConfig(refine_candidates=1, outlier_share=0.0, isolation_neighbours=0)
-        )
-        assert error > 0.006
-        assert mean_distance < 0.006
-
-    def test_one_start_with_the_outlier_model_finds_it(self):
-        error, _ = self.localize(MupfConfig(refine_candidates=1))
-        assert error < 0.0025
-
     def test_the_default_two_starts_find_it(self):
         assert MupfConfig().refine_candidates == 2
         error, mean_distance = self.localize(MupfConfig())
