@@ -52,6 +52,14 @@ class MupfConfig:
     docs/decisions.md, "Two refinement starts in the localizer")."""
     refine_iterations: int = 10
     """Ours: Gauss-Newton iterations per refined start."""
+    refine_prune_after: int = 3
+    """Ours: after this many Gauss-Newton iterations only the refine_keep most likely starts
+    (Eqs. 6-7 with the free-space term) go on; the remaining iterations cost in proportion
+    to the starts."""
+    refine_keep: int | None = None
+    """Ours: the starts kept after refine_prune_after iterations; None: all. Off by default:
+    an object without symmetry has one right start of the 48, and after 3 iterations it is
+    not always among the most likely (scripts/bench_localization.py, docs/decisions.md)."""
     free_space: bool = True
     """Ours: in the handover pipeline, keep the object out of the first hand's palm and the
     space behind it (station.hands.behind_palm, given to :meth:`localize` as hand_C); False:
@@ -61,6 +69,29 @@ class MupfConfig:
     TactileSensor's points in H1, localization.system.TouchedPoints) as measurements with
     contact_noise. Off by default: in the one campaign measured it did not raise the success
     rate (see docs/decisions.md, "Tactile fusion stays off")."""
+    outlier_share: float = 0.1
+    """Ours: epsilon, the prior share of measurements that are not on the object (residual
+    hand points, mixed pixels). Each point's proximity likelihood is the mixture
+    (1 - epsilon) N(d; 0, sigma^2) + epsilon / outlier_range, so that a point far from the
+    surface at a pose costs that pose at most log(epsilon / outlier_range) instead of
+    d^2 / (2 sigma^2); 0: the paper's pure Gaussian."""
+    outlier_range: float = 0.05
+    """Ours: the outliers' distances to the surface are taken uniform on [0, outlier_range]
+    (m); the hand's points lie within a few centimetres of the object it holds."""
+    refine_noise_floor: float = 0.001
+    """Ours: the least noise scale (m) of the refinement's outlier weights. Per start and
+    Gauss-Newton iteration the scale is max(floor, 1.4826 median distance) of the
+    measurements (a median absolute deviation, unaffected by up to half outliers), and each
+    measurement's weight 1 / sigma^2 is multiplied by its inlier probability under the
+    mixture of `outlier_share` at that scale: at the converged pose the filter's 5 mm would
+    keep points 15 mm off at nearly full weight."""
+    isolation_neighbours: int = 8
+    """Ours: k of the isolation gate before the down-sampling; 0 disables it. A point whose
+    k-th nearest cloud neighbour is more than isolation_ratio times the cloud's median
+    k-th neighbour distance lies off any sampled surface and is dropped: farthest-point
+    sampling would pick such points first and multiply their share several times."""
+    isolation_ratio: float = 3.0
+    """Ours: the ratio of the isolation gate (see isolation_neighbours)."""
     hand_noise: float = 1e-6
     """Ours: sigma^2 (m^2) of the free-space measurements, one per object surface sample in
     the hand's space at its depth (sigma = 1 mm: the palm does not yield)."""

@@ -38,6 +38,13 @@ refined by damped Gauss-Newton on the exact distances (the same measurements and
 likelihood), keeping the most likely result. Without it (refine_candidates = 0) the output
 is the MAP particle of Eq. 8.
 
+Ours, outliers (residual hand points, mixed pixels): points that lie off every densely
+sampled surface are dropped before the down-sampling (the isolation gate; farthest-point
+sampling would pick them first); each measurement's proximity likelihood is a mixture of
+the Gaussian of Eq. 7 and a uniform outlier density, in the weights, the choice of the
+result and, as its inlier probability, in the unscented correction (the noise is divided by
+it) and in the refinement's weights (at a noise scale estimated from the distances).
+
 Ours, the hand's free space (the paper's future work: what the robot knows of its
 hand, fused into the localization): given the space the object held in the hand
 cannot take (:func:`handover_drake.station.hands.behind_palm`, in the cloud
@@ -53,6 +60,7 @@ import itertools
 import math
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from handover_drake.localization.config import MupfConfig
 from handover_drake.localization.euler import (
@@ -115,6 +123,28 @@ def downsample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.n
         chosen[k] = int(np.argmax(nearest))
         nearest = np.minimum(nearest, np.linalg.norm(points - points[chosen[k]], axis=1))
     return points[chosen]
+
+
+def isolated(points: np.ndarray, neighbours: int, ratio: float) -> np.ndarray:
+    """Mask (N,) of the points whose `neighbours`-th nearest other point is more than `ratio`
+    times the median such distance away: points off every densely sampled surface."""
+    if neighbours < 1 or len(points) <= neighbours:
+        return np.zeros(len(points), dtype=bool)
+    distance = cKDTree(points).query(points, k=neighbours + 1)[0][:, -1]
+    return distance > ratio * np.median(distance)
+
+
+def log_proximity(
+    distance: np.ndarray, variance: np.ndarray | float, share: float, spread: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(log likelihood, inlier probability) of distances d to the surface: the mixture
+    (1 - share) N(d; 0, variance) + share / spread of an object point and an outlier."""
+    log_inlier = -0.5 * (distance**2 / variance + np.log(2 * math.pi * variance))
+    if share <= 0.0:
+        return log_inlier, np.ones_like(log_inlier)
+    log_inlier = log_inlier + math.log1p(-share)
+    total = np.logaddexp(log_inlier, math.log(share / spread))
+    return total, np.exp(log_inlier - total)
 
 
 def state_to_transform(state: np.ndarray) -> np.ndarray:
@@ -219,11 +249,13 @@ class MemoryUnscentedParticleFilter:
     def log_likelihood(
         self, states: np.ndarray, points: np.ndarray, variances: np.ndarray
     ) -> np.ndarray:
-        """Sum of log proximity likelihoods (Eqs. 6-7) of points (M, 3) for states (..., 6)."""
+        """Sum of log proximity likelihoods (Eqs. 6-7, with the outlier mixture of
+        `outlier_share`) of points (M, 3) for states (..., 6)."""
         if len(points) == 0:
             return np.zeros(states.shape[:-1])
+        c = self.config
         distance = self.model.distances(self._to_object(states, points))
-        return -0.5 * (distance**2 / variances + np.log(2 * math.pi * variances)).sum(-1)
+        return log_proximity(distance, variances, c.outlier_share, c.outlier_range)[0].sum(-1)
 
     def _predicted_measurements(self, sigma: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Closest points of the mesh posed at each sigma point (N, S, 6) to y, in C."""
@@ -252,15 +284,18 @@ class MemoryUnscentedParticleFilter:
     ) -> MupfEstimate:
         """Estimate X_CO from finite cloud points (N >= 1, 3) and optional contacts (K, 3).
 
-        The cloud is down-sampled to L points; contacts, when given, are processed first
-        with their own noise and stay in every memory window. `hand_C`, when given, is the
-        space in C that the object held in the hand cannot take; the refinement keeps the
-        object out of it (the free-space term).
+        Isolated points are dropped (unless fewer than MIN_POINTS would stay) and the rest
+        down-sampled to L points; contacts, when given, are processed first with their own
+        noise and stay in every memory window.
+        `hand_C`, when given, is the space in C that the object held in the hand cannot
+        take; the refinement keeps the object out of it (the free-space term).
         """
         c = self.config
         if len(points_C) == 0:
             raise ValueError("the MUPF needs at least one cloud point")
-        cloud = downsample(np.asarray(points_C, dtype=np.float64), c.num_measurements, rng)
+        points_C = np.asarray(points_C, dtype=np.float64)
+        kept = points_C[~isolated(points_C, c.isolation_neighbours, c.isolation_ratio)]
+        cloud = downsample(kept if len(kept) >= MIN_POINTS else points_C, c.num_measurements, rng)
         contacts = np.zeros((0, 3)) if contacts_C is None else np.asarray(contacts_C, float)
         measurements = np.vstack([contacts, cloud])
         variances = np.concatenate(
@@ -310,7 +345,10 @@ class MemoryUnscentedParticleFilter:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One prediction (Eq. 5) and unscented correction with measurement y for all particles
         at once: corrected means (N, 6), covariances (N, 6, 6), and the Cholesky factors of the
-        predicted covariances (the transition density of the weights)."""
+        predicted covariances (the transition density of the weights). The measurement noise
+        r is divided by y's inlier probability under the outlier mixture (its distance from
+        the predicted measurement against r), so that a point off the surface barely moves a
+        particle."""
         predicted_cov = covariances + np.diag(self.config.process_noise)
         root = _sqrt_psd(self._spread * predicted_cov)
         offsets = np.concatenate(
@@ -325,7 +363,13 @@ class MemoryUnscentedParticleFilter:
         y_mean = self._wm @ y_hat
         dy = y_hat - y_mean[:, None]
         weighted_dy = self._wc[:, None] * dy
-        p_yy = np.swapaxes(weighted_dy, 1, 2) @ dy + r * np.eye(3)
+        c = self.config
+        inlier = log_proximity(
+            np.linalg.norm(y - y_mean, axis=-1), r, c.outlier_share, c.outlier_range
+        )[1]
+        p_yy = np.swapaxes(weighted_dy, 1, 2) @ dy + (r / np.maximum(inlier, 1e-6))[
+            :, None, None
+        ] * np.eye(3)
         p_xy = np.swapaxes(offsets, 1, 2) @ weighted_dy
         gain = p_xy @ np.linalg.inv(p_yy)
         corrected = states + (gain @ (y - y_mean)[..., None])[..., 0]
@@ -399,7 +443,7 @@ class MemoryUnscentedParticleFilter:
         transforms[:, :3, :3] = np.einsum(
             "kij,ajl->kail", starts[:, :3, :3], AXIS_PERMUTATIONS
         ).reshape(-1, 3, 3)
-        for _ in range(c.refine_iterations):
+        for iteration in range(c.refine_iterations):
             rotation, position = transforms[:, :3, :3], transforms[:, :3, 3]
             p_O = (points[None] - position[:, None]) @ rotation
             closest_O, normals_O = self.model.closest_points_and_normals(p_O)
@@ -411,14 +455,29 @@ class MemoryUnscentedParticleFilter:
                 distance > 1e-7, offset / np.maximum(distance, 1e-7), face_normals_C
             )
             measured = np.broadcast_to(points, closest_C.shape)
-            weights = np.broadcast_to(1.0 / variances, closest_C.shape[:2])
-            if hand_C is not None:
-                rows = zip((closest_C, normals_C, measured, weights),
-                           self._free_space(transforms, hand_C), strict=True)
-                closest_C, normals_C, measured, weights = (
-                    np.concatenate(pair, axis=1) for pair in rows
+            scale = np.maximum(c.refine_noise_floor, 1.4826 * np.median(distance[..., 0], axis=1))
+            inlier = log_proximity(
+                distance[..., 0], scale[:, None] ** 2, c.outlier_share, c.outlier_range
+            )[1]
+            weights = inlier / variances
+            rows = (closest_C, normals_C, measured, weights)
+            free = None if hand_C is None else self._free_space(transforms, hand_C)
+            keep_all = c.refine_keep is None or len(transforms) <= c.refine_keep
+            if iteration == c.refine_prune_after and not keep_all:
+                score = log_proximity(
+                    distance[..., 0], variances, c.outlier_share, c.outlier_range
+                )[0].sum(-1)
+                if free is not None:
+                    score -= 0.5 * (free[3] * ((free[0] - free[2]) ** 2).sum(-1)).sum(-1)
+                keep = np.argsort(-score)[: c.refine_keep]
+                transforms = transforms[keep]
+                rows = tuple(a[keep] for a in rows)
+                free = None if free is None else tuple(a[keep] for a in free)
+            if free is not None:
+                rows = tuple(
+                    np.concatenate(pair, axis=1) for pair in zip(rows, free, strict=True)
                 )
-            transforms = _gauss_newton_step(transforms, closest_C, normals_C, measured, weights)
+            transforms = _gauss_newton_step(transforms, *rows)
         states = np.concatenate(
             [transforms[:, :3, 3], matrix_to_euler_zyz(transforms[:, :3, :3])], axis=1
         )
