@@ -11,7 +11,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
 from pydrake.multibody.tree import Body, BodyIndex
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from handover_drake.grasp.gmm import GraspGMM
 from handover_drake.grasp.stabilizer import GraspStabilizerConfig, GraspStateMachine
@@ -33,9 +33,11 @@ class TactileSensor(LeafSystem):
     the force of the object on each fingertip [N]), "force_magnitudes" (3),
     "contact_points" (9, [m]; zeros when not in contact), "in_contact" (3, 1 or 0).
 
-    Point and hydroelastic contact forces are both read
-    (station.contacts.ContactPairs). Noise and dropout draws are seeded by
-    (config.seed, sample index), so readings are reproducible.
+    The sensor is sampled when a consumer evaluates an output (the stabilizer and
+    supervisor, on their periodic events): one cached reading serves every output at that
+    time, and no work happens on steps where nothing reads it. Point and hydroelastic
+    contact forces are both read in place (station.contacts.ContactPairs.on_bodies). Noise
+    and dropout draws are seeded by (config.seed, sample index), so readings are reproducible.
     """
 
     def __init__(
@@ -52,15 +54,27 @@ class TactileSensor(LeafSystem):
         self._tips = [_body(plant, b).index() for b in fingertips]
         self._contacts = ContactPairs(plant)
         self._reference = None if reference_body is None else _body(plant, reference_body).index()
-        self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
+        self._results = self.DeclareAbstractInputPort(
+            "contact_results", AbstractValue.Make(ContactResults()))
         self._poses = None
+        tickets = {self._results.ticket(), self.time_ticket()}
         if self._config.mode == "taxels" or self._reference is not None:
-            self._poses = plant.get_body_poses_output_port().Allocate()
-            self.DeclareAbstractInputPort("body_poses", self._poses)
+            self._poses = self.DeclareAbstractInputPort(
+                "body_poses", plant.get_body_poses_output_port().Allocate())
+            tickets.add(self._poses.ticket())
+        empty = np.zeros((3, 3))
+        self._reading = self.DeclareCacheEntry(
+            "reading",
+            ValueProducer(
+                allocate=AbstractValue.Make(
+                    TactileReading(empty, np.zeros(3), empty, np.zeros(3, dtype=bool))).Clone,
+                calc=lambda context, value: value.set_value(self._read(context))),
+            tickets)
         for name, field in (("forces", "forces"), ("force_magnitudes", "magnitudes"),
                             ("contact_points", "points"), ("in_contact", "in_contact")):
             size = 9 if name in ("forces", "contact_points") else 3
-            self.DeclareVectorOutputPort(name, size, self._output(field))
+            self.DeclareVectorOutputPort(name, size, self._output(field),
+                                         prerequisites_of_calc={self._reading.ticket()})
 
     def _output(self, field: str):
         def calc(context, output: BasicVector):
@@ -68,31 +82,13 @@ class TactileSensor(LeafSystem):
             output.SetFromVector(np.asarray(value, dtype=float).reshape(-1))
         return calc
 
-    def _true_contacts(self, results: ContactResults) -> tuple[np.ndarray, np.ndarray]:
-        """Summed force on each fingertip and the force-weighted mean contact point (frame W)."""
-        forces, moments = np.zeros((3, 3)), np.zeros((3, 3))
-        weights = np.zeros(3)
-        pairs = []
-        for contact in self._contacts(results):
-            for tip, body in enumerate(self._tips):
-                if contact.body_b == body:
-                    pairs.append((tip, contact.force_W, contact.point_W))
-                elif contact.body_a == body:
-                    pairs.append((tip, -contact.force_W, contact.point_W))
-        for tip, f, p in pairs:
-            w = np.linalg.norm(f)
-            forces[tip] += f
-            moments[tip] += w * np.asarray(p)
-            weights[tip] += w
-        points = np.divide(moments, weights[:, None], out=np.zeros((3, 3)),
-                           where=weights[:, None] > 0.0)
-        return forces, points
-
     def reading(self, context) -> TactileReading:
-        """The sensor reading in the output frame."""
-        results = self.get_input_port(0).Eval(context)
-        forces, points = self._true_contacts(results)
-        poses = None if self._poses is None else self.GetInputPort("body_poses").Eval(context)
+        """The sensor reading in the output frame (cached until the contacts or time change)."""
+        return self._reading.Eval(context)
+
+    def _read(self, context) -> TactileReading:
+        forces, points = self._contacts.on_bodies(self._results.Eval(context), self._tips)
+        poses = None if self._poses is None else self._poses.Eval(context)
         X_WF = None
         if poses is not None:
             X_WF = [(poses[b].rotation().matrix(), poses[b].translation()) for b in self._tips]
@@ -120,11 +116,13 @@ class GraspStabilizer(LeafSystem):
     handover supervisor sets the second hand's from the selected candidate); optional
     "hold_alpha" (1): when connected and >= 0.5, alpha_o's target stays at its first value
     instead of the GMM's (the supervisor's, for the second hand's fingertip pinches).
-    Outputs: "finger_effort" (3) proximal efforts [N m]; "distal_targets"
+    Outputs: "finger_effort" (3) proximal efforts [N m]: the last update's, with the spring
+    of its position loop or centring evaluated at the current proximal angles (the joint
+    servo, at the plant's step; StabilizerState.effort_at); "distal_targets"
     (len(config.open_non_proximal)) non-proximal joint targets [rad] for a
     position controller; "mode" (1, GraspMode); "force_setpoints" (3) [N];
     "object_position" (2: alpha_o and its target [rad], nan before stabilization).
-    Outputs are the last update's values (zero-order hold).
+    The other outputs are the last update's values (zero-order hold).
     """
 
     def __init__(self, config: GraspStabilizerConfig | None = None, gmm: GraspGMM | None = None):
@@ -140,8 +138,10 @@ class GraspStabilizer(LeafSystem):
         self._q = self.DeclareVectorInputPort("proximal_positions", 3)
         self._grip = self.DeclareVectorInputPort("grip_strength", 1)
         self._hold_alpha = self.DeclareVectorInputPort("hold_alpha", 1)
+        self.DeclareVectorOutputPort(
+            "finger_effort", 3, self._calc_effort,
+            prerequisites_of_calc={self.all_state_ticket(), self._q.ticket()})
         outputs = {
-            "finger_effort": (3, lambda s: s.effort),
             "distal_targets": (len(c.open_non_proximal), lambda s: s.non_proximal),
             "mode": (1, lambda s: [float(s.mode)]),
             "force_setpoints": (3, lambda s: s.f_ref),
@@ -157,6 +157,10 @@ class GraspStabilizer(LeafSystem):
             s = context.get_abstract_state(self._state).get_value()
             output.SetFromVector(np.asarray(read(s), dtype=float))
         return calc
+
+    def _calc_effort(self, context, output: BasicVector) -> None:
+        s = context.get_abstract_state(self._state).get_value()
+        output.SetFromVector(s.effort_at(self._q.Eval(context), self._machine.config.effort_limit))
 
     def _grip_strength(self, context) -> float | None:
         if not self._grip.HasValue(context):
