@@ -48,9 +48,11 @@ class GraspCommand(enum.IntEnum):
 class GraspStabilizerConfig:
     """Everything the stabilizer of one hand needs (SI units).
 
-    period: control period [s]. The original looped every 20 ms on geared
-      motors; the simulated fingers are damping-dominated and the centring
-      spring needs <= 2.5 ms (see controllers), so 2 ms, the plant's step.
+    period: control period [s]: 20 ms, the iCub's per-finger force loop
+      (docs/references.md, "Control rates"). The springs of the position loops and
+      of the centring (stiffness times the proximal angle) act at the plant's step
+      through GraspStabilizer's "finger_effort" output, since a stiffness sampled
+      every T is well damped only while K T / b <= 0.5 (see controllers).
     stabilization: False gives the paper's baseline: close until contact, then
       hold the proximal targets.
     effort_limit: saturation of the proximal efforts [N m].
@@ -61,7 +63,7 @@ class GraspStabilizerConfig:
       the contact points (the hand frame when the TactileSensor has one).
     """
 
-    period: float = 0.002
+    period: float = 0.02
     stabilization: bool = True
     effort_limit: float = 2.0
     open_proximal: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
@@ -81,7 +83,11 @@ class StabilizerState:
     q_grasp: proximal angles at the start of stabilization [rad];
     alpha, alpha_target: last measured and target alpha_o [rad] (nan before);
     f_ref: force set-points [N]; effort: proximal efforts [N m];
-    non_proximal: non-proximal joint targets [rad].
+    non_proximal: non-proximal joint targets [rad];
+    stiffness: the stiffness of the spring inside `effort` [N m/rad] (the position loop's
+    or the centring's) and q_sample: the proximal angles it was computed at [rad], so that
+    the effort at angles q between updates is effort + stiffness (q_sample - q).
+    The value is immutable (never changed in place), so copies share it.
     """
 
     mode: GraspMode
@@ -94,6 +100,17 @@ class StabilizerState:
     f_ref: np.ndarray
     effort: np.ndarray
     non_proximal: np.ndarray
+    stiffness: float = 0.0
+    q_sample: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+
+    def __deepcopy__(self, memo: dict) -> "StabilizerState":
+        return self
+
+    def effort_at(self, q: np.ndarray, effort_limit: float) -> np.ndarray:
+        """Proximal efforts [N m] at proximal angles `q` [rad]: the last update's, with its
+        spring followed continuously, saturated at `effort_limit`."""
+        tau = self.effort + self.stiffness * (self.q_sample - np.asarray(q, dtype=float))
+        return np.clip(tau, -effort_limit, effort_limit)
 
 
 class GraspStateMachine:
@@ -140,9 +157,16 @@ class GraspStateMachine:
         and contact flags; `grip_strength` [N] overrides the config's g (None: the config's).
         `hold_alpha`: alpha_o's target stays at its first value even with a GMM, as without
         one (the GMM's demonstrations are palm grasps, unlike a fingertip pinch)."""
+        q = np.asarray(q, dtype=float)
+        s = self._step(s, grasp, q, forces, points, in_contact, grip_strength, hold_alpha)
+        stiffness = (self.config.force.centring_stiffness if s.mode == GraspMode.STABILIZE
+                     else self.config.approach.position_gain)
+        return dataclasses.replace(s, stiffness=stiffness, q_sample=q)
+
+    def _step(self, s, grasp, q, forces, points, in_contact, grip_strength,
+              hold_alpha) -> StabilizerState:
         c, dt = self.config, self.config.period
         g = c.object_position.grip_strength if grip_strength is None else grip_strength
-        q = np.asarray(q, dtype=float)
         if not grasp:
             tau = position_effort(q, np.asarray(c.open_proximal, dtype=float), np.zeros(3),
                                   c.approach, c.effort_limit)

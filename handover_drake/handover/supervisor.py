@@ -58,6 +58,9 @@ class Stage(enum.IntEnum):
 class SupervisorConfig:
     """Timing and thresholds of the supervisor (s, N)."""
 
+    period: float = 0.02
+    """The supervisor's update period: 50 Hz, with the grasp loops whose outputs it reads
+    (docs/references.md, "Control rates"), so one tactile reading serves both."""
     first_grasp_timeout: float = 3.0
     gaze_duration: float = 0.5
     """The neck's move to look at the first hand, and the rest before the acquisition."""
@@ -198,6 +201,10 @@ class SupervisorState:
     @property
     def finished(self) -> bool:
         return self.stage in (Stage.DONE, Stage.ABORTED)
+
+    def __deepcopy__(self, memo: dict) -> "SupervisorState":
+        """The value is immutable (never changed in place), so Drake's state copies share it."""
+        return self
 
 
 class Supervisor:

@@ -1,6 +1,6 @@
 """`HandoverSupervisor`: the supervisor of Sec. 3.5 as a Drake LeafSystem.
 
-Every `period` seconds an unrestricted update advances the pure
+Every `config.period` seconds an unrestricted update advances the pure
 :class:`~handover_drake.handover.supervisor.Supervisor` held in abstract
 state. Its perceive service pulls the perception chain through the input
 ports, once per attempt: the filtered cloud (camera render, acquisition,
@@ -101,7 +101,6 @@ class HandoverSupervisor(LeafSystem):
         camera: CameraConfig,
         gaze_offset_H1: np.ndarray,
         first_hand: str,
-        period: float = 0.01,
         second_grip: Callable[[float, float], float] | None = None,
     ):
         """`second_grip(moment_arm, finger_spread)` gives the second hand's grip strength (N)
@@ -128,7 +127,8 @@ class HandoverSupervisor(LeafSystem):
             AbstractValue.Make(PoseSelection(-1, [], 0.0, [], np.zeros(7), np.zeros(7))),
         )
         self._state = self.DeclareAbstractState(AbstractValue.Make(supervisor.initial()))
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(supervisor.config.period, 0.0,
+                                                   self._update)
         n = len(supervisor.q_home)
         self.DeclareVectorOutputPort("icub.desired_state", 2 * n, self._calc_desired)
         self.DeclareVectorOutputPort(
