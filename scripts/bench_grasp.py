@@ -6,7 +6,7 @@ Each trial shifts the object's start in the hand by a seeded uniform draw of up 
 all fingertips on the object, the object still in the hand at the end); falls, unstable
 grasps and contact-solver failures are counted as such.
 
-    .venv/bin/python scripts/bench_grasp.py --seeds 3
+    .venv/bin/python scripts/bench_grasp.py --seeds 3 [--stabilization on] [--objects ...]
 """
 
 import argparse
@@ -23,13 +23,15 @@ def main() -> int:
     parser.add_argument("--motion", choices=["handover", "shake"], default="handover")
     parser.add_argument("--jitter", type=float, default=0.002, help="start offset bound [m]")
     parser.add_argument("--objects", nargs="*", default=None)
+    parser.add_argument("--stabilization", choices=["on", "off", "both"], default="both")
     args = parser.parse_args()
     objects = args.objects or registered_objects()
     rows = ["| object | stabilization | held | fell | unstable | failed | "
             "median slip of held [mm] | max slip of held [mm] | median rotation of held [deg] |",
             "|---|---|---|---|---|---|---|---|---|"]
     for name in objects:
-        for stabilization in (True, False):
+        for stabilization in {"on": (True,), "off": (False,), "both": (True, False)}[
+                args.stabilization]:
             results = [hold_object(load_scenario(object=name, seed=seed,
                                                  stabilization=stabilization),
                                    args.motion, jitter=args.jitter)

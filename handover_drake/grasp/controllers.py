@@ -9,14 +9,15 @@ explicit immutable value passed in and returned by ``update`` so that a
 LeafSystem can keep it in its Context.
 
 Default gains are chosen for the simulated hand of the station (effort limit
-2 N m, proximal link about 26 mm, joint damping b about 0.01 N m s/rad and
-reflected inertia I about 5e-5 kg m^2) and a 2 ms control period: the
-joints are damping-dominated (I / b = 5 ms), so a stiffness K commanded by a
-loop sampled every T is well damped only while K T / b <= 0.5; the 2 N m/rad
-centring spring needs T <= 2.5 ms. Gains are stated as time constants where
-possible, so they hold for other periods within that bound. The real iCub's
-gains (Kp 4.8, Ki 10.6 every 20 ms) map tactile units to PWM on geared
-motors and do not transfer.
+2 N m, proximal link about 26 mm, joint damping b 0.05 N m s/rad and
+reflected inertia I about 5e-5 kg m^2): the joints are damping-dominated
+(I / b = 1 ms), so a stiffness K applied every T is well damped only while
+K T / b <= 0.5. The stabilizer steps every 20 ms (the iCub's rate), so its
+springs (the position loop's and the centring's) are applied at the plant's
+2 ms step (GraspStabilizer's "finger_effort"), which allows K <= 12.5 N m/rad;
+the force and alpha_o loops are sampled every 20 ms. Gains are stated as time
+constants where possible. The real iCub's gains (Kp 4.8, Ki 10.6 every 20 ms)
+map tactile units to PWM on geared motors and do not transfer.
 """
 
 import dataclasses
@@ -107,18 +108,19 @@ class ApproachConfig:
     close_limit: the proximal targets never go past this angle [rad] (the
       prototype's joint limit 1.6 rad).
     position_gain: stiffness of the position loop that tracks the targets
-      [N m/rad]; with b = 0.01 N m s/rad and I = 5e-5 kg m^2 it is critically
-      damped with time constant b / Kp = 20 ms; a finger pressing with it
+      [N m/rad]; with b = 0.05 N m s/rad it tracks with time constant
+      b / Kp = 0.1 s; a finger pressing with it
       reaches the threshold 0.3 N within 0.016 rad (45 ms) of further travel.
-    damping_compensation: velocity feed-forward [N m s/rad], the joint damping,
-      so that a free finger moves at the target speed without lag.
+    damping_compensation: velocity feed-forward [N m s/rad], the joint damping
+      (grasp.wiring sets it from the hand's), so that a free finger moves at the
+      target speed without lag.
     """
 
     speed: float = math.radians(20.0)
     force_threshold: float = 0.3
     close_limit: float = 1.6
     position_gain: float = 0.5
-    damping_compensation: float = 0.01
+    damping_compensation: float = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -193,15 +195,18 @@ class ForcePIConfig:
       gain of a blocked finger, small enough that the sampled loop cannot ring.
     integral_gain: [N m / (N s)]; lever_arm / Ki = 0.1 s is the time constant
       with which the integral removes a force error.
-    centring_stiffness: weak spring about the proximal angle at the start of
+    centring_stiffness: spring about the proximal angle at the start of
       stabilization [N m/rad]; without it independent force loops on opposing
-      fingers let the object drift along the grasp axis (facts, 2 N m/rad).
+      fingers let the object drift along the grasp axis, and when it is weak the
+      whole pinch turns with the object under its weight's moment while the arm
+      moves; 10 N m/rad, as stiff as the 0.05 N m s/rad joints allow at the 2 ms
+      plant step (docs/decisions.md, "Grasp stillness").
     """
 
     lever_arm: float = 0.026
     proportional_gain: float = 0.0065
     integral_gain: float = 0.26
-    centring_stiffness: float = 2.0
+    centring_stiffness: float = 10.0
 
 
 @dataclasses.dataclass(frozen=True)

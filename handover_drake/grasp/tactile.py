@@ -40,7 +40,8 @@ class TactileConfig:
     quantization: reading step [N]; 0 for none.
     dropout: probability that a fingertip's reading is lost (all zero) in a sample.
     seed: seed of the noise and dropout draws.
-    sample_period: the draws change once per sample period [s].
+    sample_period: the draws change once per sample period [s]: 20 ms, the rate at which
+      the grasp loops read the sensor (docs/references.md, "Control rates").
     """
 
     mode: str = "exact"
@@ -53,7 +54,7 @@ class TactileConfig:
     quantization: float = 0.0
     dropout: float = 0.0
     seed: int = 0
-    sample_period: float = 0.01
+    sample_period: float = 0.02
 
     @property
     def noisy(self) -> bool:

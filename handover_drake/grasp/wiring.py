@@ -90,7 +90,8 @@ def automatic_grip_strength(
 
 def stabilizer_config(scenario: Scenario, model: ObjectModel, side: str) -> GraspStabilizerConfig:
     """scenario.grasp_controller for the hand `side`: its geometry (points A, B of Fig. 3 in the
-    palm frame), the on/off switch and the grip strength filled in.
+    palm frame), its effort limit and joint damping, the on/off switch and the grip strength
+    filled in.
 
     The automatic grip strength of the first hand counts the moment of the weight about its
     pinch of the object at the scenario's grasp and initial pose; the second hand's is the
@@ -99,6 +100,7 @@ def stabilizer_config(scenario: Scenario, model: ObjectModel, side: str) -> Gras
     config = copy.deepcopy(scenario.grasp_controller)
     config.stabilization = scenario.stabilization
     config.effort_limit = hand.effort_limit
+    config.approach.damping_compensation = hand.joint_damping
     config.open_proximal = [OPEN_PROXIMAL] * 3
     config.open_non_proximal = [scenario.distal_angle] * 3
     config.thumb_base = finger_base(hand, side, "thumb").tolist()

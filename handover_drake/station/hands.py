@@ -41,9 +41,11 @@ FINGER_GREY = [0.42, 0.42, 0.44, 1.0]
 class HandConfig:
     """Geometry and joint properties of one hand (SI units).
 
-    The joint settings are those that held fingertip grasps in Drake 1.51 here
-    (facts.md): damping 0.01 N m s/rad, rotor inertia 5e-5 kg m^2, limits
-    -0.7..1.6 rad, effort limit 2 N m.
+    The joint settings held fingertip grasps in Drake 1.51 here: rotor inertia
+    5e-5 kg m^2, limits -0.7..1.6 rad, effort limit 2 N m, and damping
+    0.05 N m s/rad, which lets the stabilizer's centring spring be stiff enough
+    (10 N m/rad at the 2 ms step, grasp.controllers) to keep the pinch from
+    turning with the object.
     """
 
     proximal_lengths: list[float] = dataclasses.field(
@@ -73,7 +75,7 @@ class HandConfig:
     finger_base_f: float = 0.04
     finger_spacing_t: float = 0.03
     link_mass: float = 0.01
-    joint_damping: float = 0.01
+    joint_damping: float = 0.05
     rotor_inertia: float = 5e-5
     joint_lower: float = -0.7
     joint_upper: float = 1.6
