@@ -64,12 +64,16 @@ class TactileConfig:
 @dataclasses.dataclass(frozen=True)
 class TactileReading:
     """Per fingertip (rows in finger order): force on the fingertip [N], its magnitude,
-    contact point [m] (zeros when not in contact) and contact flag."""
+    contact point [m] (zeros when not in contact) and contact flag. Immutable (its arrays
+    are never changed in place), so copies share it."""
 
     forces: np.ndarray
     magnitudes: np.ndarray
     points: np.ndarray
     in_contact: np.ndarray
+
+    def __deepcopy__(self, memo: dict) -> "TactileReading":
+        return self
 
 
 def _rotation_from_z(axis: np.ndarray) -> np.ndarray:
