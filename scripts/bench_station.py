@@ -2,14 +2,16 @@
 
 For each object: build the station, close the first hand on the object with
 the simple finger closing of `handover sim`, simulate DURATION seconds and
-time the simulator's AdvanceTo (wall clock, build excluded). Prints a
-markdown table and writes it to out/bench_station.md.
+time the simulator's AdvanceTo (wall clock, build excluded), and the process's CPU time
+of the whole call (build included), which other work on the machine does not inflate.
+Prints a markdown table and writes it to out/bench_station.md.
 
 Run: .venv/bin/python scripts/bench_station.py [--duration 5]
 """
 
 import argparse
 import os
+import time
 from pathlib import Path
 
 from handover_drake.objects import registered_objects
@@ -26,13 +28,15 @@ def main() -> None:
         f"Station real-time factor, {args.duration:g} s simulated with the object held "
         f"(left hand, lateral grasp, 2 ms SAP, default contact model, {os.cpu_count()} cores)",
         "",
-        "| object | wall (s) | real-time factor | moved in hand (mm) | held |",
-        "|---|---|---|---|---|",
+        "| object | wall (s) | real-time factor | CPU with build (s) | moved in hand (mm) | held |",
+        "|---|---|---|---|---|---|",
     ]
     for name in registered_objects():
+        cpu = time.process_time()
         result = simulate_station(load_scenario(object=name), args.duration)
+        cpu = time.process_time() - cpu
         rows.append(
-            f"| {name} | {result.wall_seconds:.2f} | {result.real_time_factor:.2f} | "
+            f"| {name} | {result.wall_seconds:.2f} | {result.real_time_factor:.2f} | {cpu:.1f} | "
             f"{result.displacement_mm:.1f} | {'no' if result.fell else 'yes'} |"
         )
         print(rows[-1], flush=True)
