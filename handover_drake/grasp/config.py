@@ -19,18 +19,19 @@ class ApproachConfig:
     close_limit: the proximal targets never go past this angle [rad] (the
       prototype's joint limit 1.6 rad).
     position_gain: stiffness of the position loop that tracks the targets
-      [N m/rad]; with b = 0.01 N m s/rad and I = 5e-5 kg m^2 it is critically
-      damped with time constant b / Kp = 20 ms; a finger pressing with it
+      [N m/rad]; with b = 0.05 N m s/rad it tracks with time constant
+      b / Kp = 0.1 s; a finger pressing with it
       reaches the threshold 0.3 N within 0.016 rad (45 ms) of further travel.
-    damping_compensation: velocity feed-forward [N m s/rad], the joint damping,
-      so that a free finger moves at the target speed without lag.
+    damping_compensation: velocity feed-forward [N m s/rad], the joint damping
+      (grasp.wiring sets it from the hand's), so that a free finger moves at the
+      target speed without lag.
     """
 
     speed: float = math.radians(20.0)
     force_threshold: float = 0.3
     close_limit: float = 1.6
     position_gain: float = 0.5
-    damping_compensation: float = 0.01
+    damping_compensation: float = 0.05
 
 
 
@@ -46,16 +47,19 @@ class ForcePIConfig:
       gain of a blocked finger, small enough that the sampled loop cannot ring.
     integral_gain: [N m / (N s)]; lever_arm / Ki = 0.1 s is the time constant
       with which the integral removes a force error.
-    centring_stiffness: weak spring about the proximal angle at the start of
+    centring_stiffness: spring about the proximal angle at the start of
       stabilization [N m/rad]; without it independent force loops on opposing
       fingers let the object drift along the grasp axis
-      (docs/references.md#centring-spring, 2 N m/rad).
+      (docs/references.md#centring-spring), and when it is weak the whole pinch
+      turns with the object under its weight's moment while the arm moves;
+      10 N m/rad, as stiff as the 0.05 N m s/rad joints allow at the 2 ms plant
+      step (docs/decisions.md, "Grasp stillness").
     """
 
     lever_arm: float = 0.026
     proportional_gain: float = 0.0065
     integral_gain: float = 0.26
-    centring_stiffness: float = 2.0
+    centring_stiffness: float = 10.0
 
 
 
@@ -112,9 +116,11 @@ class BaselineConfig:
 class GraspStabilizerConfig:
     """Everything the stabilizer of one hand needs (SI units).
 
-    period: control period [s]. The original looped every 20 ms on geared
-      motors; the simulated fingers are damping-dominated and the centring
-      spring needs <= 2.5 ms (see controllers), so 2 ms, the plant's step.
+    period: control period [s]: 20 ms, the iCub's per-finger force loop
+      (docs/references.md, "Control rates"). The springs of the position loops and
+      of the centring (stiffness times the proximal angle) act at the plant's step
+      through GraspStabilizer's "finger_effort" output, since a stiffness sampled
+      every T is well damped only while K T / b <= 0.5 (see controllers).
     stabilization: False gives the paper's baseline: close as the original does
       (`baseline`), then hold the reached angles.
     effort_limit: saturation of the proximal efforts [N m].
@@ -125,7 +131,7 @@ class GraspStabilizerConfig:
       the contact points (the hand frame when the TactileSensor has one).
     """
 
-    period: float = 0.002
+    period: float = 0.02
     stabilization: bool = True
     effort_limit: float = 2.0
     open_proximal: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
@@ -158,7 +164,8 @@ class TactileConfig:
     quantization: reading step [N]; 0 for none.
     dropout: probability that a fingertip's reading is lost (all zero) in a sample.
     seed: seed of the noise and dropout draws.
-    sample_period: the draws change once per sample period [s].
+    sample_period: the draws change once per sample period [s]: 20 ms, the rate at which
+      the grasp loops read the sensor (docs/references.md, "Control rates").
     """
 
     mode: str = "exact"
@@ -171,7 +178,7 @@ class TactileConfig:
     quantization: float = 0.0
     dropout: float = 0.0
     seed: int = 0
-    sample_period: float = 0.01
+    sample_period: float = 0.02
 
     @property
     def noisy(self) -> bool:

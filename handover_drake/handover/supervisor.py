@@ -144,6 +144,10 @@ class SupervisorState:
     def finished(self) -> bool:
         return self.stage in (Stage.DONE, Stage.ABORTED)
 
+    def __deepcopy__(self, memo: dict) -> "SupervisorState":
+        """The value is immutable (never changed in place), so Drake's state copies share it."""
+        return self
+
 
 class Supervisor:
     """The state machine; `q_home` is the controlled-joint posture at start (20 values).
