@@ -153,14 +153,15 @@ class CandidateSet:
 
 
 def R_O_H2(side: str, n_O: np.ndarray, f_O: np.ndarray) -> np.ndarray:
-    """R_OH2 that maps the hand's f to f_O and its palm normal n to n_O."""
+    """R_OH2 that maps the hand's f to f_O and its palm normal n to n_O; n_O, f_O (..., 3)
+    give rotations (..., 3, 3)."""
     d = HandDirections.of(side)
     frame_H = np.column_stack([d.f, d.t, d.n])
-    n_O = n_O / np.linalg.norm(n_O)
-    f_O = f_O - n_O * f_O.dot(n_O)
-    f_O = f_O / np.linalg.norm(f_O)
+    n_O = n_O / np.linalg.norm(n_O, axis=-1, keepdims=True)
+    f_O = f_O - n_O * np.sum(f_O * n_O, axis=-1, keepdims=True)
+    f_O = f_O / np.linalg.norm(f_O, axis=-1, keepdims=True)
     t_O = np.linalg.det(frame_H) * np.cross(n_O, f_O)
-    return np.column_stack([f_O, t_O, n_O]) @ frame_H.T
+    return np.stack([f_O, t_O, n_O], axis=-1) @ frame_H.T
 
 
 def fingertip_reach(hand: HandConfig) -> float:
