@@ -540,41 +540,67 @@ def feasible_second_counts(
     avoidance: AvoidanceConfig | None = None,
 ) -> np.ndarray:
     """For each first-hand grasp X_OH1: how many second-hand grasps X_OH2 keep clear of it,
-    (N1,) int. Clear: the second hand's open boxes on its straight approach (approach_steps
-    poses, :func:`..candidates.approach_pose`) and its closed boxes at the final pose miss the
-    first hand's boxes closed on the object (:mod:`.avoidance`, with its margin). Images of
-    one grasp under the symmetry group share a count (the second set is closed under the
-    group), so each is computed for the base grasps only."""
+    (N1,) int (:func:`clear_second_grasps`). Images of one grasp under the symmetry group
+    share a count (the second set is closed under the group), so each is computed for the
+    base grasps only."""
     hand = hand or HandConfig()
     avoidance = avoidance or AvoidanceConfig()
-    X_OH1, X_OH2 = first.candidates.poses(), second.candidates.poses()
-    config = second.candidates.config
-    X_OH2_approach = np.array([
-        approach_pose(RigidTransform(X), second.candidates.second_hand, config,
-                      c.fingertip).GetAsMatrix4()
-        for X, c in zip(X_OH2, second.candidates.candidates, strict=True)
-    ]).reshape(-1, 4, 4)
-    open_H2 = hand_boxes(hand, second.candidates.second_hand,
-                         np.full(3, avoidance.second_proximal),
-                         np.full(3, avoidance.second_distal), avoidance.margin)
-    closed_H2 = stack_boxes([
-        hand_boxes(hand, second.candidates.second_hand, q, np.full(3, avoidance.second_distal),
-                   avoidance.margin) for q in second.proximal
-    ]) if len(X_OH2) else None
-    counts = np.zeros(len(X_OH1), int)
-    steps = avoidance.approach_steps
+    geometry = _second_geometry(second, hand, avoidance)
+    X_OH1 = first.candidates.poses()
+    counts = np.zeros(len(first.candidates.candidates), int)
     for i in sorted({c.base for c in first.candidates.candidates}):
-        boxes_H1 = hand_boxes(hand, first.candidates.second_hand, first.proximal[i],
-                              np.full(3, avoidance.second_distal), avoidance.margin)
-        X_H1O = np.linalg.inv(X_OH1[i])
-        path = approach_path(X_H1O @ X_OH2, X_H1O @ X_OH2_approach, steps).reshape(-1, 4, 4)
-        collide = _boxes_meet(boxes_H1, open_H2, path).reshape(-1, steps).any(axis=1)
-        if closed_H2 is not None:
-            collide |= _boxes_meet(boxes_H1, closed_H2, X_H1O @ X_OH2)
-        counts[i] = int(np.sum(~collide))
+        counts[i] = int(np.sum(_clear(first, X_OH1[i], i, geometry, hand, avoidance)))
     for j, c in enumerate(first.candidates.candidates):
         counts[j] = counts[c.base]
     return counts
+
+
+def clear_second_grasps(
+    first: SynthesisResult, second: SynthesisResult, i: int, hand: HandConfig | None = None,
+    avoidance: AvoidanceConfig | None = None,
+) -> np.ndarray:
+    """Which second-hand grasps keep clear of the first hand's grasp i: (N2,) bool. Clear:
+    the second hand's open boxes on its straight approach (approach_steps poses,
+    :func:`..candidates.approach_pose`) and its boxes closed at its touching angles at the
+    final pose miss the first hand's boxes closed on the object (:mod:`.avoidance`, with its
+    margin)."""
+    hand = hand or HandConfig()
+    avoidance = avoidance or AvoidanceConfig()
+    X_OH1 = first.candidates.candidates[i].X_OH2.GetAsMatrix4()
+    return _clear(first, X_OH1, i, _second_geometry(second, hand, avoidance), hand, avoidance)
+
+
+def _second_geometry(second: SynthesisResult, hand: HandConfig,
+                     avoidance: AvoidanceConfig) -> tuple:
+    """X_OH2 (N2, 4, 4), their approach waypoints, the open hand's boxes and each grasp's
+    closed boxes (None when N2 = 0)."""
+    side2 = second.candidates.second_hand
+    X_OH2 = second.candidates.poses().reshape(-1, 4, 4)
+    X_OH2_approach = np.array([
+        approach_pose(RigidTransform(X), side2, second.candidates.config,
+                      c.fingertip).GetAsMatrix4()
+        for X, c in zip(X_OH2, second.candidates.candidates, strict=True)
+    ]).reshape(-1, 4, 4)
+    distal = np.full(3, avoidance.second_distal)
+    open_H2 = hand_boxes(hand, side2, np.full(3, avoidance.second_proximal), distal,
+                         avoidance.margin)
+    closed_H2 = stack_boxes([hand_boxes(hand, side2, q, distal, avoidance.margin)
+                             for q in second.proximal]) if len(X_OH2) else None
+    return X_OH2, X_OH2_approach, open_H2, closed_H2
+
+
+def _clear(first: SynthesisResult, X_OH1: np.ndarray, i: int, geometry: tuple,
+           hand: HandConfig, avoidance: AvoidanceConfig) -> np.ndarray:
+    X_OH2, X_OH2_approach, open_H2, closed_H2 = geometry
+    boxes_H1 = hand_boxes(hand, first.candidates.second_hand, first.proximal[i],
+                          np.full(3, avoidance.second_distal), avoidance.margin)
+    X_H1O = np.linalg.inv(X_OH1)
+    steps = avoidance.approach_steps
+    path = approach_path(X_H1O @ X_OH2, X_H1O @ X_OH2_approach, steps).reshape(-1, 4, 4)
+    collide = _boxes_meet(boxes_H1, open_H2, path).reshape(-1, steps).any(axis=1)
+    if closed_H2 is not None:
+        collide |= _boxes_meet(boxes_H1, closed_H2, X_H1O @ X_OH2)
+    return ~collide
 
 
 def _boxes_meet(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.ndarray:
