@@ -84,6 +84,9 @@ def test_cylinder_grasps_are_closed_under_its_symmetry(tmp_path):
     bases = [c.base for c in result.candidates.candidates]
     assert set(np.bincount(bases)[sorted(set(bases))]) == {16}  # 8 turns x flip, all distinct
     assert np.max(np.abs(pinch_axes(result, "left")[:, 2])) < 1e-9  # across the diameter only
+    result.candidates.candidates.pop()
+    with pytest.raises(UserInputError, match="under a symmetry is missing"):
+        check_candidates(result.candidates, model, tmp_path / "can.yaml")
 
 
 def test_mug_is_never_pinched_through_its_handle(tmp_path):

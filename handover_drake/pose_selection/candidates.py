@@ -367,9 +367,10 @@ def check_candidates(candidates: CandidateSet, model: ObjectModel, source: Path)
     for R in rotations:
         T = np.eye(4)
         T[:3, :3] = R
-        for j, P in enumerate(poses):
-            if not any(_same(T @ P, Q) for Q in poses):
-                raise bad(f"the image of candidate {j} under a symmetry is missing")
+        gaps = np.array([np.abs(T @ P - poses).max(axis=(1, 2)).min() for P in poses])
+        missing = np.flatnonzero(gaps >= POSE_TOLERANCE)
+        if len(missing):
+            raise bad(f"the image of candidate {missing[0]} under a symmetry is missing")
 
 
 def generic_positions(model: ObjectModel) -> list[Position]:
