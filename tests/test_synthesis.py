@@ -102,10 +102,9 @@ def test_mug_is_never_pinched_through_its_handle(tmp_path):
     result = synthesize(model, "right", config=FAST)
     assert len(result.candidates.candidates) >= 50
     contacts = result.contacts_O
-    s = np.linspace(0.0, 1.0, 101)[None, :, None]
-    segment = contacts[:, None, 0] + s * (0.5 * (contacts[:, None, 1] + contacts[:, None, 2])
-                                          - contacts[:, None, 0])
-    x, y, z = np.moveaxis(segment, -1, 0)
+    s = np.linspace(0.0, 1.0, 101)[None, None, :, None]
+    segments = contacts[:, :1, None] + s * (contacts[:, 1:, None] - contacts[:, :1, None])
+    x, y, z = np.moveaxis(segments, -1, 0)
     in_gap = (x > 0.0355) & (x < 0.0575) & (np.abs(z) < 0.0195) & (np.abs(y) < 0.006)
     assert not in_gap.any()
     on_body = np.all(np.hypot(contacts[..., 0], contacts[..., 1]) < 0.0355, axis=1)

@@ -7,8 +7,9 @@ For our three-finger pinch (thumb against index and middle, :mod:`..station.hand
    |p2 - p1| is within the open hand's aperture less the avoidance margin on each side
    and n2 lies within the friction cone (half-angle atan mu) about the pinch axis -n1;
 2. each pair is used both ways (thumb at p1 or at p2) and with `rolls` palm normals
-   about the pinch axis; two rays beside the paired fingers' contact, one per finger,
-   parallel to the axis, must find a patch no deeper than `flat_depth` from it;
+   about the pinch axis, evenly spaced from the one toward the centre of mass; two rays
+   beside the paired fingers' contact, one per finger, parallel to the axis, must find a
+   patch no deeper than `flat_depth` from it;
 3. each of these is placed at two depths: *palm*, the object's lowest point along the
    palm normal n at PALM_GAP plus the final pose's back-off from the palm (as
    :func:`..candidates.contact_pose` and :func:`..candidates.final_pose` place a palm
@@ -19,7 +20,7 @@ For our three-finger pinch (thumb against index and middle, :mod:`..station.hand
    closed at its touching angles (first contact of each fingertip sphere with the mesh),
    the palm and proximal links must keep off it, each contact normal must lie in the
    friction cone about the pinch axis, the two paired contacts within `flat_depth` of each
-   other along it, and the segment from the thumb's contact to the paired fingers' must
+   other along it, and the segments from the thumb's contact to each paired finger's must
    stay inside the object (no pinch across a gap, such as a handle and the body);
 5. the grip must hold the weight: the rule of
    :func:`..grasp.controllers.required_grip_strength` with the centre of mass's distance
@@ -46,7 +47,6 @@ from handover_drake.objects import ObjectModel
 from handover_drake.pose_selection.avoidance import (
     AvoidanceConfig,
     Boxes,
-    approach_path,
     boxes_overlap,
     hand_boxes,
     stack_boxes,
@@ -74,7 +74,7 @@ TOUCH_STRIDE = 10
 MAX_EXTENT = 1.0
 """m: an object larger than this along any axis is taken for a mesh in millimetres."""
 SEGMENT_SAMPLES = 9
-"""Points inside the thumb-to-fingers contact segment tested for lying in the object."""
+"""Points inside each thumb-to-finger contact segment tested for lying in the object."""
 INSIDE_TOLERANCE = 0.001
 """m: a segment point this far outside the mesh still counts as inside (faceted surfaces)."""
 POSE_TOLERANCE = 1e-6
@@ -98,7 +98,7 @@ class SynthesisConfig:
 
     samples: int = 300
     rolls: int = 8
-    min_width: float = 0.01
+    min_width: float = 0.004
     flat_depth: float = 0.0045
     duplicate_distance: float = 0.02
     duplicate_angle: float = np.radians(8.0)
@@ -249,10 +249,14 @@ def _sample_surface(mesh, count: int, rng: np.random.Generator) -> tuple[np.ndar
     return points, np.asarray(mesh.face_normals, dtype=float)[face]
 
 
-def _perpendicular_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors (S, 3) completing each unit axis (S, 3) to a right-handed basis."""
-    helper = np.where(np.abs(axis[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    b1 = np.cross(axis, helper)
+def _perpendicular_basis(axis: np.ndarray, toward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (S, 3) completing each unit axis (S, 3) to a right-handed basis, the
+    first along `toward` (S, 3) less its part along the axis where that is at least 1 mm
+    long, else along the coordinate axis least aligned with it."""
+    helper = np.eye(3)[np.argmin(np.abs(axis), axis=1)]
+    across = toward - axis * np.einsum("si,si->s", toward, axis)[:, None]
+    b1 = np.where(np.linalg.norm(across, axis=1, keepdims=True) >= 1e-3, across,
+                  np.cross(axis, helper))
     b1 /= np.linalg.norm(b1, axis=1, keepdims=True)
     return b1, np.cross(axis, b1)
 
@@ -351,7 +355,7 @@ def synthesize(
     """Grasps X_OH of the hand `side` on the object, as final poses (module docstring).
 
     counts["seeds"] is samples x 2 ways x rolls x 2 depths; each later count is of the
-    seeds left. Seeds that fall in the same coarse cell (half the duplicate tolerance)
+    seeds left. Seeds that fall in the same coarse cell (the duplicate tolerance's size)
     under the symmetry group are checked once, the one with the centre of mass nearest
     the planned pinch line first."""
     start = time.perf_counter()
@@ -376,7 +380,7 @@ def synthesize(
     width = np.repeat(np.concatenate([width[fits], width[fits]]), config.rolls)
     f_O = fingers - thumb
     f_O /= np.linalg.norm(f_O, axis=1, keepdims=True)
-    b1, b2 = _perpendicular_basis(f_O)
+    b1, b2 = _perpendicular_basis(f_O, com - 0.5 * (thumb + fingers))
     roll = np.tile(2.0 * np.pi * np.arange(config.rolls) / config.rolls, 2 * fits.sum())
     R_OH = R_O_H2(side, np.cos(roll)[:, None] * b1 + np.sin(roll)[:, None] * b2, f_O)
     counts["within aperture and friction cone"] = 2 * len(R_OH)
@@ -408,8 +412,8 @@ def synthesize(
     axis = np.concatenate([f_O[flat], f_O[flat]])
     planned_arm = np.linalg.norm(np.cross(com - line, axis), axis=1)
     order = np.argsort(planned_arm, kind="stable")
-    classes = _coarse_classes(X_OH[order], T, 0.5 * config.duplicate_distance,
-                              0.5 * config.duplicate_angle)
+    classes = _coarse_classes(X_OH[order], T, config.duplicate_distance,
+                              config.duplicate_angle)
     _, first = np.unique(classes, return_index=True)
     pick = order[np.sort(first)]
     X_OH, fingertip = X_OH[pick], fingertip[pick]
@@ -469,10 +473,9 @@ def synthesize(
     good &= np.all(np.einsum("sfi,si->sf", contact_normals[:, 1:], pinch) >= cos_cone, axis=1)
     good &= np.abs(np.einsum("si,si->s", contacts[:, 1] - contacts[:, 2], pinch)) <= (
         config.flat_depth)
-    s = np.linspace(0.0, 1.0, SEGMENT_SAMPLES + 2)[1:-1]
-    segment = contacts[:, None, 0] + s[None, :, None] * (
-        0.5 * (contacts[:, None, 1] + contacts[:, None, 2]) - contacts[:, None, 0])
-    good &= np.all(queries.signed_distance(segment) <= INSIDE_TOLERANCE, axis=1)
+    s = np.linspace(0.0, 1.0, SEGMENT_SAMPLES + 2)[None, None, 1:-1, None]
+    segments = contacts[:, :1, None] + s * (contacts[:, 1:, None] - contacts[:, :1, None])
+    good &= np.all(queries.signed_distance(segments) <= INSIDE_TOLERANCE, axis=(1, 2))
     X_OH, fingertip, index, tips_O, contacts = (
         v[good] for v in (X_OH, fingertip, index, tips_O, contacts))
     counts["contacts in friction cone, level, inside"] = len(X_OH)
@@ -535,6 +538,10 @@ def synthesize(
     )
 
 
+FIRST_CHUNK = 16
+"""First-hand grasps whose clear second grasps are counted in one vectorized pass."""
+
+
 def feasible_second_counts(
     first: SynthesisResult, second: SynthesisResult, hand: HandConfig | None = None,
     avoidance: AvoidanceConfig | None = None,
@@ -545,11 +552,10 @@ def feasible_second_counts(
     base grasps only."""
     hand = hand or HandConfig()
     avoidance = avoidance or AvoidanceConfig()
-    geometry = _second_geometry(second, hand, avoidance)
-    X_OH1 = first.candidates.poses()
+    bases = np.array(sorted({c.base for c in first.candidates.candidates}), int)
     counts = np.zeros(len(first.candidates.candidates), int)
-    for i in sorted({c.base for c in first.candidates.candidates}):
-        counts[i] = int(np.sum(_clear(first, X_OH1[i], i, geometry, hand, avoidance)))
+    for chunk in np.array_split(bases, max(1, int(np.ceil(len(bases) / FIRST_CHUNK)))):
+        counts[chunk] = _clear(first, second, chunk, hand, avoidance).sum(axis=1)
     for j, c in enumerate(first.candidates.candidates):
         counts[j] = counts[c.base]
     return counts
@@ -560,70 +566,70 @@ def clear_second_grasps(
     avoidance: AvoidanceConfig | None = None,
 ) -> np.ndarray:
     """Which second-hand grasps keep clear of the first hand's grasp i: (N2,) bool. Clear:
-    the second hand's open boxes on its straight approach (approach_steps poses,
-    :func:`..candidates.approach_pose`) and its boxes closed at its touching angles at the
-    final pose miss the first hand's boxes closed on the object (:mod:`.avoidance`, with its
-    margin)."""
+    the box swept by each of the second hand's open boxes on its straight approach
+    (:func:`..candidates.approach_pose`; the box extended along the approach, which holds
+    the swept volume) and its boxes closed at its touching angles at the final pose miss the
+    first hand's boxes closed on the object (:mod:`.avoidance`, with its margin)."""
     hand = hand or HandConfig()
     avoidance = avoidance or AvoidanceConfig()
-    X_OH1 = first.candidates.candidates[i].X_OH2.GetAsMatrix4()
-    return _clear(first, X_OH1, i, _second_geometry(second, hand, avoidance), hand, avoidance)
+    return _clear(first, second, np.array([i]), hand, avoidance)[0]
 
 
-def _second_geometry(second: SynthesisResult, hand: HandConfig,
-                     avoidance: AvoidanceConfig) -> tuple:
-    """X_OH2 (N2, 4, 4), their approach waypoints, the open hand's boxes and each grasp's
-    closed boxes (None when N2 = 0)."""
-    side2 = second.candidates.second_hand
+def _swept(boxes: Boxes, direction: np.ndarray, length: float) -> Boxes:
+    """Boxes holding each box's sweep by 0..length along -direction (one frame)."""
+    along = np.abs(np.einsum("bji,j->bi", boxes.rotations, direction))
+    return Boxes(boxes.centers - 0.5 * length * direction, boxes.rotations,
+                 boxes.half + 0.5 * length * along)
+
+
+def _clear(first: SynthesisResult, second: SynthesisResult, rows: np.ndarray,
+           hand: HandConfig, avoidance: AvoidanceConfig) -> np.ndarray:
+    """clear_second_grasps for the first grasps `rows`: (len(rows), N2) bool."""
+    side1, side2 = first.candidates.second_hand, second.candidates.second_hand
     X_OH2 = second.candidates.poses().reshape(-1, 4, 4)
-    X_OH2_approach = np.array([
-        approach_pose(RigidTransform(X), side2, second.candidates.config,
-                      c.fingertip).GetAsMatrix4()
-        for X, c in zip(X_OH2, second.candidates.candidates, strict=True)
-    ]).reshape(-1, 4, 4)
+    if not len(X_OH2):
+        return np.zeros((len(rows), 0), bool)
     distal = np.full(3, avoidance.second_distal)
     open_H2 = hand_boxes(hand, side2, np.full(3, avoidance.second_proximal), distal,
                          avoidance.margin)
+    config = second.candidates.config
+    n_approach = np.array([approach_pose(RigidTransform(), side2, config, c.fingertip)
+                           .translation() for c in second.candidates.candidates])
+    length = np.linalg.norm(n_approach, axis=1)
+    swept = [_swept(open_H2, -v / max(L, 1e-12), L) for v, L in zip(n_approach, length,
+                                                                   strict=True)]
+    open_each = stack_boxes(swept)
     closed_H2 = stack_boxes([hand_boxes(hand, side2, q, distal, avoidance.margin)
-                             for q in second.proximal]) if len(X_OH2) else None
-    return X_OH2, X_OH2_approach, open_H2, closed_H2
+                             for q in second.proximal])
+    boxes_H2 = Boxes(*(np.concatenate([getattr(open_each, k), getattr(closed_H2, k)], axis=1)
+                       for k in ("centers", "rotations", "half")))
+    boxes_H1 = stack_boxes([hand_boxes(hand, side1, first.proximal[i], distal,
+                                       avoidance.margin) for i in rows])
+    X_H1O = np.linalg.inv(first.candidates.poses()[rows])
+    X_H1H2 = (X_H1O[:, None] @ X_OH2[None]).reshape(-1, 4, 4)
+    N2 = len(X_OH2)
+    repeat = Boxes(*(np.repeat(getattr(boxes_H1, k), N2, axis=0)
+                     for k in ("centers", "rotations", "half")))
+    tile = Boxes(*(np.tile(getattr(boxes_H2, k), (len(rows),) + (1,) * (getattr(
+        boxes_H2, k).ndim - 1)) for k in ("centers", "rotations", "half")))
+    return ~_boxes_meet(repeat, tile, X_H1H2).reshape(len(rows), N2)
 
 
-def _clear(first: SynthesisResult, X_OH1: np.ndarray, i: int, geometry: tuple,
-           hand: HandConfig, avoidance: AvoidanceConfig) -> np.ndarray:
-    X_OH2, X_OH2_approach, open_H2, closed_H2 = geometry
-    boxes_H1 = hand_boxes(hand, first.candidates.second_hand, first.proximal[i],
-                          np.full(3, avoidance.second_distal), avoidance.margin)
-    X_H1O = np.linalg.inv(X_OH1)
-    steps = avoidance.approach_steps
-    path = approach_path(X_H1O @ X_OH2, X_H1O @ X_OH2_approach, steps).reshape(-1, 4, 4)
-    collide = _boxes_meet(boxes_H1, open_H2, path).reshape(-1, steps).any(axis=1)
-    if closed_H2 is not None:
-        collide |= _boxes_meet(boxes_H1, closed_H2, X_H1O @ X_OH2)
-    return ~collide
-
-
-def _boxes_meet(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.ndarray:
-    """Whether hand 2's boxes at each pose X_H1H2 (N, 4, 4) meet hand 1's: (N,). boxes_H2 is
-    one set (B2, ...) for every pose or one per pose (N, B2, ...). Box pairs whose bounding
-    spheres are apart skip the separating-axis test (:func:`..avoidance.boxes_overlap`)."""
-    N = len(X_H1H2)
-    shape = (N, *boxes_H2.centers.shape[-2:])
-    local = Boxes(np.broadcast_to(boxes_H2.centers, shape),
-                  np.broadcast_to(boxes_H2.rotations, (*shape, 3)),
-                  np.broadcast_to(boxes_H2.half, shape))
-    centers = (np.einsum("nij,nbj->nbi", X_H1H2[:, :3, :3], local.centers)
-               + X_H1H2[:, None, :3, 3])
-    rotations = X_H1H2[:, None, :3, :3] @ local.rotations
-    reach = (np.linalg.norm(boxes_H1.half, axis=-1)[:, None, None]
-             + np.linalg.norm(local.half, axis=-1)[None])
-    near = np.linalg.norm(boxes_H1.centers[:, None, None] - centers[None], axis=-1) <= reach
-    a, n, b = np.nonzero(near)
+def _boxes_meet(boxes_1: Boxes, boxes_2: Boxes, X_12: np.ndarray) -> np.ndarray:
+    """Whether hand 2's boxes at each pose X_12 (N, 4, 4) meet hand 1's, each pose with its
+    own boxes (N, B, ...): (N,). Box pairs whose bounding spheres are apart skip the
+    separating-axis test (:func:`..avoidance.boxes_overlap`)."""
+    centers = np.einsum("nij,nbj->nbi", X_12[:, :3, :3], boxes_2.centers) + X_12[:, None, :3, 3]
+    rotations = X_12[:, None, :3, :3] @ boxes_2.rotations
+    reach = (np.linalg.norm(boxes_1.half, axis=-1)[:, :, None]
+             + np.linalg.norm(boxes_2.half, axis=-1)[:, None])
+    near = np.linalg.norm(boxes_1.centers[:, :, None] - centers[:, None], axis=-1) <= reach
+    n, a, b = np.nonzero(near)
     meet = boxes_overlap(
-        Boxes(boxes_H1.centers[a], boxes_H1.rotations[a], boxes_H1.half[a]),
-        Boxes(centers[n, b], rotations[n, b], local.half[n, b]),
+        Boxes(boxes_1.centers[n, a], boxes_1.rotations[n, a], boxes_1.half[n, a]),
+        Boxes(centers[n, b], rotations[n, b], boxes_2.half[n, b]),
     )
-    return np.bincount(n[meet], minlength=N) > 0
+    return np.bincount(n[meet], minlength=len(X_12)) > 0
 
 
 def choose_first_grasp(

@@ -1,0 +1,194 @@
+"""Everyday objects from their meshes alone: make them, then synthesize their grasps.
+
+Makes 22 object meshes of YCB-like sizes and masses (docs/references.md, "Grasp synthesis
+from a mesh"): boxes of several aspect ratios (some flat), tall and short cylinders, a mug
+with a handle, a bottle with a neck, an L-shaped tool, round fruit, and two objects wider
+than the hand. Each mesh is turned by a random rotation and moved by a random offset of up
+to 5 cm (seeded), so that no frame follows a convention, and written as STL, PLY or OBJ in
+turn with an object YAML in the documented schema (objects.ObjectSpec; no symmetry, as the
+frame is arbitrary) into OUT_DIR.
+
+Then, per object: the one-line reason it cannot be handed over, if any
+(synthesis.cannot_hand_over); otherwise the grasps synthesized for each hand
+(synthesis.synthesize: its seeds and the candidates left), and for each first hand the
+first grasp chosen (synthesis.choose_first_grasp) with the number of the other hand's
+grasps that stay clear of it; wall times of both (time.perf_counter). The 1-minute load
+average is printed before and after: other processes slow the times down.
+
+The full handover of each object (both first hands, noise-free and with realistic noise)
+needs the synthesized grasps wired into the pose selection and the station, which this
+script does not do yet.
+
+Usage: .venv/bin/python scripts/bench_generality.py OUT_DIR [--seed 0] [--only OBJECT ...]
+"""
+
+import argparse
+import dataclasses
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from handover_drake.objects import load_object
+from handover_drake.pose_selection.synthesis import (
+    cannot_hand_over,
+    choose_first_grasp,
+    synthesize,
+)
+
+FORMATS = ("stl", "ply", "obj")
+MAX_OFFSET = 0.05  # m, of the mesh frame from the object
+
+
+def box(x: float, y: float, z: float) -> Callable[[], trimesh.Trimesh]:
+    return lambda: trimesh.creation.box((x, y, z))
+
+
+def cylinder(radius: float, height: float) -> Callable[[], trimesh.Trimesh]:
+    return lambda: trimesh.creation.cylinder(radius=radius, height=height, sections=48)
+
+
+def revolved(profile: list[tuple[float, float]]) -> Callable[[], trimesh.Trimesh]:
+    """A solid of revolution about z from (radius, z) points, bottom axis to top axis."""
+    return lambda: trimesh.creation.revolve(np.array(profile), sections=48)
+
+
+def mug() -> trimesh.Trimesh:
+    """A 72 mm cup 90 mm tall with 5 mm walls and a 6 mm base, and a C-shaped handle."""
+    cup = revolved([(0.0, 0.0), (0.036, 0.0), (0.036, 0.09), (0.031, 0.09), (0.031, 0.006),
+                    (0.0, 0.006)])()
+    bars = [((0.034, 0.065), (0.02, 0.03)), ((0.034, 0.065), (0.06, 0.07)),
+            ((0.055, 0.065), (0.02, 0.07))]
+    handle = [trimesh.creation.box(
+        (x[1] - x[0], 0.012, z[1] - z[0]),
+        trimesh.transformations.translation_matrix((np.mean(x), 0.0, np.mean(z))))
+        for x, z in bars]
+    return trimesh.util.concatenate([cup, *handle])
+
+
+def l_tool() -> trimesh.Trimesh:
+    """A 160 mm bar 20 x 30 mm with a 90 mm head across its end (a square, a wrench)."""
+    bar = trimesh.creation.box((0.02, 0.03, 0.16))
+    head = trimesh.creation.box(
+        (0.02, 0.09, 0.03), trimesh.transformations.translation_matrix((0.0, 0.03, 0.065)))
+    return trimesh.util.concatenate([bar, head])
+
+
+def fruit(radius: float, stretch: float = 1.0) -> Callable[[], trimesh.Trimesh]:
+    def make() -> trimesh.Trimesh:
+        sphere = trimesh.creation.icosphere(subdivisions=3, radius=radius)
+        sphere.apply_scale((1.0, 1.0, stretch))
+        return sphere
+
+    return make
+
+
+@dataclasses.dataclass
+class Everyday:
+    name: str
+    shape: str
+    mesh: Callable[[], trimesh.Trimesh]
+    mass: float  # kg
+    friction: float = 0.8
+    rgba: tuple = (0.7, 0.5, 0.3, 1.0)
+
+
+OBJECTS = [
+    Everyday("cracker_box", "box 1:2.6:3.5", box(0.06, 0.158, 0.21), 0.411),
+    Everyday("sugar_pack", "box 1:2.3:4.6", box(0.038, 0.089, 0.175), 0.514),
+    Everyday("pudding_box", "box 1:3.1:2.5", box(0.035, 0.11, 0.089), 0.187),
+    Everyday("gelatin_box", "flat box", box(0.028, 0.085, 0.073), 0.097),
+    Everyday("tea_carton", "box 1:1.8:3.6", box(0.042, 0.075, 0.15), 0.15),
+    Everyday("cd_case", "flat box", box(0.012, 0.125, 0.142), 0.11, 0.5),
+    Everyday("foam_brick", "box 1:1.5:1", box(0.05, 0.075, 0.05), 0.028, 1.0),
+    Everyday("meat_can", "box 1:1.9:1.6", box(0.05, 0.097, 0.082), 0.37),
+    Everyday("cube_block", "cube", box(0.05, 0.05, 0.05), 0.09),
+    Everyday("chips_tube", "tall cylinder", cylinder(0.0375, 0.25), 0.205),
+    Everyday("soup_can", "cylinder", cylinder(0.033, 0.101), 0.349),
+    Everyday("tuna_can", "short wide cylinder", cylinder(0.0425, 0.033), 0.171),
+    Everyday("spray_can", "tall cylinder", cylinder(0.026, 0.2), 0.3),
+    Everyday("marker", "thin cylinder", cylinder(0.009, 0.12), 0.016),
+    Everyday("jam_jar", "short cylinder", cylinder(0.03, 0.07), 0.2, 0.6),
+    Everyday("mug", "mug with handle", mug, 0.118),
+    Everyday("bottle", "bottle with neck", revolved([
+        (0.0, 0.0), (0.03, 0.0), (0.03, 0.14), (0.012, 0.17), (0.012, 0.2), (0.0, 0.2)]), 0.45),
+    Everyday("l_square", "L-shaped tool", l_tool, 0.2),
+    Everyday("plum", "small round fruit", fruit(0.03), 0.1, 0.6),
+    Everyday("lemon", "elongated fruit", fruit(0.027, 1.25), 0.029, 0.6),
+    Everyday("coffee_can", "wide cylinder", cylinder(0.051, 0.14), 0.414),
+    Everyday("wood_block", "wide box", box(0.085, 0.085, 0.2), 0.729),
+]
+
+
+def write_objects(out_dir: Path, rng: np.random.Generator) -> list[Path]:
+    """Each object's mesh in a random frame and its YAML; returns the YAML paths."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for k, obj in enumerate(OBJECTS):
+        mesh = obj.mesh()
+        mesh.apply_translation(-mesh.bounds.mean(axis=0))
+        X = np.eye(4)
+        X[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+        X[:3, 3] = rng.uniform(-MAX_OFFSET, MAX_OFFSET, 3)
+        mesh.apply_transform(X)
+        mesh_file = f"{obj.name}.{FORMATS[k % len(FORMATS)]}"
+        mesh.export(out_dir / mesh_file)
+        rgba = ", ".join(f"{c:g}" for c in obj.rgba)
+        path = out_dir / f"{obj.name}.yaml"
+        path.write_text(
+            f"# {obj.shape}; written by scripts/bench_generality.py (random frame)\n"
+            f"name: {obj.name}\nmesh: {mesh_file}\nmass: {obj.mass}\n"
+            f"friction: {obj.friction}\nrgba: [{rgba}]\n")
+        paths.append(path)
+    return paths
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out_dir", type=Path)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--only", nargs="*", default=None)
+    args = parser.parse_args()
+    paths = write_objects(args.out_dir, np.random.default_rng(args.seed))
+    print(f"load average (1 min) before: {os.getloadavg()[0]:.2f}, cores: {os.cpu_count()}")
+    print("| object | shape | extents (mm) | mass (g) | mesh | seeds per hand | candidates "
+          "L / R | clear for the chosen first grasp: left first / right first | synthesis "
+          "L + R (s) | first-grasp choice (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    handed = 0
+    for obj, path in zip(OBJECTS, paths, strict=True):
+        if args.only and obj.name not in args.only:
+            continue
+        model = load_object(path)
+        extents = "x".join(f"{1000 * e:.0f}" for e in sorted(model.mesh.bounding_box_oriented
+                                                             .primitive.extents))
+        row = f"| {obj.name} | {obj.shape} | {extents} | {1000 * obj.mass:.0f} | " \
+              f"{model.mesh_path.suffix[1:]} |"
+        reason = cannot_hand_over(model)
+        if reason:
+            print(f"{row} - | - | cannot be handed over: {reason.split(': ', 1)[1]} | - | - |")
+            continue
+        start = time.perf_counter()
+        result = {side: synthesize(model, side) for side in ("left", "right")}
+        synthesis = time.perf_counter() - start
+        start = time.perf_counter()
+        clear = []
+        for first, second in (("left", "right"), ("right", "left")):
+            index, counts = choose_first_grasp(result[first], result[second])
+            clear.append(f"{counts[index]}" if index >= 0 else "no first grasp")
+        choice = time.perf_counter() - start
+        sizes = [len(result[side].candidates.candidates) for side in ("left", "right")]
+        handed += all(sizes)
+        print(f"{row} {result['left'].counts['seeds']} | {sizes[0]} / {sizes[1]} | "
+              f"{' / '.join(clear)} | {synthesis:.1f} | {choice:.1f} |")
+    print(f"\nobjects with grasps for both hands: {handed} of "
+          f"{len(args.only) if args.only else len(OBJECTS)}")
+    print(f"load average (1 min) after: {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
