@@ -52,6 +52,7 @@ from handover_drake.pose_selection.avoidance import (
     stack_boxes,
 )
 from handover_drake.pose_selection.candidates import (
+    POSE_TOLERANCE,
     R_O_H2,
     Candidate,
     CandidateConfig,
@@ -77,7 +78,6 @@ SEGMENT_SAMPLES = 9
 """Points inside each thumb-to-finger contact segment tested for lying in the object."""
 INSIDE_TOLERANCE = 0.001
 """m: a segment point this far outside the mesh still counts as inside (faceted surfaces)."""
-POSE_TOLERANCE = 1e-6
 
 
 def _first_grip_cap() -> float:
@@ -91,9 +91,13 @@ def _first_grip_cap() -> float:
 class SynthesisConfig:
     """How grasps are sampled and filtered (SI units, rad).
 
-    flat_depth 4.5 mm and a fingers' patch tested by rays beside the contact follow the
-    three-finger planner of docs/references.md; the 20 mm / 8 deg duplicate tolerance is
-    about a fingertip's width and keeps distinct rolls apart (45 deg with 8 rolls).
+    samples: surface points seeding pairs; rolls: palm normals per pair; min_width: the
+    thinnest pair kept; flat_depth: how much deeper than the contact the paired fingers'
+    patch may be (4.5 mm, the three-finger planner of docs/references.md); duplicates:
+    closer than duplicate_distance and duplicate_angle (about a fingertip's width; 8 rolls
+    are 45 deg apart); surface_points: object points the hand's boxes are tested against
+    (plus as many mesh vertices at most); max_candidates: the most grasps returned, whole
+    symmetry orbits; seed: of the sampling Generator.
     """
 
     samples: int = 300
