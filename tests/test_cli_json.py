@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import pytest
-from handover_drake.grasp.hold import HoldResult
 
+from handover_drake.apps.hold import HoldResult
 from handover_drake.cli import main
 from handover_drake.cli._common import strict_json
 from handover_drake.objects import load_object
@@ -101,7 +101,7 @@ def hold_result(status: str) -> HoldResult:
 
 @pytest.mark.parametrize(("status", "expected"), [("held", 0), ("fell", 1)])
 def test_hold_summary_and_series(capsys, monkeypatch, tmp_path, status, expected, strict_loads):
-    monkeypatch.setattr("handover_drake.grasp.hold.hold_object",
+    monkeypatch.setattr("handover_drake.apps.hold.hold_object",
                         lambda *args, **kwargs: hold_result(status))
     plot = str(tmp_path / "hold.png")
     code, out, _ = run_cli(capsys, "hold", "--plot", plot, "--json")

@@ -148,14 +148,15 @@ class CandidateSet:
 
 
 def R_O_H2(side: str, n_O: np.ndarray, f_O: np.ndarray) -> np.ndarray:
-    """R_OH2 that maps the hand's f to f_O and its palm normal n to n_O."""
+    """R_OH2 that maps the hand's f to f_O and its palm normal n to n_O; n_O, f_O (..., 3)
+    give rotations (..., 3, 3)."""
     d = HandDirections.of(side)
     frame_H = np.column_stack([d.f, d.t, d.n])
-    n_O = n_O / np.linalg.norm(n_O)
-    f_O = f_O - n_O * f_O.dot(n_O)
-    f_O = f_O / np.linalg.norm(f_O)
+    n_O = n_O / np.linalg.norm(n_O, axis=-1, keepdims=True)
+    f_O = f_O - n_O * np.sum(f_O * n_O, axis=-1, keepdims=True)
+    f_O = f_O / np.linalg.norm(f_O, axis=-1, keepdims=True)
     t_O = np.linalg.det(frame_H) * np.cross(n_O, f_O)
-    return np.column_stack([f_O, t_O, n_O]) @ frame_H.T
+    return np.stack([f_O, t_O, n_O], axis=-1) @ frame_H.T
 
 
 def fingertip_reach(hand: HandConfig) -> float:
@@ -361,9 +362,10 @@ def check_candidates(candidates: CandidateSet, model: ObjectModel, source: Path)
     for R in rotations:
         T = np.eye(4)
         T[:3, :3] = R
-        for j, P in enumerate(poses):
-            if not any(_same(T @ P, Q) for Q in poses):
-                raise bad(f"the image of candidate {j} under a symmetry is missing")
+        gaps = np.array([np.abs(T @ P - poses).max(axis=(1, 2)).min() for P in poses])
+        missing = np.flatnonzero(gaps >= POSE_TOLERANCE)
+        if len(missing):
+            raise bad(f"the image of candidate {missing[0]} under a symmetry is missing")
 
 
 def generic_positions(model: ObjectModel) -> list[Position]:
