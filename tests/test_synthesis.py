@@ -8,8 +8,8 @@ import trimesh
 
 from handover_drake.errors import UserInputError
 from handover_drake.objects import load_object
-from handover_drake.pose_selection.avoidance import AvoidanceConfig
 from handover_drake.pose_selection.candidates import check_candidates
+from handover_drake.pose_selection.config import AvoidanceConfig
 from handover_drake.pose_selection.synthesis import (
     SynthesisConfig,
     cannot_hand_over,

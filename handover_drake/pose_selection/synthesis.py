@@ -45,7 +45,6 @@ from handover_drake.errors import UserInputError
 from handover_drake.grasp.controllers import required_grip_strength
 from handover_drake.objects import ObjectModel
 from handover_drake.pose_selection.avoidance import (
-    AvoidanceConfig,
     Boxes,
     boxes_overlap,
     hand_boxes,
@@ -60,6 +59,7 @@ from handover_drake.pose_selection.candidates import (
     approach_pose,
     back_off_n,
 )
+from handover_drake.pose_selection.config import AvoidanceConfig
 from handover_drake.station.hands import FINGERS, HandConfig, HandDirections
 from handover_drake.station.placement import (
     CONTACT_DEPTH,
