@@ -187,9 +187,11 @@ def checked_mesh(path: Path, scale: float, source: Path) -> trimesh.Trimesh:
 
     Its extents must lie in [MIN_EXTENT, MAX_EXTENT] (else the units are wrong: the error
     suggests a mesh_scale from UNIT_SCALES); a mesh with
-    holes has them filled, with a one-line warning (the inertia, the fingertips' touch and the
-    localizer's signed distances need a closed surface); one that stays open or encloses no
-    volume is refused. Cached per file contents, so the warning is given once per process.
+    holes (edges of one face only) has them filled, with a one-line warning (the inertia, the
+    fingertips' touch and the localizer's signed distances need a closed surface); one that
+    stays open or encloses no volume is refused. Closed shells that touch or overlap (a mug's
+    body and handle, every edge shared by two faces or more) count as closed. Cached per
+    file contents, so the warning is given once per process.
     """
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     return _checked_mesh(path, digest, scale, source)
@@ -210,8 +212,8 @@ def _checked_mesh(path: Path, digest: str, scale: float, source: Path) -> trimes
         )
     if not mesh.is_watertight:
         mesh.merge_vertices()
-    if not mesh.is_watertight:
-        open_edges = len(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1))
+    open_edges = len(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1))
+    if not mesh.is_watertight and open_edges > 0:
         trimesh.repair.fill_holes(mesh)
         if not mesh.is_watertight:
             raise UserInputError(

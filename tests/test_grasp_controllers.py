@@ -41,7 +41,7 @@ class FingerPlant:
     I q'' = tau - b q' - r f, f = max(0, k r (q - q_contact) + d r q') past the wall.
     """
 
-    inertia, damping, lever, stiffness, contact_damping = 5e-5, 0.05, 0.026, 3000.0, 2.0
+    inertia, damping, lever, stiffness, contact_damping = 5e-5, 0.01, 0.026, 3000.0, 2.0
     substep = 5e-5
 
     def __init__(self, q_contact=(0.3, 0.3, 0.3), q=(0.0, 0.0, 0.0)):

@@ -140,10 +140,9 @@ def test_reasons_an_object_cannot_be_handed_over(tmp_path):
     assert cannot_hand_over(heavy) == (
         "heavy: its mass 4 kg needs a grip of 24.5 N at friction 0.8, above the hand's 15 N "
         "(at most 2.45 kg)")
-    millimetres = make_object(tmp_path, "mm", trimesh.creation.box((40.0, 60.0, 120.0)), 0.2)
-    with pytest.raises(UserInputError) as error:
-        check_graspable(millimetres)
+    with pytest.raises(UserInputError) as error:  # refused when loaded, before any synthesis
+        make_object(tmp_path, "mm", trimesh.creation.box((40.0, 60.0, 120.0)), 0.2)
     message = str(error.value)
     assert "\n" not in message
-    assert message.endswith("its mesh is 120 m across, over 1 m; a mesh in millimetres "
-                            "needs mesh_scale: 0.001")
+    assert message.endswith("the mesh is 120 m across (mesh_scale 1), larger than 1 m; "
+                            "set mesh_scale: 0.001")

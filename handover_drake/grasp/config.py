@@ -19,8 +19,8 @@ class ApproachConfig:
     close_limit: the proximal targets never go past this angle [rad] (the
       prototype's joint limit 1.6 rad).
     position_gain: stiffness of the position loop that tracks the targets
-      [N m/rad]; with b = 0.05 N m s/rad it tracks with time constant
-      b / Kp = 0.1 s; a finger pressing with it
+      [N m/rad]; with b = 0.01 N m s/rad and I = 5e-5 kg m^2 it is critically
+      damped with time constant b / Kp = 20 ms; a finger pressing with it
       reaches the threshold 0.3 N within 0.016 rad (45 ms) of further travel.
     damping_compensation: velocity feed-forward [N m s/rad], the joint damping
       (grasp.wiring sets it from the hand's), so that a free finger moves at the
@@ -31,7 +31,7 @@ class ApproachConfig:
     force_threshold: float = 0.3
     close_limit: float = 1.6
     position_gain: float = 0.5
-    damping_compensation: float = 0.05
+    damping_compensation: float = 0.01
 
 
 
@@ -50,16 +50,15 @@ class ForcePIConfig:
     centring_stiffness: spring about the proximal angle at the start of
       stabilization [N m/rad]; without it independent force loops on opposing
       fingers let the object drift along the grasp axis
-      (docs/references.md#centring-spring), and when it is weak the whole pinch
-      turns with the object under its weight's moment while the arm moves;
-      10 N m/rad, as stiff as the 0.05 N m s/rad joints allow at the 2 ms plant
-      step (docs/decisions.md, "Grasp stillness").
+      (docs/references.md#centring-spring, 2 N m/rad). A stiffer spring on
+      damped joints holds the pinch stiller but is not yet campaign-tested
+      (docs/decisions.md, "Grasp stillness").
     """
 
     lever_arm: float = 0.026
     proportional_gain: float = 0.0065
     integral_gain: float = 0.26
-    centring_stiffness: float = 10.0
+    centring_stiffness: float = 2.0
 
 
 

@@ -9,12 +9,12 @@ explicit immutable value passed in and returned by ``update`` so that a
 LeafSystem can keep it in its Context.
 
 Default gains are chosen for the simulated hand of the station (effort limit
-2 N m, proximal link about 26 mm, joint damping b 0.05 N m s/rad and
+2 N m, proximal link about 26 mm, joint damping b 0.01 N m s/rad and
 reflected inertia I about 5e-5 kg m^2): the joints are damping-dominated
-(I / b = 1 ms), so a stiffness K applied every T is well damped only while
+(I / b = 5 ms), so a stiffness K applied every T is well damped only while
 K T / b <= 0.5. The stabilizer steps every 20 ms (the iCub's rate), so its
 springs (the position loop's and the centring's) are applied at the plant's
-2 ms step (GraspStabilizer's "finger_effort"), which allows K <= 12.5 N m/rad;
+2 ms step (GraspStabilizer's "finger_effort"), which allows K <= 2.5 N m/rad;
 the force and alpha_o loops are sampled every 20 ms. Gains are stated as time
 constants where possible. The real iCub's gains (Kp 4.8, Ki 10.6 every 20 ms)
 map tactile units to PWM on geared motors and do not transfer.

@@ -72,8 +72,6 @@ TOUCH_SAMPLES = 461
 :func:`..station.placement.touching_angles`)."""
 TOUCH_STRIDE = 10
 """The coarse pass takes every TOUCH_STRIDE-th angle, then the fine angles before it."""
-MAX_EXTENT = 1.0
-"""m: an object larger than this along any axis is taken for a mesh in millimetres."""
 SEGMENT_SAMPLES = 9
 """Points inside each thumb-to-finger contact segment tested for lying in the object."""
 INSIDE_TOLERANCE = 0.001
@@ -669,17 +667,13 @@ def cannot_hand_over(
     model: ObjectModel, side: str = "right", hand: HandConfig | None = None,
     config: SynthesisConfig | None = None, avoidance: AvoidanceConfig | None = None,
 ) -> str:
-    """Why no pinch of the hand can hold the object, in one line ('' when one may): extents
-    over MAX_EXTENT (a mesh in millimetres), a weight the grip cannot hold even at the
+    """Why no pinch of the hand can hold the object, in one line ('' when one may): a weight
+    the grip cannot hold even at the
     centre of mass (:func:`..grasp.controllers.required_grip_strength` with no moment above
     config.max_grip), or no graspable width within the aperture."""
     hand = hand or HandConfig()
     config = config or SynthesisConfig()
     avoidance = avoidance or AvoidanceConfig()
-    extent = float(np.max(model.dimensions))
-    if extent > MAX_EXTENT:
-        return (f"{model.name}: its mesh is {extent:.3g} m across, over {MAX_EXTENT:g} m; "
-                f"a mesh in millimetres needs mesh_scale: 0.001")
     need = required_grip_strength(model.spec.mass, model.spec.friction)
     if need > config.max_grip:
         heaviest = model.spec.mass * config.max_grip / need

@@ -37,11 +37,8 @@ class HandConfig:
     """Geometry and joint properties of one hand (SI units).
 
     The joint settings are those that keep fingertip grasps stable in Drake
-    (docs/references.md#finger-joint-settings): rotor inertia 5e-5 kg m^2, limits
-    -0.7..1.6 rad, effort limit 2 N m, and damping 0.05 N m s/rad (the reference's
-    0.01, raised so that the stabilizer's centring spring can be 10 N m/rad at the 2 ms
-    step and keep the pinch from turning with the object; docs/decisions.md, "Grasp
-    stillness").
+    (docs/references.md#finger-joint-settings): damping 0.01 N m s/rad, rotor inertia
+    5e-5 kg m^2, limits -0.7..1.6 rad, effort limit 2 N m.
     """
 
     proximal_lengths: list[float] = dataclasses.field(
@@ -70,7 +67,7 @@ class HandConfig:
     finger_base_f: float = 0.04
     finger_spacing_t: float = 0.03
     link_mass: float = 0.01
-    joint_damping: float = 0.05
+    joint_damping: float = 0.01
     rotor_inertia: float = 5e-5
     joint_lower: float = -0.7
     joint_upper: float = 1.6
