@@ -291,9 +291,9 @@ def pipeline_section(args: argparse.Namespace) -> list[str]:
         for label, change in PIPELINE_VARIANTS.items():
             if size != len(full) and change:
                 continue
-            if not all(hasattr(MupfConfig(), key) for key in change):
+            if not all(hasattr(MupfConfig.robust(), key) for key in change):
                 continue
-            config = dataclasses.replace(MupfConfig(), **change)
+            config = dataclasses.replace(MupfConfig.robust(), **change)
             mupf = MemoryUnscentedParticleFilter(model, config)
             wall, cpu, errors = [], [], []
             for seed in range(args.pipeline_runs):
@@ -333,7 +333,7 @@ def shipped_section(args: argparse.Namespace) -> list[str]:
         samples = surface_samples(obj.mesh)
         ours = MemoryUnscentedParticleFilter(model)
         plain = MemoryUnscentedParticleFilter(
-            model, dataclasses.replace(MupfConfig(), refine_candidates=0)
+            model, dataclasses.replace(MupfConfig.robust(), refine_candidates=0)
         )
         paper = MemoryUnscentedParticleFilter(model, MupfConfig.paper())
         baseline = Open3DBaseline(obj.mesh)

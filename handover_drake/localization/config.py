@@ -69,12 +69,14 @@ class MupfConfig:
     TactileSensor's points in H1, localization.system.TouchedPoints) as measurements with
     contact_noise. Off by default: in the one campaign measured it did not raise the success
     rate (see docs/decisions.md, "Tactile fusion stays off")."""
-    outlier_share: float = 0.1
+    outlier_share: float = 0.0
     """Ours: epsilon, the prior share of measurements that are not on the object (residual
     hand points, mixed pixels). Each point's proximity likelihood is the mixture
     (1 - epsilon) N(d; 0, sigma^2) + epsilon / outlier_range, so that a point far from the
     surface at a pose costs that pose at most log(epsilon / outlier_range) instead of
-    d^2 / (2 sigma^2); 0: the paper's pure Gaussian."""
+    d^2 / (2 sigma^2); 0 (the default): the paper's pure Gaussian. :meth:`robust` gives the
+    measured robust settings, not the default until a campaign shows they keep the
+    handover's success (docs/decisions.md, "The outlier mixture is not the default yet")."""
     outlier_range: float = 0.05
     """Ours: the outliers' distances to the surface are taken uniform on [0, outlier_range]
     (m); the hand's points lie within a few centimetres of the object it holds."""
@@ -85,9 +87,9 @@ class MupfConfig:
     measurement's weight 1 / sigma^2 is multiplied by its inlier probability under the
     mixture of `outlier_share` at that scale: at the converged pose the filter's 5 mm would
     keep points 15 mm off at nearly full weight."""
-    isolation_neighbours: int = 8
-    """Ours: k of the isolation gate before the down-sampling; 0 disables it. A point whose
-    k-th nearest cloud neighbour is more than isolation_ratio times the cloud's median
+    isolation_neighbours: int = 0
+    """Ours: k of the isolation gate before the down-sampling; 0 (the default) disables it.
+    A point whose k-th nearest cloud neighbour is more than isolation_ratio times the cloud's median
     k-th neighbour distance lies off any sampled surface and is dropped: farthest-point
     sampling would pick such points first and multiply their share several times."""
     isolation_ratio: float = 3.0
@@ -106,6 +108,12 @@ class MupfConfig:
                 f"localization.hand_noise = {self.hand_noise}, hand_samples = "
                 f"{self.hand_samples}: give a positive variance and at least one sample"
             )
+
+    @classmethod
+    def robust(cls) -> "MupfConfig":
+        """Our outlier-robust settings (scripts/bench_localization.py): the mixture with a
+        10 % outlier share and the isolation gate over 8 neighbours."""
+        return cls(outlier_share=0.1, isolation_neighbours=8)
 
     @classmethod
     def paper(cls) -> "MupfConfig":
