@@ -194,11 +194,16 @@ class TestTactileFusion:
         mupf = filters["sugar_box"]
         state = np.zeros(6)
         point = np.array([[0.019 + 0.001, 0.0, 0.0]])  # 1 mm off the +x face
-        value = mupf.log_likelihood(state, point, np.array([1e-6]))
-        c = mupf.config
-        gaussian = -0.5 * (1.0 + np.log(2 * np.pi * 1e-6)) + np.log1p(-c.outlier_share)
-        expected = np.logaddexp(gaussian, np.log(c.outlier_share / c.outlier_range))
-        assert value == pytest.approx(expected, rel=1e-4)
+        gaussian = -0.5 * (1.0 + np.log(2 * np.pi * 1e-6))  # the paper's Eq. 7, the default
+        assert mupf.log_likelihood(state, point, np.array([1e-6])) == pytest.approx(
+            gaussian, rel=1e-4)
+        c = MupfConfig.robust()
+        robust = MemoryUnscentedParticleFilter(
+            MeshDistanceModel(load_object("sugar_box").mesh), c)
+        expected = np.logaddexp(gaussian + np.log1p(-c.outlier_share),
+                                np.log(c.outlier_share / c.outlier_range))
+        assert robust.log_likelihood(state, point, np.array([1e-6])) == pytest.approx(
+            expected, rel=1e-4)
         far = point + [0.009, 0.0, 0.0]  # 10 mm off: a sharp contact noise punishes it more
         assert mupf.log_likelihood(state, far, np.array([1e-6])) < mupf.log_likelihood(
             state, far, np.array([1e-4])
