@@ -6,6 +6,11 @@ SI units; gathered by :class:`handover_drake.scenario.Scenario`.
 import dataclasses
 import math
 
+MAX_FIRST_GRIP = 15.0
+"""N: the first hand's automatic grip strength is at most this, because a harder squeeze
+presses the object onto the palm until the palm's push slides it out of the pinch (see
+docs/decisions.md, "The first hand's grip is capped at 15 N")."""
+
 
 @dataclasses.dataclass
 class ApproachConfig:

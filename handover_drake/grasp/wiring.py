@@ -23,6 +23,7 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSyst
 from pydrake.systems.primitives import MatrixGain
 
 from handover_drake.errors import UserInputError
+from handover_drake.grasp.config import MAX_FIRST_GRIP
 from handover_drake.grasp.controllers import FINGERS, GRAVITY, required_grip_strength
 from handover_drake.grasp.gmm import GraspGMM
 from handover_drake.grasp.stabilizer import GraspMode, GraspStabilizerConfig
@@ -60,10 +61,6 @@ MIN_GRIP = 1.5
 """N: the automatic grip strength is at least this, because a light object's own weight asks
 too little of a fingertip pinch to hold it against the disturbances of a handover (see
 docs/decisions.md, "Grip floor 1.5 N")."""
-MAX_FIRST_GRIP = 15.0
-"""N: the first hand's automatic grip strength is at most this, because a harder squeeze
-presses the object onto the palm until the palm's push slides it out of the pinch (see
-docs/decisions.md, "The first hand's grip is capped at 15 N")."""
 
 
 def automatic_grip_strength(

@@ -42,6 +42,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from handover_drake.errors import UserInputError
+from handover_drake.grasp.config import MAX_FIRST_GRIP
 from handover_drake.grasp.controllers import required_grip_strength
 from handover_drake.objects import ObjectModel
 from handover_drake.pose_selection.avoidance import (
@@ -78,13 +79,6 @@ INSIDE_TOLERANCE = 0.001
 """m: a segment point this far outside the mesh still counts as inside (faceted surfaces)."""
 
 
-def _first_grip_cap() -> float:
-    """grasp.wiring.MAX_FIRST_GRIP, imported when first needed (wiring builds stations)."""
-    from handover_drake.grasp.wiring import MAX_FIRST_GRIP
-
-    return MAX_FIRST_GRIP
-
-
 @dataclasses.dataclass
 class SynthesisConfig:
     """How grasps are sampled and filtered (SI units, rad).
@@ -105,9 +99,9 @@ class SynthesisConfig:
     duplicate_distance: float = 0.02
     duplicate_angle: float = np.radians(8.0)
     surface_points: int = 800
-    max_grip: float = dataclasses.field(default_factory=lambda: _first_grip_cap())
+    max_grip: float = MAX_FIRST_GRIP
     """N: the most grip strength a pinch may need (the first hand's automatic cap,
-    :data:`..grasp.wiring.MAX_FIRST_GRIP`)."""
+    :data:`..grasp.config.MAX_FIRST_GRIP`)."""
     max_candidates: int = 400
     seed: int = 0
 
