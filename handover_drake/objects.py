@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from handover_drake.cache import cache_dir
+from handover_drake.cache import cache_dir, written_as
 from handover_drake.errors import UserInputError, load_yaml_file
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -311,7 +311,8 @@ def write_sdf(model: ObjectModel, out_dir: Path) -> Path:
     visuals = []
     for index, (part, rgba) in enumerate(color_parts(model)):
         filename = f"{name}_visual_{index}.obj"
-        part.export(out_dir / filename, include_normals=True)
+        with written_as(out_dir / filename) as path:
+            part.export(path, include_normals=True)
         colour = " ".join(f"{c:.4g}" for c in rgba)
         visuals.append(
             f'      <visual name="visual_{index}">\n'
@@ -320,7 +321,8 @@ def write_sdf(model: ObjectModel, out_dir: Path) -> Path:
             "      </visual>"
         )
     collision_file = f"{name}_collision.obj"
-    model.mesh.convex_hull.export(out_dir / collision_file, include_normals=True)
+    with written_as(out_dir / collision_file) as path:
+        model.mesh.convex_hull.export(path, include_normals=True)
     com = " ".join(f"{c:.9g}" for c in model.center_of_mass)
     inertia = model.inertia
     mu = model.spec.friction
@@ -352,7 +354,8 @@ def write_sdf(model: ObjectModel, out_dir: Path) -> Path:
 </sdf>
 """
     sdf_path = out_dir / f"{name}.sdf"
-    sdf_path.write_text(sdf)
+    with written_as(sdf_path) as path:
+        path.write_text(sdf)
     return sdf_path
 
 

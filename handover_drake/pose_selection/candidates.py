@@ -42,7 +42,7 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from handover_drake.cache import cache_dir
+from handover_drake.cache import cache_dir, written_as
 from handover_drake.errors import UserInputError, load_yaml_file
 from handover_drake.objects import (
     MODELS_DIR,
@@ -323,13 +323,13 @@ def candidate_path(object_name: str, second_hand: str) -> Path:
 
 
 def save_candidates(candidates: CandidateSet, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
     header = (
         f"# Second-hand ({candidates.second_hand}) pose candidates X_OH2 for "
         f"{candidates.object}: xyz (m), rpy (rad) of H2 in the object frame O.\n"
         "# Written by scripts/generate_candidates.py; do not edit by hand.\n"
     )
-    path.write_text(header + yaml_dump_typed(candidates))
+    with written_as(path) as temporary:
+        temporary.write_text(header + yaml_dump_typed(candidates))
 
 
 def check_candidates(candidates: CandidateSet, model: ObjectModel, source: Path) -> None:

@@ -33,7 +33,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
 
-from handover_drake.cache import cache_dir
+from handover_drake.cache import cache_dir, written_as
 from handover_drake.station.config import SIDES, IcubConfig
 
 ICUB_MODEL = "iCubGazeboV2_7"
@@ -93,9 +93,9 @@ def _obj_for(stl_uri: str, out_dir: Path) -> Path:
     relative = stl_uri.removeprefix("package://iCub/meshes/")
     obj = out_dir / Path(relative).with_suffix(".obj")
     if not obj.is_file():
-        obj.parent.mkdir(parents=True, exist_ok=True)
         mesh = trimesh.load(_meshes_root() / relative, force="mesh")
-        mesh.export(obj, include_normals=True)
+        with written_as(obj) as path:
+            mesh.export(path, include_normals=True)
     return obj
 
 
@@ -157,7 +157,8 @@ def icub_urdf() -> Path:
             mesh.set("filename", str(obj))
             if name == "chest" or name.endswith(BOX_COLLISION_SUFFIXES):
                 _box_collision(link, visual, obj)
-    tree.write(urdf)
+    with written_as(urdf) as path:
+        tree.write(path)
     return urdf
 
 
@@ -192,7 +193,8 @@ def arms_chain_urdf() -> Path:
                 element.remove(geometry)
         elif not (element.tag == "joint" and element.get("name") in keep_joints):
             robot.remove(element)
-    tree.write(urdf)
+    with written_as(urdf) as path:
+        tree.write(path)
     return urdf
 
 
