@@ -31,4 +31,4 @@ lint: $(STAMP)
 	$(BIN)/ruff check handover_drake scripts tests
 
 test: test-system-packages $(STAMP) lint
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
