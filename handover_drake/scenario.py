@@ -23,6 +23,7 @@ from handover_drake.pose_selection.config import PoseSelectionConfig
 from handover_drake.station.config import (
     INITIAL_POSES,
     SIDES,
+    FaultConfig,
     HandConfig,
     HeadCameraConfig,
     IcubConfig,
@@ -99,6 +100,9 @@ class Scenario:
     pose_selection: PoseSelectionConfig = dataclasses.field(default_factory=PoseSelectionConfig)
     supervisor: SupervisorConfig = dataclasses.field(default_factory=SupervisorConfig)
     perception_gate: PerceptionGate = dataclasses.field(default_factory=PerceptionGate)
+    faults: list[FaultConfig] = dataclasses.field(default_factory=list)
+    """Faults injected into the simulated pipeline (station.config.FAULT_KINDS); none by
+    default."""
 
     @property
     def second_hand(self) -> str:
@@ -126,6 +130,8 @@ class Scenario:
         self.perception.validate()
         self.localization.validate()
         self.pose_selection.validate()
+        for index, fault in enumerate(self.faults):
+            fault.validate(index)
 
 
 def load_scenario(path: str | Path | None = None, **overrides: object) -> Scenario:

@@ -1,5 +1,6 @@
 """The handover supervisor on faked inputs: every path, and the release safety rule."""
 
+import dataclasses
 import math
 from collections.abc import Callable
 
@@ -57,6 +58,14 @@ class FakeServices:
         return self._perceive(attempt)
 
 
+def live(touch: Touch, t: float) -> Touch:
+    """The touch as a live sensor reads it: nonzero forces drift by a nano-newton per step,
+    so that no reading repeats to the bit (the supervisor takes a repeat for a frozen
+    sensor)."""
+    drift = 1e-9 * round(t / DT)
+    return dataclasses.replace(touch, forces=tuple(f + drift if f else f for f in touch.forces))
+
+
 def run(
     sup: Supervisor,
     first: Callable[[float, SupervisorState], Touch],
@@ -70,8 +79,8 @@ def run(
     trace = []
     t = 0.0
     while t < until and not state.finished:
-        touch_second = second(t, state)
-        state = sup.step(state, t, first(t, state), touch_second, services)
+        touch_second = live(second(t, state), t)
+        state = sup.step(state, t, live(first(t, state), t), touch_second, services)
         trace.append((t, state, touch_second))
         t = round(t + DT, 10)
     return trace

@@ -36,6 +36,13 @@ class SupervisorConfig:
     check_grace: float = 0.1
     """Touch may flicker this long during the check before the object counts as lost."""
     max_attempts: int = 3
+    stale_samples: int = 5
+    """A fingertip sensor that reads the same nonzero force this many steps in a row (0.1 s at
+    50 Hz) is frozen: a contact force under a moving, noisy grasp never repeats to the bit."""
+    max_tracking_error: float = 0.05
+    """PERCEIVE looks only while every encoder reads within this of its command (rad, about
+    3 deg): a reading farther off is a glitch, since the joints have settled by then and the
+    servos track the reading."""
 
     def longest_run(self) -> float:
         """The longest a handover can take to DONE or ABORTED by these timings [s]: the first

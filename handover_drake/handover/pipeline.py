@@ -4,7 +4,8 @@ Station (plant, camera), per hand a TactileSensor and GraspStabilizer
 (Sec. 3.1), the giver's support of the first grasp, the perception systems
 (Sec. 3.2), the InHandLocalizer (Sec. 3.3; with localization.tactile, also fed the
 first hand's fingertip contacts), the PoseSelector (Sec. 3.4) and the
-HandoverSupervisor (Sec. 3.5) that drives the arms and both hands.
+HandoverSupervisor (Sec. 3.5) that drives the arms and both hands. A scenario's faults sit
+between the systems they corrupt and the supervisor (handover.faults, station.faults).
 """
 
 import dataclasses
@@ -27,6 +28,7 @@ from handover_drake.grasp.wiring import (
     automatic_grip_strength,
     set_grasp_start,
 )
+from handover_drake.handover.faults import add_faults
 from handover_drake.handover.supervisor import Stage, Supervisor, SupervisorState
 from handover_drake.handover.system import HandoverSupervisor
 from handover_drake.localization.model import MeshDistanceModel, surface_samples
@@ -107,6 +109,14 @@ class HandoverSetup:
     def object_distance_from(self, context: Context, side: str) -> float:
         return float(np.linalg.norm(self._X_HO(context, side).translation()))
 
+    def holds(self, context: Context, side: str) -> bool:
+        """Whether hand `side` holds the object now, by the simulator: its centre within
+        HELD_DISTANCE of the hand and at least two fingertips touching it."""
+        tactile = self.controllers[side].tactile
+        touching = tactile.GetOutputPort("in_contact").Eval(tactile.GetMyContextFromRoot(context))
+        return (self.object_distance_from(context, side) < HELD_DISTANCE
+                and int(np.sum(touching > 0.5)) >= 2)
+
 
 def build_handover(
     scenario: Scenario, meshcat: Meshcat | None = None, gmm: GraspGMM | None = None
@@ -150,7 +160,14 @@ def build_handover(
     engine = PoseSelectionEngine(station.object_model, first, scenario.pose_selection)
     selector = builder.AddSystem(PoseSelector(engine))
     selector.set_name("pose_selector")
-    builder.Connect(localizer.GetOutputPort("X_H1O"), selector.GetInputPort("X_H1O"))
+    tactile = {role: {name: controllers[side].tactile.GetOutputPort(port)
+                      for name, port in (("forces", "force_magnitudes"),
+                                         ("in_contact", "in_contact"))}
+               for role, side in (("first", first), ("second", second))}
+    faulted = add_faults(builder, scenario.faults, tactile, localizer.GetOutputPort("estimate"),
+                         selector.GetOutputPort("selection"))
+    builder.Connect(faulted.X_H1O or localizer.GetOutputPort("X_H1O"),
+                    selector.GetInputPort("X_H1O"))
     arm_names = arm_joints(first) + arm_joints(second)
     arms = builder.AddSystem(MatrixGain(state_selector(plant, station.icub, arm_names)))
     arms.set_name("arm_positions")
@@ -172,8 +189,13 @@ def build_handover(
             None if scenario.grasp_controller.object_position.grip_strength > 0.0
             else lambda arm, spread: automatic_grip_strength(model, "second", arm, spread)
         ),
+        distances=MeshDistanceModel(model.mesh),
     ))
     supervisor.set_name("supervisor")
+    encoders = builder.AddSystem(MatrixGain(state_selector(plant, station.icub, names)))
+    encoders.set_name("controlled_positions")
+    builder.Connect(st.GetOutputPort("icub.state"), encoders.get_input_port())
+    builder.Connect(encoders.get_output_port(), supervisor.GetInputPort("q_measured"))
     truth = builder.AddSystem(RelativePose())
     truth.set_name("X_H1O_true")
     builder.Connect(st.GetOutputPort(f"{model_name(first)}.X_WH"), truth.GetInputPort("X_WA"))
@@ -191,14 +213,9 @@ def build_handover(
         builder.Connect(
             controller.stabilizer.GetOutputPort("mode"), supervisor.GetInputPort(f"{role}_mode")
         )
-        builder.Connect(
-            controller.tactile.GetOutputPort("in_contact"),
-            supervisor.GetInputPort(f"{role}_in_contact"),
-        )
-        builder.Connect(
-            controller.tactile.GetOutputPort("force_magnitudes"),
-            supervisor.GetInputPort(f"{role}_forces"),
-        )
+        for name in ("in_contact", "forces"):
+            builder.Connect(faulted.touch.get((role, name), tactile[role][name]),
+                            supervisor.GetInputPort(f"{role}_{name}"))
         builder.Connect(
             controller.stabilizer.GetOutputPort("force_setpoints"),
             supervisor.GetInputPort(f"{role}_force_setpoints"),
@@ -215,8 +232,10 @@ def build_handover(
         perception.cloud_filter.GetOutputPort("filtered_cloud"),
         supervisor.GetInputPort("filtered_cloud"),
     )
-    builder.Connect(localizer.GetOutputPort("estimate"), supervisor.GetInputPort("estimate"))
-    builder.Connect(selector.GetOutputPort("selection"), supervisor.GetInputPort("selection"))
+    builder.Connect(faulted.estimate or localizer.GetOutputPort("estimate"),
+                    supervisor.GetInputPort("estimate"))
+    builder.Connect(faulted.selection or selector.GetOutputPort("selection"),
+                    supervisor.GetInputPort("selection"))
     diagram = builder.Build()
     diagram.set_name("handover")
     return HandoverSetup(diagram, station, st, controllers, supervisor, localizer)
@@ -244,6 +263,9 @@ class HandoverResult:
     record: str | None = None
     second_grip_strength: float | None = None
     """The grip strength g (N) the plan asked of the second hand for the selected pose."""
+    held_by: str = ""
+    """Which hand holds the object at the end by the simulator (HandoverSetup.holds): "first",
+    "second", or "" for neither."""
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -311,7 +333,7 @@ def run_handover(
         error = f"simulation failed: {str(exception).splitlines()[0]}"
     wall = time.perf_counter() - start
     state = setup.supervisor_state(context)
-    if meshcat is not None and state.perception is not None:
+    if meshcat is not None and state.perception is not None and state.perception.record:
         show_perception(meshcat, setup.station.object_model, state.perception.record)
     if record is not None:
         meshcat.StopRecording()
@@ -320,6 +342,9 @@ def run_handover(
         record.write_text(meshcat.StaticHtml())
     t = context.get_time()
     held = setup.object_distance_from(context, scenario.second_hand) < HELD_DISTANCE
+    held_by = next((role for role, side in (("second", scenario.second_hand),
+                                            ("first", scenario.first_hand))
+                    if setup.holds(context, side)), "")
     failure = error or state.failure
     if not failure and not state.finished:
         failure = f"not finished after {max_time:g} s (stage {state.stage.name})"
@@ -329,8 +354,8 @@ def run_handover(
     if state.perception is not None:
         estimate = state.perception.record.get("estimate")
         selection = state.perception.record.get("selection")
-        truth = state.perception.record["X_H1O_true"]
-        if estimate is not None and estimate.ok:
+        truth = state.perception.record.get("X_H1O_true")
+        if estimate is not None and estimate.ok and truth is not None:
             model = setup.station.object_model
             localization_error = add_s(
                 MeshDistanceModel(model.mesh), surface_samples(model.mesh),
@@ -354,4 +379,5 @@ def run_handover(
         retries=[(float(a), b) for a, b in state.retries],
         record=str(record) if record is not None else None,
         second_grip_strength=second_grip,
+        held_by=held_by,
     )

@@ -28,6 +28,15 @@ before it (first grasp, perception, second grasp) is retried up to
 the second hand backs off through its waypoint and both arms return home,
 where the camera sees the first hand), then ends in ABORTED with the object
 still in the first hand and the reason recorded.
+
+Faults (issue 23): a fingertip sensor that reads NaN (dropped out) or repeats a nonzero
+reading bit for bit for `stale_samples` samples (frozen) makes its hand's touch invalid: that
+hand neither holds nor counts as having lost the object until the sensor is back, so a frozen
+reading cannot fake the second hand's hold. PERCEIVE does not look with the first hand's
+sensor invalid, or with an encoder reading `max_tracking_error` off its command (the cloud
+filter and the pose selection read the encoders); either is a failed attempt, retried. From
+GAZE to the end of APPROACH the first hand must keep holding (an object pushed out of it
+ends the run, with the second hand not yet at the object).
 """
 
 import dataclasses
@@ -39,7 +48,7 @@ import numpy as np
 from handover_drake.grasp.controllers import grip_strength
 from handover_drake.grasp.stabilizer import GraspCommand
 from handover_drake.handover.config import SupervisorConfig
-from handover_drake.handover.trajectory import Segment
+from handover_drake.handover.trajectory import Segment, evaluate
 
 
 class Stage(enum.IntEnum):
@@ -64,9 +73,18 @@ class Touch:
     forces: tuple[float, float, float]
     setpoints: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """The stabilizer's force set-points (N)."""
+    valid: tuple[bool, bool, bool] = (True, True, True)
+    """Per fingertip, whether its sensor reads (not dropped out or frozen); set by the
+    supervisor from the readings' history."""
+
+    @property
+    def sensed(self) -> bool:
+        """Every fingertip sensor reads: what the touch says can be believed."""
+        return all(self.valid)
 
     def holds(self, min_force: float) -> bool:
-        return self.stabilized and all(self.in_contact) and min(self.forces) >= min_force
+        return (self.sensed and self.stabilized and all(self.in_contact)
+                and min(self.forces) >= min_force)
 
     def grips(self, fraction: float) -> bool:
         """Whether the grip strength (Eq. 1) has reached `fraction` of its set-points'."""
@@ -139,6 +157,10 @@ class SupervisorState:
     """The failures that were retried, with their times."""
     perception: PerceptionResult | None = None
     history: tuple[tuple[float, str], ...] = ()
+    last_forces: tuple[tuple[float, ...], ...] = ((), ())
+    """The first and the second hand's fingertip forces at the previous step (N)."""
+    unchanged: tuple[tuple[int, ...], ...] = ((0, 0, 0), (0, 0, 0))
+    """Per hand and fingertip, how many steps in a row its nonzero force read the same."""
 
     @property
     def finished(self) -> bool:
@@ -225,6 +247,42 @@ class Supervisor:
             segments=segments,
         )
 
+    def _watch(self, state: SupervisorState, first: Touch,
+               second: Touch) -> tuple[SupervisorState, Touch, Touch]:
+        """Mark each fingertip's sensor invalid while it reads NaN, or the same nonzero force
+        for stale_samples steps in a row (a live contact force never repeats to the bit)."""
+        touches, unchanged = [], []
+        for touch, last, counts in zip((first, second), state.last_forces, state.unchanged,
+                                       strict=True):
+            counts = tuple(
+                count + 1 if last and f == last[i] and f != 0.0 else 0
+                for i, (f, count) in enumerate(zip(touch.forces, counts, strict=True))
+            )
+            valid = tuple(bool(np.isfinite(f)) and count < self.config.stale_samples
+                          for f, count in zip(touch.forces, counts, strict=True))
+            touches.append(dataclasses.replace(touch, valid=valid))
+            unchanged.append(counts)
+        state = dataclasses.replace(state, last_forces=(first.forces, second.forces),
+                                    unchanged=tuple(unchanged))
+        return state, touches[0], touches[1]
+
+    def _tracking_error(self, state: SupervisorState, t: float,
+                        q_measured: np.ndarray | None) -> float:
+        """The largest difference between the encoders' reading and the command (rad)."""
+        if q_measured is None:
+            return 0.0
+        q_command, _ = evaluate(state.segments, self.q_home, t)
+        return float(np.max(np.abs(np.asarray(q_measured) - q_command)))
+
+    def _kept_by_first(self, state: SupervisorState, t: float,
+                       first: Touch) -> tuple[SupervisorState, bool]:
+        """Whether the first hand has not lost the object for longer than check_grace; an
+        invalid sensor says nothing either way."""
+        if not first.sensed or first.holds(self.config.min_hold_force):
+            return dataclasses.replace(state, lost_since=None), True
+        since = t if state.lost_since is None else state.lost_since
+        return dataclasses.replace(state, lost_since=since), t - since <= self.config.check_grace
+
     def _look(self, state: SupervisorState, t: float, services: Services) -> SupervisorState:
         """Turn the neck to the first hand (from where the arms were last sent), then GAZE."""
         target = services.gaze(self._reference(state))
@@ -246,10 +304,13 @@ class Supervisor:
         first: Touch,
         second: Touch,
         services: Services,
+        q_measured: np.ndarray | None = None,
     ) -> SupervisorState:
-        """Advance the state machine at time t."""
+        """Advance the state machine at time t; `q_measured` is the encoders' reading of the
+        controlled joints (None: not checked)."""
         c = self.config
         elapsed = t - state.stage_start
+        state, first, second = self._watch(state, first, second)
         if state.stage == Stage.FIRST_GRASP:
             state, ready = self._held_long_enough(state, t, first, c.settle)
             if ready:
@@ -257,14 +318,26 @@ class Supervisor:
             if elapsed > c.first_grasp_timeout:
                 return self._abort(state, t, "first grasp not stable")
             return state
+        if state.stage in (Stage.GAZE, Stage.APPROACH):
+            state, kept = self._kept_by_first(state, t, first)
+            if not kept:
+                return self._abort(state, t, "object lost from the first hand")
         if state.stage == Stage.GAZE:
             if t >= state.segments[-1].t_end + c.gaze_duration:
                 return self._goto(state, Stage.PERCEIVE, t)
             return state
         if state.stage == Stage.PERCEIVE:
-            if not first.holds(c.min_hold_force):
+            error = self._tracking_error(state, t, q_measured)
+            if not first.sensed:
+                result = PerceptionResult(ok=False, reason="first hand's fingertip sensor "
+                                          "dropped out or frozen")
+            elif error > c.max_tracking_error:
+                result = PerceptionResult(ok=False, reason=f"encoder reading {error:.3f} rad "
+                                          f"off its command (> {c.max_tracking_error:g} rad)")
+            elif not first.holds(c.min_hold_force):
                 return self._abort(state, t, "object lost from the first hand")
-            result = services.perceive(state.attempt)
+            else:
+                result = services.perceive(state.attempt)
             state = dataclasses.replace(state, perception=result, attempt=state.attempt + 1)
             if not result.ok:
                 if state.attempt >= c.max_attempts:
@@ -331,7 +404,7 @@ class Supervisor:
         if state.stage == Stage.CHECK:
             if second.holds(c.min_hold_force):
                 state = dataclasses.replace(state, lost_since=None)
-            else:
+            elif second.sensed:
                 since = t if state.lost_since is None else state.lost_since
                 state = dataclasses.replace(state, lost_since=since)
                 if t - since > c.check_grace:

@@ -15,6 +15,12 @@ Input ports:
   ``selection`` (PoseSelection)
 - ``X_H1O_true`` (RigidTransform): the simulator's object pose in the first
   hand, recorded with each perception for scoring, never used to decide
+- ``q_measured`` (20): the encoders' reading of the controlled joints, checked against the
+  command before each perception
+
+A perception attempt fails, and is retried, on a black frame (every colour of the filtered
+cloud below BLACK_LEVEL), on an estimate whose pose does not fit the cloud it came from (the
+gate's mean distance, recomputed), and on a RuntimeError of any stage (a failed solve).
 
 Output ports:
 - ``icub.desired_state`` (40): the arm motions, torso and neck held
@@ -46,6 +52,7 @@ from handover_drake.handover.supervisor import (
     Touch,
 )
 from handover_drake.handover.trajectory import evaluate
+from handover_drake.localization.model import MeshDistanceModel
 from handover_drake.localization.system import LocalizationEstimate
 from handover_drake.perception.results import CloudResult
 from handover_drake.pose_selection.results import PoseSelection
@@ -54,6 +61,16 @@ from handover_drake.station.icub import controlled_joints, hand_frame
 
 ROLES = ("first", "second")
 STABILIZED = (int(GraspMode.STABILIZE), int(GraspMode.HOLD))
+BLACK_LEVEL = 8
+"""A filtered cloud whose every colour channel is below this (of 255) came from a black frame:
+a lit object always reflects more."""
+FIT_POINTS = 400
+"""The estimate's fit is checked on at most this many cloud points (an even stride)."""
+
+
+def _first_line(error: Exception) -> str:
+    lines = str(error).splitlines()
+    return lines[0] if lines else type(error).__name__
 
 
 def plan_from(selection: PoseSelection, q_home: np.ndarray, first: np.ndarray,
@@ -102,10 +119,14 @@ class HandoverSupervisor(LeafSystem):
         gaze_offset_H1: np.ndarray,
         first_hand: str,
         second_grip: Callable[[float, float], float] | None = None,
+        distances: MeshDistanceModel | None = None,
     ):
         """`second_grip(moment_arm, finger_spread)` gives the second hand's grip strength (N)
-        for the selected candidate's pinch geometry; None leaves the stabilizer's own."""
+        for the selected candidate's pinch geometry; None leaves the stabilizer's own.
+        `distances`: the object's distance model, to check the estimate against the cloud
+        (None: the localizer's own mean distance only)."""
         super().__init__()
+        self._distances = distances
         self._second_grip = second_grip
         self._supervisor = supervisor
         self._gate = gate
@@ -120,6 +141,7 @@ class HandoverSupervisor(LeafSystem):
             self.DeclareVectorInputPort(f"{role}_forces", 3)
             self.DeclareVectorInputPort(f"{role}_force_setpoints", 3)
         self.DeclareAbstractInputPort("X_H1O_true", AbstractValue.Make(RigidTransform()))
+        self.DeclareVectorInputPort("q_measured", len(supervisor.q_home))
         self.DeclareAbstractInputPort("filtered_cloud", AbstractValue.Make(CloudResult()))
         self.DeclareAbstractInputPort("estimate", AbstractValue.Make(LocalizationEstimate()))
         self.DeclareAbstractInputPort(
@@ -194,7 +216,10 @@ class HandoverSupervisor(LeafSystem):
         """
         seconds = {}
         start = time.perf_counter()
-        cloud = self.GetInputPort("filtered_cloud").Eval(context)
+        try:
+            cloud = self.GetInputPort("filtered_cloud").Eval(context)
+        except RuntimeError as error:
+            return PerceptionResult(ok=False, reason=f"perception failed: {_first_line(error)}")
         seconds["perception"] = time.perf_counter() - start
         record = {
             "attempt": attempt,
@@ -205,20 +230,37 @@ class HandoverSupervisor(LeafSystem):
         }
         if not cloud.ok:
             return PerceptionResult(ok=False, reason=cloud.reason, record=record)
+        if len(cloud) and int(np.max(cloud.colors)) < BLACK_LEVEL:
+            return PerceptionResult(ok=False, reason="camera frame black", record=record)
         start = time.perf_counter()
-        estimate = self.GetInputPort("estimate").Eval(context)
+        try:
+            estimate = self.GetInputPort("estimate").Eval(context)
+        except RuntimeError as error:
+            return PerceptionResult(ok=False, reason=f"localization failed: {_first_line(error)}",
+                                    record=record)
         seconds["localization"] = time.perf_counter() - start
         record["estimate"] = estimate
         if not estimate.ok:
             return PerceptionResult(ok=False, reason=estimate.reason, record=record)
+        gate = 1000 * self._gate.max_mean_distance
         if estimate.mean_distance > self._gate.max_mean_distance:
             reason = (
                 f"low localization likelihood: mean distance {1000 * estimate.mean_distance:.1f}"
-                f" mm > {1000 * self._gate.max_mean_distance:.1f} mm"
+                f" mm > {gate:.1f} mm"
             )
             return PerceptionResult(ok=False, reason=reason, record=record)
+        fit = self._fit_distance(cloud.points, estimate.X_H1O)
+        record["fit_distance"] = fit
+        if fit > self._gate.max_mean_distance:
+            reason = (f"estimate does not fit the cloud: mean distance {1000 * fit:.1f} mm > "
+                      f"{gate:.1f} mm")
+            return PerceptionResult(ok=False, reason=reason, record=record)
         start = time.perf_counter()
-        selection = self.GetInputPort("selection").Eval(context)
+        try:
+            selection = self.GetInputPort("selection").Eval(context)
+        except RuntimeError as error:
+            return PerceptionResult(ok=False, reason=f"pose selection failed: "
+                                    f"{_first_line(error)}", record=record)
         seconds["pose_selection"] = time.perf_counter() - start
         record["selection"] = selection
         if selection.selected < 0:
@@ -234,6 +276,17 @@ class HandoverSupervisor(LeafSystem):
         record["second_grip_strength"] = grip
         return PerceptionResult(ok=True, plan=plan, record=record)
 
+    def _fit_distance(self, points_H1: np.ndarray, X_H1O: RigidTransform) -> float:
+        """Mean distance (m) of up to FIT_POINTS of the cloud's finite points (an even
+        stride) to the object posed at X_H1O; 0 without a distance model or points."""
+        points = np.asarray(points_H1, dtype=float).reshape(-1, 3)
+        points = points[np.all(np.isfinite(points), axis=1)]
+        if self._distances is None or not len(points):
+            return 0.0
+        points = points[:: max(1, len(points) // FIT_POINTS)]
+        p_O = X_H1O.inverse().multiply(points.T).T
+        return float(np.mean(self._distances.distances(p_O)))
+
     def _reference_posture(self, context: Context) -> np.ndarray:
         state = self.state(context)
         return state.segments[-1].q_end if state.segments else self._supervisor.q_home
@@ -248,6 +301,7 @@ class HandoverSupervisor(LeafSystem):
             self._touch(context, "first"),
             self._touch(context, "second"),
             _Services(self, context),
+            self.GetInputPort("q_measured").Eval(context),
         )
         state.get_mutable_abstract_state(int(self._state)).set_value(updated)
 

@@ -43,6 +43,14 @@ from pydrake.systems.sensors import PixelType
 from handover_drake.objects import ObjectModel, load_object, object_sdf
 from handover_drake.scenario import Scenario
 from handover_drake.station.camera import X_head_camera, add_camera, camera_info, gaze_neck_angles
+from handover_drake.station.faults import (
+    CAMERA_FAULTS,
+    CameraFault,
+    ObjectPush,
+    SignalFault,
+    encoder_corruptions,
+    of_kind,
+)
 from handover_drake.station.frames import FramePose
 from handover_drake.station.hands import add_hand, hand_desired_state, joint_names, model_name
 from handover_drake.station.icub import SIDES, add_icub, arm_joints, controlled_joints, hand_frame
@@ -166,8 +174,23 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
         state, state_port = encoder_offset_systems(
             builder, plant.GetPositionsFromArray(icub, reading), state_port.size(), "icub.state")
         builder.Connect(plant.get_state_output_port(icub), state)
+    glitches = encoder_corruptions(scenario.faults, plant, icub,
+                                   arm_joints(scenario.first_hand)[3])
+    if glitches:
+        glitch = builder.AddSystem(SignalFault(state_port.size(), glitches))
+        glitch.set_name("icub.state.encoder_glitch")
+        builder.Connect(state_port, glitch.get_input_port())
+        state_port = glitch.get_output_port()
     builder.ExportInput(desired_port, "icub.desired_state")
-    builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
+    if of_kind(scenario.faults, "push"):
+        body = plant.GetBodyByName(object_model.name, object_instance)
+        push = builder.AddSystem(ObjectPush(plant, int(body.index()),
+                                            object_model.center_of_mass, scenario.faults))
+        push.set_name("object.push")
+        builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
+        builder.ExportInput(push.get_input_port(), "applied_spatial_force")
+    else:
+        builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
     for side, hand in hands.items():
         name = model_name(side)
         effort = builder.AddSystem(MatrixGain(np.vstack([np.eye(3), np.zeros((3, 3))])))
@@ -207,6 +230,15 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
         noise = builder.AddSystem(DepthNoise(scenario.camera, scenario.noise, scenario.seed))
         builder.Connect(depth_port, noise.get_input_port())
         depth_port = noise.get_output_port()
+    color_port = camera.color_image_output_port()
+    camera_faults = of_kind(scenario.faults, *CAMERA_FAULTS)
+    if camera_faults:
+        frames = builder.AddSystem(CameraFault(scenario.camera, camera_faults))
+        frames.set_name("camera.faults")
+        builder.Connect(depth_port, frames.GetInputPort("depth_image"))
+        builder.Connect(color_port, frames.GetInputPort("color_image"))
+        depth_port = frames.GetOutputPort("depth_image")
+        color_port = frames.GetOutputPort("color_image")
     to_cloud = builder.AddSystem(
         DepthImageToPointCloud(
             camera_info(scenario.camera),
@@ -217,8 +249,8 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     )
     to_cloud.set_name("camera.to_point_cloud")
     builder.Connect(depth_port, to_cloud.depth_image_input_port())
-    builder.Connect(camera.color_image_output_port(), to_cloud.color_image_input_port())
-    builder.ExportOutput(camera.color_image_output_port(), "camera.rgb_image")
+    builder.Connect(color_port, to_cloud.color_image_input_port())
+    builder.ExportOutput(color_port, "camera.rgb_image")
     builder.ExportOutput(depth_port, "camera.depth_image")
     builder.ExportOutput(camera.label_image_output_port(), "camera.label_image")
     builder.ExportOutput(to_cloud.point_cloud_output_port(), "camera.point_cloud")

@@ -153,3 +153,76 @@ class NoiseConfig:
                 raise UserInputError(f"noise.{name} must be below 1, got {value}")
         if self.depth_warp_per_z2 > 0 and not self.depth_warp_length > 0:
             raise UserInputError("noise.depth_warp_length must be positive with depth_warp_per_z2")
+
+
+FAULT_KINDS = (
+    "tactile_dropout", "tactile_freeze", "camera_empty", "camera_black", "encoder_glitch",
+    "push", "localization_offset", "solve_failure",
+)
+"""The faults a scenario can inject (issue 23): one fingertip sensor drops out (reads NaN, no
+contact) or freezes (repeats its reading at the fault's start); the camera's frames arrive
+empty (no depth) or black (colour all zero); one joint's encoder reading jumps by `size`; a
+push of `size` N on the object; the localization's estimate moved by `size` m; the pose
+selection's solve fails (raises)."""
+FAULT_ROLES = ("first", "second")
+SIZED_FAULTS = {"encoder_glitch": "rad", "push": "N", "localization_offset": "m"}
+"""The kinds whose size is a magnitude, with its unit; the others are on or off."""
+
+
+@dataclasses.dataclass
+class FaultConfig:
+    """One injected fault: its kind (FAULT_KINDS), when it starts and how long it lasts on
+    simulated time, and its size where the kind has one (SIZED_FAULTS)."""
+
+    kind: str = "push"
+    time: float = 0.0
+    """Simulated time the fault starts (s)."""
+    duration: float = 0.1
+    """How long it lasts (s): inputs evaluated in [time, time + duration) are faulted."""
+    size: float = 0.0
+    """encoder_glitch: the reading's jump (rad); push: the force (N); localization_offset:
+    the estimate's translation error (m); 0 for the other kinds."""
+    hand: str = "first"
+    """tactile_*: whose fingertip sensor, the first or the second hand's."""
+    finger: int = 0
+    """tactile_*: which fingertip, 0 thumb, 1 index, 2 middle."""
+    joint: str = ""
+    """encoder_glitch: the controlled joint (station.icub.controlled_joints) whose reading
+    jumps; empty: the first hand's elbow."""
+    direction: list[float] = dataclasses.field(default_factory=lambda: [1.0, 0.0, 0.0])
+    """push: the force's direction in the world; localization_offset: the error's direction
+    in the first hand's frame H1 (normalized; need not be unit)."""
+
+    @property
+    def end(self) -> float:
+        return self.time + self.duration
+
+    def active(self, t: float) -> bool:
+        """Whether an input evaluated at time t (s) is faulted."""
+        return self.time <= t < self.end
+
+    def validate(self, index: int = 0) -> None:
+        """Raise UserInputError naming faults[index]'s bad field and the fix."""
+        name = f"faults[{index}]"
+        if self.kind not in FAULT_KINDS:
+            raise UserInputError(
+                f"{name}.kind '{self.kind}' is not valid; choose one of {', '.join(FAULT_KINDS)}")
+        if not (self.time >= 0 and self.duration > 0):
+            raise UserInputError(f"{name}: time must be >= 0 and duration > 0 (s), got "
+                                 f"{self.time} and {self.duration}")
+        if self.kind in SIZED_FAULTS and not self.size > 0:
+            raise UserInputError(f"{name}.size must be positive for {self.kind} "
+                                 f"({SIZED_FAULTS[self.kind]}), got {self.size}")
+        if self.kind not in SIZED_FAULTS and self.size != 0:
+            raise UserInputError(f"{name}.size must be 0 for {self.kind}, which has no size")
+        if self.hand not in FAULT_ROLES:
+            raise UserInputError(f"{name}.hand '{self.hand}' is not valid; choose first or second")
+        if self.finger not in (0, 1, 2):
+            raise UserInputError(f"{name}.finger must be 0, 1 or 2, got {self.finger}")
+        if len(self.direction) != 3 or not sum(d * d for d in self.direction) > 0:
+            raise UserInputError(f"{name}.direction must be three numbers, not all zero, got "
+                                 f"{self.direction}")
+
+    def unit_direction(self) -> list[float]:
+        norm = sum(d * d for d in self.direction) ** 0.5
+        return [d / norm for d in self.direction]
