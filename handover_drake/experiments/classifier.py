@@ -54,3 +54,31 @@ def classify(reason: str, localization_error: float | None = None) -> str:
     if reason.startswith(GRASP_REASONS):
         return LOCALIZATION if mislocated else SLIPPERY
     return OTHER
+
+
+RECOVERED = "recovered"
+ABORTED_HOLDING = "aborted_holding"
+FELL = "fell"
+DROPPED_BY_RELEASE = "dropped_by_release"
+OUTCOMES = (RECOVERED, ABORTED_HOLDING, FELL, DROPPED_BY_RELEASE)
+"""What became of the object in a fault trial (issue 23): handed over despite the fault, still
+held by a hand when the run stopped, fallen for a physical reason (out of a closed hand, or
+from the second hand after it had held), or dropped because the first hand opened while the
+second did not hold it."""
+
+
+def outcome(success: bool, held_by: str, stages: list[str]) -> str:
+    """The OUTCOMES value of a trial from its success, the hand holding the object at the end
+    by the simulator ("first", "second" or ""), and the supervisor's stages in order.
+
+    A lost object counts as dropped by the release when the first hand had opened (RELEASE
+    reached) and the run ended in RELEASE itself (or aborted from it): the second hand did not
+    hold when the first let go. Lost later (RETRACT, CHECK) the second hand had held it."""
+    if success:
+        return RECOVERED
+    if held_by:
+        return ABORTED_HOLDING
+    ended = [stage for stage in stages if stage != "ABORTED"]
+    if "RELEASE" in stages and ended and ended[-1] == "RELEASE":
+        return DROPPED_BY_RELEASE
+    return FELL
