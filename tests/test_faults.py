@@ -2,6 +2,7 @@
 by the supervisor, which retries or aborts with the object still held, and never opens the
 first hand unless the second holds; and the outcome of a fault trial is classified."""
 
+import csv
 import dataclasses
 import math
 import re
@@ -12,8 +13,21 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from handover_drake.cli import main
 from handover_drake.errors import UserInputError
+from handover_drake.experiments.campaign import (
+    FAULT_COLUMNS,
+    FAULT_PRESETS,
+    RESULTS,
+    CampaignSettings,
+    TrialSpec,
+    parse_faults,
+    read_results,
+    run_campaign,
+    trial_specs,
+)
 from handover_drake.experiments.classifier import outcome
+from handover_drake.experiments.report import write_report
 from handover_drake.grasp.stabilizer import GraspCommand
 from handover_drake.handover.faults import SOLVE_FAILURE, offset_estimate
 from handover_drake.handover.pipeline import run_handover
@@ -237,6 +251,13 @@ class TestFaultsBeforeLooking:
     def test_a_frozen_fingertip_puts_the_perception_off(self, deferred_run) -> None:
         assert deferred_run.retries[0] == (
             at(0), "first hand's fingertip sensor dropped out or frozen")
+        # Noticed stale_samples steps (0.1 s) after it froze, and no other alarm but the
+        # dropout's, at once.
+        assert deferred_run.alarms == [
+            (pytest.approx(ATTEMPTS[0] - 0.5 + 0.1, abs=0.03),
+             "first hand's fingertip 1 sensor frozen"),
+            (pytest.approx(ATTEMPTS[3] - 0.5, abs=0.03),
+             "first hand's fingertip 0 sensor dropped out")]
 
     def test_an_encoder_glitch_puts_the_perception_off(self, deferred_run) -> None:
         t, reason = deferred_run.retries[1]
@@ -315,3 +336,59 @@ class TestOutcome:
     ])
     def test_outcomes(self, success: bool, held_by: str, stages: list, expected: str) -> None:
         assert outcome(success, held_by, stages) == expected
+
+
+def fake_fault_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
+    """A stand-in for a fault trial: the push knocks the object out of the first hand, the
+    camera faults are retried and recovered from."""
+    if spec.fault == "push":
+        return {"success": False, "failure_reason": "object lost from the first hand",
+                "held_by": "", "stages": "FIRST_GRASP GAZE PERCEIVE APPROACH ABORTED",
+                "retries": "", "alarms": ""}
+    return {"success": True, "failure_reason": "", "held_by": "second",
+            "stages": "FIRST_GRASP GAZE PERCEIVE GAZE PERCEIVE APPROACH SECOND_GRASP RELEASE "
+                      "RETRACT CHECK DONE",
+            "retries": "2.00 s camera frame black", "alarms": ""}
+
+
+class TestFaultCampaign:
+    def test_each_condition_meets_each_fault_on_the_same_seed(self) -> None:
+        specs = trial_specs(["sugar_box", "little_cup"], ["lateral"], ["a"], 2, "on",
+                            faults=parse_faults("push,camera_black"))
+        assert [(s.object, s.trial, s.fault) for s in specs[:4]] == [
+            ("sugar_box", 0, "push"), ("sugar_box", 0, "camera_black"),
+            ("little_cup", 0, "push"), ("little_cup", 0, "camera_black")]
+        assert specs[0].seed == specs[1].seed != specs[2].seed
+        assert specs[0].key == ("sugar_box", "lateral", "a", "on", "0", "push")
+
+    def test_fault_kinds_are_parsed(self) -> None:
+        assert parse_faults("all") == list(FAULT_PRESETS)
+        assert parse_faults(" push, push ,camera_empty") == ["push", "camera_empty"]
+        with pytest.raises(UserInputError, match="--faults 'meteor': name kinds among"):
+            parse_faults("meteor")
+        for preset in FAULT_PRESETS.values():
+            preset.validate()
+
+    def test_results_have_an_outcome_column_and_resume(self, tmp_path) -> None:
+        specs = trial_specs(["sugar_box"], ["lateral"], ["a"], 1, "on",
+                            faults=["push", "camera_black"])
+        run_campaign(specs, tmp_path, trial_fn=fake_fault_trial, progress=False)
+        with (tmp_path / RESULTS).open() as stream:
+            assert tuple(next(csv.reader(stream))) == FAULT_COLUMNS
+        rows = {row["fault"]: row for row in read_results(tmp_path)}
+        assert (rows["push"]["outcome"], rows["push"]["cause"]) == ("fell", "slippery surface")
+        assert rows["camera_black"]["outcome"] == "recovered"
+        assert rows["camera_black"]["retries"] == "2.00 s camera frame black"
+        summary = run_campaign(specs, tmp_path, trial_fn=fake_fault_trial, progress=False)
+        assert (summary.ran, summary.skipped) == (0, 2)
+        tables = write_report(tmp_path, read_results(tmp_path)).read_text()
+        assert "2 trials, 0 dropped because the first hand opened" in tables
+        assert "| push | 1 | 0 | 0 | 1 | 0 | 0 | 0 |" in tables
+        assert "| camera_black | 1 | 1 | 0 | 0 | 0 | 0 | 1 |" in tables
+        assert "| Sugar box | 2 | 1 | 0 | 1 | 0 | 0 | 1 |" in tables
+
+    def test_a_bad_fault_kind_exits_2_with_one_line(self, tmp_path, capsys) -> None:
+        assert main(["experiments", "--faults", "meteor", "--out", str(tmp_path)]) == 2
+        error = capsys.readouterr().err.strip()
+        assert "--faults 'meteor': name kinds among tactile_dropout" in error
+        assert "\n" not in error

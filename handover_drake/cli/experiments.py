@@ -25,16 +25,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--trials", type=int, default=20,
                         help="trials per condition (default: 20, the size of a published "
                              "campaign; the paper ran 10, too few to tell 90 %% from 100 %%)")
-    parser.add_argument("--stabilization", choices=["on", "off", "both"], default="both",
-                        help="grasp stabilization (on: Table 3, off: Table 1; default both)")
+    parser.add_argument("--stabilization", choices=["on", "off", "both"],
+                        help="grasp stabilization (on: Table 3, off: Table 1; default both, "
+                             "with --faults on)")
+    parser.add_argument("--faults", metavar="KIND[,KIND...]",
+                        help="a fault campaign: each condition once per fault kind (tactile_"
+                             "dropout, tactile_freeze, camera_empty, camera_black, "
+                             "encoder_glitch, push, localization_offset, solve_failure, or all; "
+                             "experiments.campaign.FAULT_PRESETS); results.csv gets an outcome "
+                             "column (default --out: ./experiments/faults)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="trials run at once (default: the CPU count)")
     parser.add_argument("--backend", choices=["process", "ray"], default="process",
                         help="local processes, or a Ray cluster (default: process)")
     parser.add_argument("--address",
                         help="with --backend ray: an existing cluster (default: a local one)")
-    parser.add_argument("--out", type=Path, default=Path("experiments"),
-                        help="output directory (default: ./experiments)")
+    parser.add_argument("--out", type=Path,
+                        help="output directory (default: ./experiments, with --faults "
+                             "./experiments/faults)")
     parser.add_argument("--scenario", help="scenario YAML every trial starts from "
                         "(default: handover_drake/experiments/realistic.scenario.yaml)")
     parser.add_argument("--grasp-model", type=Path, help="GMM of stable grasps (YAML)")
@@ -54,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from handover_drake.experiments.campaign import (
         PAPER_OBJECTS,
         CampaignSettings,
+        parse_faults,
         read_results,
         run_campaign,
         trial_specs,
@@ -61,6 +70,10 @@ def run(args: argparse.Namespace) -> int:
     from handover_drake.experiments.report import write_report
     from handover_drake.scenario import load_scenario
 
+    faults = parse_faults(args.faults) if args.faults is not None else []
+    stabilization = args.stabilization or ("on" if faults else "both")
+    if args.out is None:
+        args.out = Path("experiments") / ("faults" if faults else "")
     if args.max_time is not None and not args.max_time > 0:
         raise UserInputError(f"--max-time must be positive, got {args.max_time}")
     if args.address and args.backend != "ray":
@@ -77,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         checked_object(obj, hand)
     if not args.report_only:
         specs = trial_specs(objects, args.grasps, args.initial_poses, args.trials,
-                            args.stabilization, args.seed)
+                            stabilization, args.seed, faults)
         summary = run_campaign(specs, args.out, settings, args.workers, args.backend,
                                args.address)
         print(f"{summary.ran} trials run, {summary.skipped} already in "

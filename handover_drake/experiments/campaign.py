@@ -12,12 +12,17 @@ Each trial's log messages (Drake's, such as Ipopt's "terminated after exceeding 
 iteration limit", and this package's) go to DIR/logs/<trial>.log, not to the terminal, so the
 progress bar stays one line.
 
+A fault campaign (issue 23) runs each condition once per fault of FAULT_PRESETS, the trials of a
+condition meeting the same noise draws whatever the fault; its results.csv adds the fault to
+the key and the trial's outcome (experiments.classifier.OUTCOMES) with what it is judged from.
+
 Backends: "process" (a ProcessPoolExecutor; each worker builds its own station) and "ray"
 (remote tasks on a Ray cluster: a local one by default, or the one at `address`).
 """
 
 import concurrent.futures
 import contextlib
+import copy
 import csv
 import dataclasses
 import hashlib
@@ -32,7 +37,8 @@ from pathlib import Path
 from typing import TextIO
 
 from handover_drake.errors import UserInputError
-from handover_drake.experiments.classifier import classify
+from handover_drake.experiments.classifier import classify, outcome
+from handover_drake.station.config import FaultConfig
 
 PAPER_OBJECTS = ("sugar_box", "chocolate_pudding_box", "mustard_bottle", "chips_can", "little_cup")
 """The five YCB objects of Sec. 4, in the order of the paper's tables."""
@@ -60,6 +66,32 @@ COLUMNS = (
 )
 """The columns of results.csv: the trial's spec, then what its trial function returned."""
 KEY = ("object", "grasp", "initial_pose", "stabilization", "trial")
+FAULT_KEY = (*KEY, "fault")
+FAULT_COLUMNS = (*FAULT_KEY, *COLUMNS[len(KEY):], "outcome", "held_by", "stages", "retries",
+                 "alarms")
+"""The columns of a fault campaign's results.csv: COLUMNS with the fault in the key, then the
+outcome, the hand that held the object at the end, the supervisor's stages and the failures it
+retried and the sensor faults it noticed (each with its simulated time, s)."""
+FAULT_START, FAULT_END = 1.5, 2.6
+"""The window (s) of the faults aimed at the first perception, which comes at 1.7-2.5 s (the
+first grasp settles, then a 1 s look); the retry's, 1 s later, falls outside it."""
+FAULT_PRESETS = {
+    "tactile_dropout": FaultConfig("tactile_dropout", FAULT_START, FAULT_END - FAULT_START,
+                                   hand="first", finger=0),
+    "tactile_freeze": FaultConfig("tactile_freeze", 6.0, 1.0, hand="second", finger=1),
+    "camera_empty": FaultConfig("camera_empty", FAULT_START, FAULT_END - FAULT_START),
+    "camera_black": FaultConfig("camera_black", FAULT_START, FAULT_END - FAULT_START),
+    "encoder_glitch": FaultConfig("encoder_glitch", FAULT_START, FAULT_END - FAULT_START, 0.2),
+    "push": FaultConfig("push", 3.5, 0.1, 5.0, direction=[0.0, 1.0, 0.0]),
+    "localization_offset": FaultConfig("localization_offset", FAULT_START,
+                                       FAULT_END - FAULT_START, 0.02),
+    "solve_failure": FaultConfig("solve_failure", FAULT_START, FAULT_END - FAULT_START),
+}
+"""The fault of each kind a fault campaign injects: at the first perception (a sensor of the
+first hand, the camera, an elbow encoder 0.2 rad off, the estimate 2 cm off along H1's x, the
+solve); the second hand's index sensor frozen for 1 s while it grasps (from 6 s, about 1 s
+into SECOND_GRASP); a 5 N sideways push (world y, about the weight of the 0.5 kg boxes) for
+0.1 s in the middle of the approach, while the first hand carries the object."""
 
 
 @dataclasses.dataclass
@@ -91,27 +123,48 @@ class TrialSpec:
     stabilization: bool
     trial: int
     base_seed: int = 0
+    fault: str = ""
+    """A FAULT_PRESETS kind injected into the trial; empty: none."""
 
     @property
     def seed(self) -> int:
-        """A 31-bit seed from everything but stabilization (paired trials of Tables 1, 3)."""
+        """A 31-bit seed from everything but stabilization and the fault (paired trials of
+        Tables 1 and 3, and of the fault kinds)."""
         text = f"{self.object}/{self.grasp}/{self.initial_pose}/{self.trial}/{self.base_seed}"
         return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "big") >> 1
 
     @property
-    def key(self) -> tuple[str, str, str, str, str]:
-        """The trial's identity as written in results.csv (see KEY)."""
-        return (self.object, self.grasp, self.initial_pose,
-                on_off(self.stabilization), str(self.trial))
+    def key(self) -> tuple[str, ...]:
+        """The trial's identity as written in results.csv (see KEY, FAULT_KEY)."""
+        key = (self.object, self.grasp, self.initial_pose, on_off(self.stabilization),
+               str(self.trial))
+        return (*key, self.fault) if self.fault else key
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The results.csv columns of the trial's campaign."""
+        return FAULT_COLUMNS if self.fault else COLUMNS
 
     def row(self) -> dict[str, str]:
-        return dict(zip(KEY, self.key, strict=True)) | {"seed": str(self.seed)}
+        names = FAULT_KEY if self.fault else KEY
+        return dict(zip(names, self.key, strict=True)) | {"seed": str(self.seed)}
 
     @property
     def log_name(self) -> str:
         """The trial's log file name: its key, the object by its name (a YAML file by stem)."""
         name = Path(self.object).stem if self.object.endswith((".yaml", ".yml")) else self.object
         return "-".join([name, *self.key[1:]]) + ".log"
+
+
+def parse_faults(text: str) -> list[str]:
+    """The fault kinds of `--faults KIND[,KIND...]` ("all": every FAULT_PRESETS kind)."""
+    kinds = list(FAULT_PRESETS) if text.strip() == "all" else [
+        kind.strip() for kind in text.split(",") if kind.strip()]
+    unknown = [kind for kind in kinds if kind not in FAULT_PRESETS]
+    if unknown or not kinds:
+        raise UserInputError(f"--faults '{text}': name kinds among {', '.join(FAULT_PRESETS)} "
+                             "(comma-separated) or all")
+    return list(dict.fromkeys(kinds))
 
 
 TrialFn = Callable[[TrialSpec, CampaignSettings], dict]
@@ -130,21 +183,24 @@ def trial_specs(
     trials: int = 10,
     stabilization: str = "both",
     base_seed: int = 0,
+    faults: Sequence[str] = (),
 ) -> list[TrialSpec]:
     """The campaign's trials, trial index outermost (an interrupted campaign has all
-    conditions equally far along). grasps None: each object's PAPER_GRASPS."""
+    conditions equally far along). grasps None: each object's PAPER_GRASPS; faults: the
+    FAULT_PRESETS kinds each condition meets, one trial each (none: no fault)."""
     if trials < 1:
         raise UserInputError(f"--trials must be at least 1, got {trials}")
     settings = {"on": (True,), "off": (False,), "both": (True, False)}
     if stabilization not in settings:
         raise UserInputError(f"--stabilization '{stabilization}': choose on, off or both")
     return [
-        TrialSpec(obj, grasp, pose, stab, index, base_seed)
+        TrialSpec(obj, grasp, pose, stab, index, base_seed, fault)
         for index in range(trials)
         for obj in objects
         for grasp in (grasps or PAPER_GRASPS.get(obj, ("lateral",)))
         for pose in initial_poses
         for stab in settings[stabilization]
+        for fault in (faults or ("",))
     ]
 
 
@@ -160,6 +216,9 @@ def handover_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
         settings.scenario, object=spec.object, grasp=spec.grasp,
         initial_pose=spec.initial_pose, stabilization=spec.stabilization, seed=spec.seed,
     )
+    if spec.fault:
+        scenario.faults = [*scenario.faults, copy.deepcopy(FAULT_PRESETS[spec.fault])]
+        scenario.validate()
     path = Path(settings.grasp_model) if settings.grasp_model else DEFAULT_GMM
     gmm = GraspGMM.load(path) if path.is_file() else None
     result = run_handover(scenario, gmm=gmm, max_time=settings.max_time)
@@ -177,6 +236,10 @@ def handover_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
         "pose_selection_seconds": result.stage_seconds.get("pose_selection_wall"),
         "friction_scale": draws.friction_scale,
         "mass_scale": draws.mass_scale,
+        "held_by": result.held_by,
+        "stages": " ".join(name for _, name in result.history),
+        "retries": "; ".join(f"{t:.2f} s {reason}" for t, reason in result.retries),
+        "alarms": "; ".join(f"{t:.2f} s {alarm}" for t, alarm in result.alarms),
     }
 
 
@@ -214,7 +277,7 @@ def _run_one(trial_fn: TrialFn, spec: TrialSpec, settings: CampaignSettings) -> 
         result = {"success": False,
                   "failure_reason": f"trial raised {type(error).__name__}: {error}"}
     row = spec.row()
-    for column in COLUMNS[len(row):]:
+    for column in spec.columns[len(row):]:
         value = result.get(column)
         if isinstance(value, bool):
             value = int(value)
@@ -222,6 +285,10 @@ def _run_one(trial_fn: TrialFn, spec: TrialSpec, settings: CampaignSettings) -> 
             value = f"{value:.6g}" if math.isfinite(value) else None
         row[column] = "" if value is None else str(value).replace("\n", " ")
     row["cause"] = classify(row["failure_reason"], _float(row["localization_error"]))
+    if "outcome" in row:
+        # A trial that raised has no stages: what became of the object is not known.
+        row["outcome"] = outcome(row["success"] == "1", row["held_by"],
+                                 row["stages"].split()) if row["stages"] else ""
     return row
 
 
@@ -238,12 +305,12 @@ def read_results(out_dir: Path) -> list[dict[str, str]]:
         return [row for row in csv.DictReader(stream) if None not in row.values()]
 
 
-def _open_results(path: Path) -> TextIO:
+def _open_results(path: Path, columns: tuple[str, ...] = COLUMNS) -> TextIO:
     """results.csv for appending: created with its header, or cut after its last complete
     line (a campaign killed mid-write leaves a partial one)."""
     if not path.is_file() or path.stat().st_size == 0:
         stream = path.open("w", newline="")
-        csv.writer(stream).writerow(COLUMNS)
+        csv.writer(stream).writerow(columns)
         stream.flush()
         return stream
     data = path.read_bytes()
@@ -251,7 +318,7 @@ def _open_results(path: Path) -> TextIO:
         path.write_bytes(data[: data.rfind(b"\n") + 1])
     with path.open(newline="") as stream:
         header = next(csv.reader(stream), [])
-    if tuple(header) != COLUMNS:
+    if tuple(header) != columns:
         raise UserInputError(f"{path}: not a results file of this version (columns {header})")
     return path.open("a", newline="")
 
@@ -351,7 +418,11 @@ def run_campaign(
     out_dir = Path(out_dir)
     (out_dir / LOGS).mkdir(parents=True, exist_ok=True)
     settings = dataclasses.replace(settings or CampaignSettings(), log_dir=str(out_dir / LOGS))
-    done = {tuple(row[k] for k in KEY) for row in read_results(out_dir)}
+    columns = FAULT_COLUMNS if any(spec.fault for spec in specs) else COLUMNS
+    if any(spec.columns != columns for spec in specs):
+        raise UserInputError("a campaign's trials must all have a fault or all have none")
+    key = FAULT_KEY if columns == FAULT_COLUMNS else KEY
+    done = {tuple(row.get(k, "") for k in key) for row in read_results(out_dir)}
     todo = [spec for spec in specs if spec.key not in done]
     skipped = len(specs) - len(todo)
     bar = None
@@ -365,8 +436,8 @@ def run_campaign(
         results = _process_results(trial_fn, todo, settings, min(workers, len(todo)))
     else:
         results = _ray_results(trial_fn, todo, settings, workers, address)
-    with _open_results(out_dir / RESULTS) as stream:
-        writer = csv.DictWriter(stream, COLUMNS)
+    with _open_results(out_dir / RESULTS, columns) as stream:
+        writer = csv.DictWriter(stream, columns)
         for row in results:
             writer.writerow(row)
             stream.flush()

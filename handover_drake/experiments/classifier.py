@@ -27,6 +27,7 @@ of the smallest object's diameter (docs/references.md#a-right-pose)."""
 PERCEPTION_REASONS = (
     "acquisition failed", "nearest blob", "min_blob_points", "fewer than", "finite cloud points",
     "low localization likelihood", "point_cloud lacks", "kinematic filter needs",
+    "camera frame black", "estimate does not fit the cloud",
 )
 """Substrings of the reasons a perception attempt fails with (the cloud, filter, localizer
 and likelihood gate)."""

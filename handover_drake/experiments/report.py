@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402 - after choosing the file backend
 
 from handover_drake.experiments.campaign import PAPER_GRASPS, PAPER_OBJECTS  # noqa: E402
-from handover_drake.experiments.classifier import CAUSES  # noqa: E402
+from handover_drake.experiments.classifier import CAUSES, OUTCOMES  # noqa: E402
 from handover_drake.experiments.stats import wilson_interval  # noqa: E402
 from handover_drake.station.config import INITIAL_POSES  # noqa: E402
 
@@ -200,6 +200,41 @@ def tables_markdown(rows: Rows) -> str:
     ]) + "\n"
 
 
+def _outcome_line(label: str, rows: Rows) -> list[str]:
+    counts = collections.Counter(row["outcome"] for row in rows)
+    retried = sum(bool(row["retries"]) for row in rows)
+    return [label, str(len(rows)), *(str(counts[o]) for o in OUTCOMES),
+            str(len(rows) - sum(counts[o] for o in OUTCOMES)), str(retried)]
+
+
+def fault_table(rows: Rows, column: str) -> str:
+    """Outcomes of a fault campaign's trials per value of `column` (fault or object), and
+    how many trials retried something."""
+    values = sorted({row[column] for row in rows}, key=lambda v: (v not in PAPER_OBJECTS, v))
+    lines = [_outcome_line(_name(v) if column == "object" else v,
+                           [row for row in rows if row[column] == v]) for v in values]
+    lines.append(_outcome_line("all", rows))
+    return _table([column, "trials", *OUTCOMES, "not classified (trial raised)", "retried"],
+                  lines)
+
+
+def faults_markdown(rows: Rows) -> str:
+    """The tables of a fault campaign (issue 23): outcomes per fault kind and per object."""
+    dropped = sum(row["outcome"] == "dropped_by_release" for row in rows)
+    return "\n\n".join([
+        "# Fault campaign: what became of the object",
+        f"{len(rows)} trials, {dropped} dropped because the first hand opened while the second "
+        "did not hold. recovered: handed over despite the fault; aborted_holding: the run "
+        "stopped with a hand holding the object; fell: lost for a physical reason (out of a "
+        "closed hand, or from the second hand after it had held); dropped_by_release: lost "
+        "as the first hand opened. retried: trials in which the supervisor retried a failure.",
+        "## Per fault kind",
+        fault_table(rows, "fault"),
+        "## Per object",
+        fault_table(rows, "object"),
+    ]) + "\n"
+
+
 def _bar_chart(path: Path, labels: list[str], series: dict[str, list[float]], title: str,
                size: tuple[float, float]) -> None:
     """Grouped bars of success (%) per label, one group member per series, saved as PNG."""
@@ -244,9 +279,13 @@ def plot_poses(rows: Rows, path: Path) -> None:
 
 
 def write_report(out_dir: Path, rows: Rows) -> Path:
-    """Write DIR/tables.md, DIR/success_rates.png and DIR/initial_poses.png; returns the
-    tables' path."""
+    """Write DIR/tables.md, DIR/success_rates.png and DIR/initial_poses.png (a fault
+    campaign's: DIR/tables.md of its outcomes alone); returns the tables' path."""
     out_dir = Path(out_dir)
+    if rows and "outcome" in rows[0]:
+        path = out_dir / "tables.md"
+        path.write_text(faults_markdown(rows))
+        return path
     plot_success(rows, out_dir / "success_rates.png")
     plot_poses(rows, out_dir / "initial_poses.png")
     path = out_dir / "tables.md"

@@ -263,6 +263,8 @@ class HandoverResult:
     record: str | None = None
     second_grip_strength: float | None = None
     """The grip strength g (N) the plan asked of the second hand for the selected pose."""
+    alarms: list[tuple[float, str]] = dataclasses.field(default_factory=list)
+    """The sensor faults the supervisor noticed, with their simulated times."""
     held_by: str = ""
     """Which hand holds the object at the end by the simulator (HandoverSetup.holds): "first",
     "second", or "" for neither."""
@@ -379,5 +381,6 @@ def run_handover(
         retries=[(float(a), b) for a, b in state.retries],
         record=str(record) if record is not None else None,
         second_grip_strength=second_grip,
+        alarms=[(float(a), b) for a, b in state.alarms],
         held_by=held_by,
     )

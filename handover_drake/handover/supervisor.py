@@ -161,6 +161,10 @@ class SupervisorState:
     """The first and the second hand's fingertip forces at the previous step (N)."""
     unchanged: tuple[tuple[int, ...], ...] = ((0, 0, 0), (0, 0, 0))
     """Per hand and fingertip, how many steps in a row its nonzero force read the same."""
+    sensed: tuple[tuple[bool, ...], ...] = ((True, True, True), (True, True, True))
+    """Per hand and fingertip, whether its sensor read at the previous step (Touch.valid)."""
+    alarms: tuple[tuple[float, str], ...] = ()
+    """The sensor faults noticed, with their times (a fingertip's sensor going invalid)."""
 
     @property
     def finished(self) -> bool:
@@ -247,23 +251,30 @@ class Supervisor:
             segments=segments,
         )
 
-    def _watch(self, state: SupervisorState, first: Touch,
+    def _watch(self, state: SupervisorState, t: float, first: Touch,
                second: Touch) -> tuple[SupervisorState, Touch, Touch]:
         """Mark each fingertip's sensor invalid while it reads NaN, or the same nonzero force
         for stale_samples steps in a row (a live contact force never repeats to the bit)."""
-        touches, unchanged = [], []
-        for touch, last, counts in zip((first, second), state.last_forces, state.unchanged,
-                                       strict=True):
+        touches, unchanged, alarms = [], [], state.alarms
+        for role, touch, last, counts, before in zip(
+                ("first", "second"), (first, second), state.last_forces, state.unchanged,
+                state.sensed, strict=True):
             counts = tuple(
                 count + 1 if last and f == last[i] and f != 0.0 else 0
                 for i, (f, count) in enumerate(zip(touch.forces, counts, strict=True))
             )
             valid = tuple(bool(np.isfinite(f)) and count < self.config.stale_samples
                           for f, count in zip(touch.forces, counts, strict=True))
+            for finger, (f, was, now) in enumerate(zip(touch.forces, before, valid,
+                                                       strict=True)):
+                if was and not now:
+                    what = "frozen" if np.isfinite(f) else "dropped out"
+                    alarms += ((t, f"{role} hand's fingertip {finger} sensor {what}"),)
             touches.append(dataclasses.replace(touch, valid=valid))
             unchanged.append(counts)
-        state = dataclasses.replace(state, last_forces=(first.forces, second.forces),
-                                    unchanged=tuple(unchanged))
+        state = dataclasses.replace(
+            state, last_forces=(first.forces, second.forces), unchanged=tuple(unchanged),
+            sensed=(touches[0].valid, touches[1].valid), alarms=alarms)
         return state, touches[0], touches[1]
 
     def _tracking_error(self, state: SupervisorState, t: float,
@@ -310,7 +321,7 @@ class Supervisor:
         controlled joints (None: not checked)."""
         c = self.config
         elapsed = t - state.stage_start
-        state, first, second = self._watch(state, first, second)
+        state, first, second = self._watch(state, t, first, second)
         if state.stage == Stage.FIRST_GRASP:
             state, ready = self._held_long_enough(state, t, first, c.settle)
             if ready:
