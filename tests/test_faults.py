@@ -71,14 +71,19 @@ def window(kind: str, attempt: int, **fields) -> FaultConfig:
 class TestFaultConfig:
     @pytest.mark.parametrize(("fields", "message"), [
         ({"kind": "meteor"}, "faults[0].kind 'meteor' is not valid; choose one of"),
-        ({"kind": "push", "size": 0.0}, "faults[0].size must be positive for push (N)"),
+        ({"kind": "push", "size": 0.0},
+         "faults[0].size must be positive and finite for push (N)"),
+        ({"kind": "push", "size": math.inf}, "faults[0].size must be positive and finite"),
+        ({"kind": "push", "time": math.inf, "size": 1.0}, "faults[0]: time must be >= 0"),
         ({"kind": "camera_black", "size": 1.0}, "faults[0].size must be 0 for camera_black"),
         ({"kind": "camera_black", "duration": 0.0}, "faults[0]: time must be >= 0 and"),
         ({"kind": "tactile_freeze", "finger": 3}, "faults[0].finger must be 0, 1 or 2"),
         ({"kind": "tactile_freeze", "hand": "left"}, "faults[0].hand 'left' is not valid"),
         ({"kind": "push", "size": 1.0, "direction": [0, 0, 0]},
-         "faults[0].direction must be three numbers"),
+         "faults[0].direction must be three finite numbers"),
         ({"kind": "push", "size": math.nan}, "faults[0].size must be positive"),
+        ({"kind": "push", "size": 1.0, "direction": [math.inf, 0, 0]},
+         "faults[0].direction must be three finite numbers"),
     ])
     def test_bad_fields_are_one_line_errors(self, fields: dict, message: str) -> None:
         with pytest.raises(UserInputError, match=message.replace("(", r"\(").replace(")", r"\)")
@@ -311,7 +316,7 @@ class TestFaultsInThePerception:
 class TestPush:
     def test_a_push_out_of_the_first_hand_ends_the_run_before_the_approach(self) -> None:
         """30 N upward for 0.1 s while the robot looks at the object: it
-        leaves the first hand, the supervisor notices within check_grace and aborts; the
+        leaves the first hand, the supervisor notices after lost_grace and aborts; the
         second hand never closed, so nothing was released."""
         scenario = load_scenario()
         scenario.faults = [FaultConfig("push", 1.2, 0.1, 30.0, direction=[0.0, 0.0, 1.0])]
@@ -319,7 +324,7 @@ class TestPush:
         assert result.failure_reason == "object lost from the first hand"
         stages = [name for _, name in result.history]
         assert stages == ["FIRST_GRASP", "GAZE", "ABORTED"]
-        assert 1.2 < result.history[-1][0] < 1.2 + 0.1 + 0.2
+        assert 1.2 + 0.3 < result.history[-1][0] < 1.2 + 0.1 + 0.3 + 0.1  # lost_grace
         assert result.held_by == ""
         assert outcome(result.success, result.held_by, stages) == "fell"
 

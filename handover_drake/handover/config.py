@@ -35,6 +35,10 @@ class SupervisorConfig:
     """Both arms home, the second carrying the object (CHECK)."""
     check_grace: float = 0.1
     """Touch may flicker this long during the check before the object counts as lost."""
+    lost_grace: float = 0.3
+    """From GAZE to the end of APPROACH the first hand's touch may lapse this long before the
+    object counts as lost (s): longer than a flicker as the arms move, while an object that
+    fell is 0.44 m down by then."""
     max_attempts: int = 3
     stale_samples: int = 5
     """A fingertip sensor that reads the same nonzero force this many steps in a row (0.1 s at

@@ -35,8 +35,8 @@ hand neither holds nor counts as having lost the object until the sensor is back
 reading cannot fake the second hand's hold. PERCEIVE does not look with the first hand's
 sensor invalid, or with an encoder reading `max_tracking_error` off its command (the cloud
 filter and the pose selection read the encoders); either is a failed attempt, retried. From
-GAZE to the end of APPROACH the first hand must keep holding (an object pushed out of it
-ends the run, with the second hand not yet at the object).
+GAZE to the end of APPROACH the first hand must keep holding, lapses up to `lost_grace`
+aside (an object pushed out of it ends the run, with the second hand not yet at it).
 """
 
 import dataclasses
@@ -287,12 +287,12 @@ class Supervisor:
 
     def _kept_by_first(self, state: SupervisorState, t: float,
                        first: Touch) -> tuple[SupervisorState, bool]:
-        """Whether the first hand has not lost the object for longer than check_grace; an
+        """Whether the first hand has not lost the object for longer than lost_grace; an
         invalid sensor says nothing either way."""
         if not first.sensed or first.holds(self.config.min_hold_force):
             return dataclasses.replace(state, lost_since=None), True
         since = t if state.lost_since is None else state.lost_since
-        return dataclasses.replace(state, lost_since=since), t - since <= self.config.check_grace
+        return dataclasses.replace(state, lost_since=since), t - since <= self.config.lost_grace
 
     def _look(self, state: SupervisorState, t: float, services: Services) -> SupervisorState:
         """Turn the neck to the first hand (from where the arms were last sent), then GAZE."""

@@ -20,6 +20,9 @@ outputs
   ``icub.desired_state`` is tracked by that reading
 - ``camera.rgb_image``, ``camera.depth_image``, ``camera.label_image``
 - ``camera.point_cloud``: coloured cloud in the camera frame C (XYZs | RGBs)
+
+The scenario's camera, encoder and push faults (station.faults) act inside: on the images
+before the cloud, on the ``icub.state`` reading, and added to ``applied_spatial_force``.
 """
 
 import dataclasses

@@ -4,6 +4,7 @@ Loaded as part of :class:`handover_drake.scenario.Scenario`; SI units throughout
 """
 
 import dataclasses
+import math
 
 from handover_drake.errors import UserInputError
 
@@ -207,11 +208,11 @@ class FaultConfig:
         if self.kind not in FAULT_KINDS:
             raise UserInputError(
                 f"{name}.kind '{self.kind}' is not valid; choose one of {', '.join(FAULT_KINDS)}")
-        if not (self.time >= 0 and self.duration > 0):
-            raise UserInputError(f"{name}: time must be >= 0 and duration > 0 (s), got "
-                                 f"{self.time} and {self.duration}")
-        if self.kind in SIZED_FAULTS and not self.size > 0:
-            raise UserInputError(f"{name}.size must be positive for {self.kind} "
+        if not (0 <= self.time < math.inf and 0 < self.duration < math.inf):
+            raise UserInputError(f"{name}: time must be >= 0 and duration > 0, both finite (s), "
+                                 f"got {self.time} and {self.duration}")
+        if self.kind in SIZED_FAULTS and not 0 < self.size < math.inf:
+            raise UserInputError(f"{name}.size must be positive and finite for {self.kind} "
                                  f"({SIZED_FAULTS[self.kind]}), got {self.size}")
         if self.kind not in SIZED_FAULTS and self.size != 0:
             raise UserInputError(f"{name}.size must be 0 for {self.kind}, which has no size")
@@ -219,9 +220,10 @@ class FaultConfig:
             raise UserInputError(f"{name}.hand '{self.hand}' is not valid; choose first or second")
         if self.finger not in (0, 1, 2):
             raise UserInputError(f"{name}.finger must be 0, 1 or 2, got {self.finger}")
-        if len(self.direction) != 3 or not sum(d * d for d in self.direction) > 0:
-            raise UserInputError(f"{name}.direction must be three numbers, not all zero, got "
-                                 f"{self.direction}")
+        norm = sum(d * d for d in self.direction)
+        if len(self.direction) != 3 or not 0 < norm < math.inf:
+            raise UserInputError(f"{name}.direction must be three finite numbers, not all zero, "
+                                 f"got {self.direction}")
 
     def unit_direction(self) -> list[float]:
         norm = sum(d * d for d in self.direction) ** 0.5
