@@ -345,11 +345,11 @@ class TestOutcome:
 
 def fake_fault_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
     """A stand-in for a fault trial: the push knocks the object out of the first hand, the
-    camera faults are retried and recovered from."""
+    camera faults are retried and recovered from; the push's row also carries a sensor alarm."""
     if spec.fault == "push":
         return {"success": False, "failure_reason": "object lost from the first hand",
                 "held_by": "", "stages": "FIRST_GRASP GAZE PERCEIVE APPROACH ABORTED",
-                "retries": "", "alarms": ""}
+                "retries": "", "alarms": "1.50 s first hand's fingertip 0 sensor frozen"}
     return {"success": True, "failure_reason": "", "held_by": "second",
             "stages": "FIRST_GRASP GAZE PERCEIVE GAZE PERCEIVE APPROACH SECOND_GRASP RELEASE "
                       "RETRACT CHECK DONE",
@@ -388,9 +388,9 @@ class TestFaultCampaign:
         assert (summary.ran, summary.skipped) == (0, 2)
         tables = write_report(tmp_path, read_results(tmp_path)).read_text()
         assert "2 trials, 0 dropped because the first hand opened" in tables
-        assert "| push | 1 | 0 | 0 | 1 | 0 | 0 | 0 |" in tables
-        assert "| camera_black | 1 | 1 | 0 | 0 | 0 | 0 | 1 |" in tables
-        assert "| Sugar box | 2 | 1 | 0 | 1 | 0 | 0 | 1 |" in tables
+        assert "| push | 1 | 0 | 0 | 1 | 0 | 0 | 0 | 1 |" in tables
+        assert "| camera_black | 1 | 1 | 0 | 0 | 0 | 0 | 1 | 0 |" in tables
+        assert "| Sugar box | 2 | 1 | 0 | 1 | 0 | 0 | 1 | 1 |" in tables
 
     def test_a_bad_fault_kind_exits_2_with_one_line(self, tmp_path, capsys) -> None:
         assert main(["experiments", "--faults", "meteor", "--out", str(tmp_path)]) == 2

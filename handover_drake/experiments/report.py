@@ -203,19 +203,20 @@ def tables_markdown(rows: Rows) -> str:
 def _outcome_line(label: str, rows: Rows) -> list[str]:
     counts = collections.Counter(row["outcome"] for row in rows)
     retried = sum(bool(row["retries"]) for row in rows)
+    alarmed = sum(bool(row["alarms"]) for row in rows)
     return [label, str(len(rows)), *(str(counts[o]) for o in OUTCOMES),
-            str(len(rows) - sum(counts[o] for o in OUTCOMES)), str(retried)]
+            str(len(rows) - sum(counts[o] for o in OUTCOMES)), str(retried), str(alarmed)]
 
 
 def fault_table(rows: Rows, column: str) -> str:
     """Outcomes of a fault campaign's trials per value of `column` (fault or object), and
-    how many trials retried something."""
+    how many trials retried something and raised a sensor alarm."""
     values = sorted({row[column] for row in rows}, key=lambda v: (v not in PAPER_OBJECTS, v))
     lines = [_outcome_line(_name(v) if column == "object" else v,
                            [row for row in rows if row[column] == v]) for v in values]
     lines.append(_outcome_line("all", rows))
-    return _table([column, "trials", *OUTCOMES, "not classified (trial raised)", "retried"],
-                  lines)
+    return _table([column, "trials", *OUTCOMES, "not classified (trial raised)", "retried",
+                   "sensor alarm"], lines)
 
 
 def faults_markdown(rows: Rows) -> str:
@@ -227,7 +228,8 @@ def faults_markdown(rows: Rows) -> str:
         "did not hold. recovered: handed over despite the fault; aborted_holding: the run "
         "stopped with a hand holding the object; fell: lost for a physical reason (out of a "
         "closed hand, or from the second hand after it had held); dropped_by_release: lost "
-        "as the first hand opened. retried: trials in which the supervisor retried a failure.",
+        "as the first hand opened. retried: trials in which the supervisor retried a failure; "
+        "sensor alarm: trials in which it found a fingertip sensor dropped out or frozen.",
         "## Per fault kind",
         fault_table(rows, "fault"),
         "## Per object",
