@@ -40,7 +40,7 @@ from handover_drake.handover.supervisor import (
     Touch,
 )
 from handover_drake.localization.system import LocalizationEstimate
-from handover_drake.scenario import load_scenario
+from handover_drake.scenario import SCENARIOS_DIR, load_scenario
 from handover_drake.station.config import FaultConfig
 from handover_drake.station.faults import (
     Corruption,
@@ -98,6 +98,11 @@ class TestFaultConfig:
         scenario = load_scenario(path)
         assert [(f.kind, f.time, f.duration, f.size) for f in scenario.faults] == [
             ("push", 3.0, 0.1, 5.0), ("camera_black", 1.0, 2.0, 0.0)]
+
+    def test_the_example_scenario_loads(self) -> None:
+        scenario = load_scenario(SCENARIOS_DIR / "faults.scenario.yaml")
+        assert [f.kind for f in scenario.faults] == ["camera_black", "tactile_freeze", "push"]
+        assert (scenario.faults[1].hand, scenario.faults[1].finger) == ("second", 1)
 
     def test_an_unknown_glitching_joint_is_refused_when_built(self) -> None:
         from handover_drake.station.builder import build_station
