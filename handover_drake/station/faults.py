@@ -28,6 +28,7 @@ ONCE = 1.0e9
 
 
 def of_kind(faults: list[FaultConfig], *kinds: str) -> list[FaultConfig]:
+    """The faults of the given kinds, in order."""
     return [fault for fault in faults if fault.kind in kinds]
 
 
