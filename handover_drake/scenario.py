@@ -30,7 +30,7 @@ from handover_drake.station.config import (
 )
 
 SCENARIOS_DIR = MODELS_DIR / "scenarios"
-GRASPS = ("lateral", "top", "bottom")
+GRASPS = ("lateral", "top", "bottom", "auto")
 CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
 CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
 PLANT_FIELDS = tuple(field.name for field in MultibodyPlantConfig.__fields__)
@@ -61,7 +61,13 @@ class Scenario:
     first_hand: str = "left"
     """The hand that holds the object first: left or right."""
     grasp: str = "lateral"
-    """How the first hand holds the object: lateral, top or bottom (Table 3)."""
+    """How the first hand holds the object: lateral, top or bottom (Table 3), or auto (the
+    synthesized grasp that leaves the second hand the most grasps, placed at in_hand_pose;
+    the CLI's default for an object YAML file)."""
+    in_hand_pose: list[float] = dataclasses.field(default_factory=list)
+    """X_H1O of grasp auto: xyz (m) then rpy (rad) of the object in the first hand; empty
+    until the CLI fills it from the grasp synthesis (pose_selection.synthesis.first_hand_grasp),
+    or given here to fix the grasp."""
     initial_pose: str = "a"
     """Table 5's initial pose (a)-(f): the in-hand grasp tilted about the pinch axis
     (station.config.INITIAL_POSES)."""
@@ -115,6 +121,14 @@ class Scenario:
         _choice("first_hand", self.first_hand, SIDES)
         _choice("grasp", self.grasp, GRASPS)
         _choice("initial_pose", self.initial_pose, tuple(INITIAL_POSES))
+        if len(self.in_hand_pose) not in (0, 6) or not all(
+                math.isfinite(v) for v in self.in_hand_pose):
+            raise UserInputError(
+                f"in_hand_pose needs 6 finite numbers (xyz m, rpy rad), got {self.in_hand_pose}")
+        if self.grasp == "auto" and self.initial_tilt != 0.0:
+            raise UserInputError(
+                f"initial_pose '{self.initial_pose}' tilts a named grasp (lateral, top, bottom); "
+                "grasp auto takes a tilt-free initial pose (a or d)")
         _choice("plant.contact_model", self.plant.contact_model, CONTACT_MODELS)
         _choice("plant.discrete_contact_approximation",
                 self.plant.discrete_contact_approximation, CONTACT_APPROXIMATIONS)

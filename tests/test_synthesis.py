@@ -138,8 +138,8 @@ def test_reasons_an_object_cannot_be_handed_over(tmp_path):
         "wide: its narrowest graspable width is 90 mm, wider than the hand's 75 mm pinch")
     heavy = make_object(tmp_path, "heavy", trimesh.creation.box((0.04, 0.06, 0.12)), 4.0)
     assert cannot_hand_over(heavy) == (
-        "heavy: its mass 4 kg needs a grip of 24.5 N at friction 0.8, above the hand's 15 N "
-        "(at most 2.45 kg)")
+        "heavy: its mass 4 kg with friction 0.8 needs more grip than the hand's 15 N; give at "
+        "most 2.45 kg (or more friction)")
     with pytest.raises(UserInputError) as error:  # refused when loaded, before any synthesis
         make_object(tmp_path, "mm", trimesh.creation.box((40.0, 60.0, 120.0)), 0.2)
     message = str(error.value)

@@ -8,40 +8,91 @@ from pathlib import Path
 
 from handover_drake.errors import UserInputError
 
+GRASP_CHOICES = ["lateral", "top", "bottom", "auto"]
+GRASP_HELP = ("in-hand grasp: lateral, top, bottom (Table 3) or auto (synthesized from the "
+              "mesh); default lateral for a registered object, auto for an object YAML file")
+
 
 def add_scenario_options(parser: argparse.ArgumentParser) -> None:
     """--scenario, --object, --first-hand, --grasp, --seed: the scenario overrides."""
     parser.add_argument("--scenario", help="scenario YAML (default: models/scenarios/default)")
     parser.add_argument("--object", help="registered object name or object YAML file")
     parser.add_argument("--first-hand", choices=["left", "right"], help="hand holding the object")
-    parser.add_argument("--grasp", choices=["lateral", "top", "bottom"], help="in-hand grasp")
+    parser.add_argument("--grasp", choices=GRASP_CHOICES, help=GRASP_HELP)
     parser.add_argument("--seed", type=int, help="random seed")
 
 
-def checked_object(name_or_path: str, hand=None):
-    """The object (load_object) once the hands are known to hold it (check_holdable with
-    `hand`, a HandConfig; None: the default hand), so bad objects fail before any simulation."""
+def add_candidates_option(parser: argparse.ArgumentParser) -> None:
+    """--candidates paper|synth: the second hand's candidate set."""
+    parser.add_argument(
+        "--candidates", choices=["paper", "synth"],
+        help="second hand's candidates: paper (the annotated set, Table 2) or synth "
+             "(synthesized from the mesh, filtered against the first hand's grasp); default "
+             "the scenario's pose_selection.candidates (paper for a registered object, synth "
+             "for an object YAML file)")
+
+
+def default_grasp(name_or_path: str) -> str:
+    """lateral for a registered object, auto for an object YAML file."""
+    from handover_drake.objects import registered_objects
+
+    return "lateral" if name_or_path in registered_objects() else "auto"
+
+
+def checked_object(name_or_path: str, hand=None, grasp: str = "lateral", side: str = "right"):
+    """The object (load_object) once the hands are known to hold it, so bad objects fail
+    before any simulation: for a named grasp check_holdable (the weight, the width across
+    x_O), for grasp auto check_graspable of the hand `side` (the weight, the narrowest
+    graspable width); `hand` a HandConfig, None: the default hand."""
     from handover_drake.grasp.wiring import check_holdable
     from handover_drake.objects import load_object
+    from handover_drake.pose_selection.synthesis import check_graspable
     from handover_drake.station.hands import HandConfig
 
     model = load_object(name_or_path)
-    check_holdable(model, hand or HandConfig())
+    if grasp == "auto":
+        check_graspable(model, side, hand or HandConfig())
+    else:
+        check_holdable(model, hand or HandConfig())
     return model
 
 
+def resolve_auto_grasp(scenario, model) -> None:
+    """Fill scenario.in_hand_pose for grasp auto (empty) from the grasp synthesis
+    (pose_selection.synthesis.first_hand_grasp)."""
+    if scenario.grasp != "auto" or scenario.in_hand_pose:
+        return
+    from pydrake.math import RollPitchYaw
+
+    from handover_drake.pose_selection.synthesis import first_hand_grasp
+
+    X_H1O, _ = first_hand_grasp(model, scenario.first_hand, scenario.hand,
+                                scenario.pose_selection.avoidance)
+    scenario.in_hand_pose = [*X_H1O.translation().tolist(),
+                             *RollPitchYaw(X_H1O.rotation()).vector().tolist()]
+
+
 def scenario_from(args: argparse.Namespace):
-    """The scenario named by the common options, its object checked (:func:`checked_object`)."""
+    """The scenario named by the common options (--grasp by default auto for an object YAML
+    file given by --object without --scenario; --candidates when the command has it), its
+    object checked (:func:`checked_object`) and grasp auto resolved
+    (:func:`resolve_auto_grasp`)."""
     from handover_drake.scenario import load_scenario
 
+    grasp = args.grasp
+    if grasp is None and args.object is not None and args.scenario is None:
+        grasp = default_grasp(args.object)
     scenario = load_scenario(
         args.scenario,
         object=args.object,
         first_hand=args.first_hand,
-        grasp=args.grasp,
+        grasp=grasp,
         seed=args.seed,
     )
-    checked_object(scenario.object, scenario.hand)
+    if getattr(args, "candidates", None) is not None:
+        scenario.pose_selection.candidates = args.candidates
+    model = checked_object(scenario.object, scenario.hand, scenario.grasp, scenario.second_hand)
+    resolve_auto_grasp(scenario, model)
     return scenario
 
 

@@ -3,6 +3,7 @@
 import argparse
 
 from handover_drake.cli._common import (
+    add_candidates_option,
     add_grasp_options,
     add_json_option,
     add_meshcat_options,
@@ -24,6 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_scenario_options(parser)
     add_grasp_options(parser)
+    add_candidates_option(parser)
     parser.add_argument("--initial-pose", choices=INITIAL_POSES,
                         help="initial in-hand pose of Table 5 (default: the scenario's, a)")
     parser.add_argument("--max-time", type=float,

@@ -4,7 +4,15 @@ import argparse
 import json
 from pathlib import Path
 
-from handover_drake.cli._common import add_json_option, checked_object, print_json
+from handover_drake.cli._common import (
+    GRASP_CHOICES,
+    GRASP_HELP,
+    add_candidates_option,
+    add_json_option,
+    checked_object,
+    default_grasp,
+    print_json,
+)
 from handover_drake.errors import UserInputError
 
 LOCALIZATION_NOISE = (0.002, 0.035)  # m, rad: the --seed perturbation of the in-hand pose
@@ -18,8 +26,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--first-hand", choices=("left", "right"), default="left")
     parser.add_argument(
         "--object-pose", type=Path,
-        help='JSON {"xyz": [3 m], "rpy": [3 rad]}: X_H1O; default the lateral in-hand grasp',
+        help='JSON {"xyz": [3 m], "rpy": [3 rad]}: X_H1O; default the --grasp in-hand grasp',
     )
+    parser.add_argument("--grasp", choices=GRASP_CHOICES, help=GRASP_HELP)
+    add_candidates_option(parser)
     parser.add_argument(
         "--seed", type=int,
         help="perturb X_H1O by a seeded localization error (2 mm, 2 deg standard deviation)",
@@ -50,23 +60,29 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     from pydrake.math import RigidTransform, RollPitchYaw
 
+    from handover_drake.pose_selection.config import PoseSelectionConfig
     from handover_drake.pose_selection.engine import PoseSelectionEngine
+    from handover_drake.pose_selection.synthesis import first_hand_grasp
     from handover_drake.station.builder import HOME_ARM
     from handover_drake.station.hands import HandConfig
     from handover_drake.station.placement import object_pose_in_hand
 
-    model = checked_object(args.object)
-    if args.object_pose is not None:
-        X_H1O = _read_pose(args.object_pose)
+    grasp = args.grasp or default_grasp(args.object)
+    second = "right" if args.first_hand == "left" else "left"
+    model = checked_object(args.object, grasp=grasp, side=second)
+    if grasp == "auto":
+        X_grasp, _ = first_hand_grasp(model, args.first_hand)
     else:
-        X_H1O = object_pose_in_hand(model, HandConfig(), args.first_hand, "lateral")
+        X_grasp = object_pose_in_hand(model, HandConfig(), args.first_hand, grasp)
+    X_H1O = _read_pose(args.object_pose) if args.object_pose is not None else X_grasp
     if args.seed is not None:
         rng = np.random.default_rng(args.seed)
         sigma_p, sigma_r = LOCALIZATION_NOISE
         X_H1O = RigidTransform(
             RollPitchYaw(rng.normal(0.0, sigma_r, 3)), rng.normal(0.0, sigma_p, 3)
         ) @ X_H1O
-    engine = PoseSelectionEngine(model, args.first_hand)
+    config = PoseSelectionConfig(candidates=args.candidates or "")
+    engine = PoseSelectionEngine(model, args.first_hand, config, first_grasp=X_grasp)
     selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
     if args.png is not None:
         from handover_drake.pose_selection.picture import save_png

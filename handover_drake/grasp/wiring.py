@@ -42,7 +42,7 @@ from handover_drake.station.hands import (
     proximal_selector,
 )
 from handover_drake.station.icub import SIDES, prefix
-from handover_drake.station.placement import object_pose_in_hand, pinch_geometry, touching_angles
+from handover_drake.station.placement import pinch_geometry, start_pose, touching_angles
 
 APPROACH_GAP = 0.1
 """The first hand's proximal joints start this much [rad] more open than touching."""
@@ -84,28 +84,38 @@ def automatic_grip_strength(
     return max(MIN_GRIP, g)
 
 
-def check_holdable(model: ObjectModel, hand: HandConfig) -> None:
-    """Raise UserInputError unless the hands can pinch and carry the object.
+def grip_shortfall(model: ObjectModel, max_grip: float = MAX_FIRST_GRIP) -> str:
+    """Why no pinch can carry the object's weight, in one line ('' when one can): the least
+    grip that holds it, m g / (2 mu) (required_grip_strength, no moment arm), above
+    `max_grip` [N], by default MAX_FIRST_GRIP, the strongest grip the first hand's controller
+    asks. The one mass rule of the named grasps and of the grasp synthesis."""
+    mass, friction = model.spec.mass, model.spec.friction
+    if required_grip_strength(mass, friction) <= max_grip:
+        return ""
+    most = 2.0 * friction * max_grip / GRAVITY
+    return (f"mass {mass:g} kg with friction {friction:g} needs more grip than the hand's "
+            f"{max_grip:g} N; give at most {most:.2f} kg (or more friction)")
 
-    Every in-hand grasp and generated candidate pinches the object across x_O (the hand's f,
-    station.placement), so its width there must be at most the pinch aperture; and the least
-    grip that holds its weight, m g / (2 mu) (required_grip_strength, no moment arm), at most
-    MAX_FIRST_GRIP, the strongest grip the first hand's controller asks.
+
+def check_holdable(model: ObjectModel, hand: HandConfig) -> None:
+    """Raise UserInputError unless the hands can pinch and carry the object in a named grasp.
+
+    The named in-hand grasps (station.placement) and the generic candidates pinch the object
+    across x_O (the hand's f), so its width there must be at most the pinch aperture; and its
+    weight must pass :func:`grip_shortfall`. (`--grasp auto` checks the narrowest graspable
+    width instead: pose_selection.synthesis.check_graspable.)
     """
     source = model.yaml_path
+    shortfall = grip_shortfall(model)
+    if shortfall:
+        raise UserInputError(f"{source}: {shortfall}")
     width = float(model.dimensions[0])
     aperture = pinch_aperture(hand)
     if width > aperture:
         raise UserInputError(
             f"{source}: the object is {width:.3f} m wide along its x axis, the hand pinches at "
-            f"most {aperture:.3f} m; turn the mesh so a side narrower than that is along x"
-        )
-    mass, friction = model.spec.mass, model.spec.friction
-    if required_grip_strength(mass, friction) > MAX_FIRST_GRIP:
-        most = 2.0 * friction * MAX_FIRST_GRIP / GRAVITY
-        raise UserInputError(
-            f"{source}: mass {mass:g} kg with friction {friction:g} needs more grip than the "
-            f"hand's {MAX_FIRST_GRIP:g} N; give at most {most:.2f} kg (or more friction)"
+            f"most {aperture:.3f} m; turn the mesh so a side narrower than that is along x, "
+            f"or use --grasp auto"
         )
 
 
@@ -128,7 +138,8 @@ def stabilizer_config(scenario: Scenario, model: ObjectModel, side: str) -> Gras
     config.middle_base = finger_base(hand, side, "middle").tolist()
     if config.object_position.grip_strength <= 0.0:
         if side == scenario.first_hand:
-            X_HO = object_pose_in_hand(model, hand, side, scenario.grasp, scenario.initial_tilt)
+            X_HO = start_pose(model, hand, side, scenario.grasp, scenario.initial_tilt,
+                              scenario.in_hand_pose)
             arm, spread = pinch_geometry(
                 hand, side, touching_angles(model, hand, side, X_HO, scenario.distal_angle),
                 scenario.distal_angle, X_HO.multiply(model.center_of_mass),

@@ -147,7 +147,8 @@ def build_handover(
             builder.Connect(controllers[first].tactile.GetOutputPort(port),
                             touched.GetInputPort(port))
         builder.Connect(touched.get_output_port(), localizer.GetInputPort("contacts"))
-    engine = PoseSelectionEngine(station.object_model, first, scenario.pose_selection)
+    engine = PoseSelectionEngine(station.object_model, first, scenario.pose_selection,
+                                 first_grasp=station.X_H1O_start)
     selector = builder.AddSystem(PoseSelector(engine))
     selector.set_name("pose_selector")
     builder.Connect(localizer.GetOutputPort("X_H1O"), selector.GetInputPort("X_H1O"))

@@ -384,12 +384,18 @@ def generic_positions(model: ObjectModel) -> list[Position]:
     ]
 
 
+def is_registered(model: ObjectModel) -> bool:
+    """Whether the object is one of the registered (paper's) objects under models/objects,
+    not a user's object YAML file."""
+    return model.yaml_path.parent.parent == OBJECTS_DIR
+
+
 def candidates_for(model: ObjectModel, second_hand: str) -> CandidateSet:
     """The candidates of an object: its committed file (the registered objects), or for a
     user's object ones generated from its mesh by :func:`generic_positions`, once, into the
     cache (keyed on the object's files)."""
     committed = candidate_path(model.name, second_hand)
-    if committed.is_file() or model.yaml_path.parent.parent == OBJECTS_DIR:
+    if committed.is_file() or is_registered(model):
         return load_candidates(model, second_hand, committed)
     cached = cache_dir("candidates") / f"{model.name}-{fingerprint(model)}.{second_hand}.yaml"
     if not cached.is_file():

@@ -5,6 +5,8 @@ import dataclasses
 from handover_drake.errors import UserInputError
 from handover_drake.station.config import HandConfig
 
+CANDIDATE_SOURCES = ("", "paper", "synth")
+
 
 @dataclasses.dataclass
 class AvoidanceConfig:
@@ -111,8 +113,19 @@ class PoseSelectionConfig:
     them, so that its joint-space path stays near the straight line the finger avoidance
     checks. Each step costs a waypoint solve; 1: the waypoint alone."""
 
+    candidates: str = ""
+    """The second hand's candidates: "paper" (the annotated set of models/candidates, Table 2;
+    for a user's object the generic positions), "synth" (synthesized from the mesh and
+    filtered against the first hand's grasp, pose_selection.synthesis), or "" (paper for a
+    registered object, synth for an object YAML file)."""
+
     def validate(self) -> None:
         """Raise UserInputError naming the first field out of its range."""
+        if self.candidates not in CANDIDATE_SOURCES:
+            raise UserInputError(
+                f"pose_selection.candidates '{self.candidates}' is not valid; choose one of "
+                f"paper, synth (or leave it empty: paper for a registered object, synth for an "
+                f"object YAML file)")
         if self.approach_path_steps < 1:
             raise UserInputError(
                 f"pose_selection.approach_path_steps must be at least 1, got "

@@ -58,11 +58,13 @@ from handover_drake.pose_selection.candidates import (
     CandidateSet,
     approach_pose,
     candidates_for,
+    is_registered,
 )
 from handover_drake.pose_selection.config import PoseSelectionConfig
 from handover_drake.pose_selection.ik import IkSolution, TwoArmChain, orientation_error
 from handover_drake.pose_selection.ranking import Ranking, rank_candidates
 from handover_drake.pose_selection.results import CandidateResult, PoseSelection
+from handover_drake.pose_selection.synthesis import second_hand_candidates
 from handover_drake.pose_selection.worker import SolverWorker
 from handover_drake.station.config import GRAVITY
 from handover_drake.station.hands import FINGERS, HandDirections
@@ -108,10 +110,19 @@ class _Choice:
     retreat: float
 
 
+def candidate_source(config: PoseSelectionConfig, model: ObjectModel) -> str:
+    """config.candidates, its default resolved: paper for a registered object, synth for a
+    user's object YAML file."""
+    return config.candidates or ("paper" if is_registered(model) else "synth")
+
+
 class PoseSelectionEngine:
     """Candidates, chain and avoidance boxes of one object and first hand, reused per call.
 
-    `candidates` may be any CandidateSet for the second hand; None loads the object's file.
+    `candidates` may be any CandidateSet for the second hand; None takes config.candidates'
+    source: the object's file (paper) or the synthesized set (synth), filtered against the
+    first hand holding the object at `first_grasp` (X_H1O, its fingers touching; None: not
+    filtered). candidate_counts: the synthesized set's counts (empty for other sources).
     """
 
     def __init__(
@@ -120,12 +131,20 @@ class PoseSelectionEngine:
         first_hand: str = "left",
         config: PoseSelectionConfig | None = None,
         candidates: CandidateSet | None = None,
+        first_grasp: RigidTransform | None = None,
     ):
         self.config = config or PoseSelectionConfig()
         self.config.validate()
         self.model = model
         self.chain = TwoArmChain(first_hand, self.config.ik)
         self.first_hand, self.second_hand = first_hand, self.chain.second_hand
+        self.candidate_counts: dict[str, int] = {}
+        if candidates is None and candidate_source(self.config, model) == "synth":
+            proximal = None if first_grasp is None else touching_angles(
+                model, self.config.hand, first_hand, first_grasp, self.config.first_distal)
+            candidates, self.candidate_counts = second_hand_candidates(
+                model, first_hand, first_grasp, proximal, self.config.hand,
+                self.config.avoidance)
         self.candidates = candidates or candidates_for(model, self.second_hand)
         self._fallback = np.array([c.fallback for c in self.candidates.candidates], bool)
         X_OOj = self.candidates.poses()

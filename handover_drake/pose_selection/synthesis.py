@@ -44,6 +44,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from handover_drake.errors import UserInputError
 from handover_drake.grasp.config import MAX_FIRST_GRIP
 from handover_drake.grasp.controllers import required_grip_strength
+from handover_drake.grasp.wiring import grip_shortfall
 from handover_drake.objects import ObjectModel
 from handover_drake.pose_selection.avoidance import (
     Boxes,
@@ -550,8 +551,10 @@ def feasible_second_counts(
     avoidance = avoidance or AvoidanceConfig()
     bases = np.array(sorted({c.base for c in first.candidates.candidates}), int)
     counts = np.zeros(len(first.candidates.candidates), int)
+    poses = first.candidates.poses()
     for chunk in np.array_split(bases, max(1, int(np.ceil(len(bases) / FIRST_CHUNK)))):
-        counts[chunk] = _clear(first, second, chunk, hand, avoidance).sum(axis=1)
+        counts[chunk] = _clear(first.candidates.second_hand, poses[chunk], first.proximal[chunk],
+                               second, hand, avoidance).sum(axis=1)
     for j, c in enumerate(first.candidates.candidates):
         counts[j] = counts[c.base]
     return counts
@@ -561,14 +564,28 @@ def clear_second_grasps(
     first: SynthesisResult, second: SynthesisResult, i: int, hand: HandConfig | None = None,
     avoidance: AvoidanceConfig | None = None,
 ) -> np.ndarray:
-    """Which second-hand grasps keep clear of the first hand's grasp i: (N2,) bool. Clear:
-    the box swept by each of the second hand's open boxes on its straight approach
+    """Which second-hand grasps keep clear of the first hand's synthesized grasp i: (N2,)
+    bool (:func:`clear_of_first_hand` at that grasp's pose and touching angles)."""
+    hand = hand or HandConfig()
+    avoidance = avoidance or AvoidanceConfig()
+    return _clear(first.candidates.second_hand, first.candidates.poses()[[i]],
+                  first.proximal[[i]], second, hand, avoidance)[0]
+
+
+def clear_of_first_hand(
+    second: SynthesisResult, first_hand: str, X_OH1: RigidTransform, first_proximal: np.ndarray,
+    hand: HandConfig | None = None, avoidance: AvoidanceConfig | None = None,
+) -> np.ndarray:
+    """Which second-hand grasps keep clear of the first hand holding the object at X_OH1, its
+    fingers at first_proximal (rad, FINGERS order): (N2,) bool. Clear: the box swept by each
+    of the second hand's open boxes on its straight approach
     (:func:`..candidates.approach_pose`; the box extended along the approach, which holds
     the swept volume) and its boxes closed at its touching angles at the final pose miss the
     first hand's boxes closed on the object (:mod:`.avoidance`, with its margin)."""
     hand = hand or HandConfig()
     avoidance = avoidance or AvoidanceConfig()
-    return _clear(first, second, np.array([i]), hand, avoidance)[0]
+    return _clear(first_hand, X_OH1.GetAsMatrix4()[None], np.asarray(first_proximal)[None],
+                  second, hand, avoidance)[0]
 
 
 def _swept(boxes: Boxes, direction: np.ndarray, length: float) -> Boxes:
@@ -578,13 +595,14 @@ def _swept(boxes: Boxes, direction: np.ndarray, length: float) -> Boxes:
                  boxes.half + 0.5 * length * along)
 
 
-def _clear(first: SynthesisResult, second: SynthesisResult, rows: np.ndarray,
+def _clear(side1: str, X_OH1: np.ndarray, proximal1: np.ndarray, second: SynthesisResult,
            hand: HandConfig, avoidance: AvoidanceConfig) -> np.ndarray:
-    """clear_second_grasps for the first grasps `rows`: (len(rows), N2) bool."""
-    side1, side2 = first.candidates.second_hand, second.candidates.second_hand
+    """Whether each second grasp keeps clear of each first-hand pose X_OH1 (R, 4, 4) with
+    its fingers at proximal1 (R, 3): (R, N2) bool."""
+    side2 = second.candidates.second_hand
     X_OH2 = second.candidates.poses().reshape(-1, 4, 4)
     if not len(X_OH2):
-        return np.zeros((len(rows), 0), bool)
+        return np.zeros((len(X_OH1), 0), bool)
     distal = np.full(3, avoidance.second_distal)
     open_H2 = hand_boxes(hand, side2, np.full(3, avoidance.second_proximal), distal,
                          avoidance.margin)
@@ -599,16 +617,16 @@ def _clear(first: SynthesisResult, second: SynthesisResult, rows: np.ndarray,
                              for q in second.proximal])
     boxes_H2 = Boxes(*(np.concatenate([getattr(open_each, k), getattr(closed_H2, k)], axis=1)
                        for k in ("centers", "rotations", "half")))
-    boxes_H1 = stack_boxes([hand_boxes(hand, side1, first.proximal[i], distal,
-                                       avoidance.margin) for i in rows])
-    X_H1O = np.linalg.inv(first.candidates.poses()[rows])
+    boxes_H1 = stack_boxes([hand_boxes(hand, side1, q, distal, avoidance.margin)
+                            for q in proximal1])
+    X_H1O = np.linalg.inv(X_OH1)
     X_H1H2 = (X_H1O[:, None] @ X_OH2[None]).reshape(-1, 4, 4)
     N2 = len(X_OH2)
     repeat = Boxes(*(np.repeat(getattr(boxes_H1, k), N2, axis=0)
                      for k in ("centers", "rotations", "half")))
-    tile = Boxes(*(np.tile(getattr(boxes_H2, k), (len(rows),) + (1,) * (getattr(
+    tile = Boxes(*(np.tile(getattr(boxes_H2, k), (len(X_OH1),) + (1,) * (getattr(
         boxes_H2, k).ndim - 1)) for k in ("centers", "rotations", "half")))
-    return ~_boxes_meet(repeat, tile, X_H1H2).reshape(len(rows), N2)
+    return ~_boxes_meet(repeat, tile, X_H1H2).reshape(len(X_OH1), N2)
 
 
 def _boxes_meet(boxes_1: Boxes, boxes_2: Boxes, X_12: np.ndarray) -> np.ndarray:
@@ -639,6 +657,83 @@ def choose_first_grasp(
     return (int(np.argmax(counts)) if len(counts) else -1), counts
 
 
+SECOND_POOL = 4000
+"""Most second-hand grasps synthesized (whole symmetry orbits) before those that meet the
+first hand are dropped: the least-grip grasps come first and sit near the centre of mass,
+where the first hand often holds the object, and a round object's orbit has 24 images."""
+
+
+def _other(side: str) -> str:
+    return "right" if side == "left" else "left"
+
+
+def _subset(candidates: CandidateSet, keep: np.ndarray, model: ObjectModel) -> CandidateSet:
+    """The candidates `keep` (indices, in order) as a set of their own: each one's base
+    becomes the first kept image of its orbit and its symmetry the group element that maps
+    that image onto it (R_m = R_k R_k0^T)."""
+    rotations = model.symmetry_rotations()
+    first_of: dict[int, int] = {}
+    kept: list[Candidate] = []
+    for new, j in enumerate(keep):
+        c = candidates.candidates[int(j)]
+        base = first_of.setdefault(c.base, new)
+        k0 = candidates.candidates[int(keep[base])].symmetry
+        R = rotations[c.symmetry] @ rotations[k0].T
+        m = int(np.argmin(np.abs(rotations - R).max(axis=(1, 2))))
+        kept.append(dataclasses.replace(c, base=base, symmetry=m))
+    return CandidateSet(candidates.object, candidates.second_hand, candidates.config,
+                        list(candidates.positions), kept)
+
+
+def second_hand_candidates(
+    model: ObjectModel, first_hand: str, X_H1O: RigidTransform | None,
+    first_proximal: np.ndarray | None, hand: HandConfig | None = None,
+    avoidance: AvoidanceConfig | None = None, config: SynthesisConfig | None = None,
+) -> tuple[CandidateSet, dict[str, int]]:
+    """The synthesized candidates of the second hand (`--candidates synth`): up to
+    SECOND_POOL grasps synthesized, those that meet the first hand holding the object at
+    X_H1O with its fingers at first_proximal dropped (:func:`clear_of_first_hand`; X_H1O None:
+    none dropped), the first config.max_candidates of the rest kept in the synthesis's order.
+    Returns the set and the counts: synthesized, clear of the first hand, kept."""
+    hand = hand or HandConfig()
+    avoidance = avoidance or AvoidanceConfig()
+    config = config or SynthesisConfig()
+    pool = dataclasses.replace(config, max_candidates=max(config.max_candidates, SECOND_POOL))
+    result = synthesize(model, _other(first_hand), hand, pool, avoidance)
+    clear = np.ones(len(result.candidates.candidates), bool)
+    if X_H1O is not None:
+        clear = clear_of_first_hand(result, first_hand, X_H1O.inverse(),
+                                    np.asarray(first_proximal, float), hand, avoidance)
+    keep = np.flatnonzero(clear)[:config.max_candidates]
+    counts = {"synthesized": len(clear), "clear of the first hand": int(clear.sum()),
+              "kept": len(keep)}
+    return _subset(result.candidates, keep, model), counts
+
+
+def first_hand_grasp(
+    model: ObjectModel, first_hand: str, hand: HandConfig | None = None,
+    avoidance: AvoidanceConfig | None = None, config: SynthesisConfig | None = None,
+) -> tuple[RigidTransform, int]:
+    """X_H1O of `--grasp auto`: the first hand's synthesized grasp that leaves the most of the
+    second hand's synthesized grasps (up to SECOND_POOL) clear (:func:`choose_first_grasp`),
+    and how many. The first hand's grasps are placed with no back-off (CandidateConfig
+    offset_z 0), so a palm grasp has the object PALM_GAP off the palm, as the named grasps of
+    :func:`..station.placement.object_pose_in_hand`: that is where the first hand holds it.
+    Raises a one-line UserInputError when no first grasp leaves any second grasp clear."""
+    hand = hand or HandConfig()
+    avoidance = avoidance or AvoidanceConfig()
+    config = config or SynthesisConfig()
+    first = synthesize(model, first_hand, hand, config, avoidance, CandidateConfig(offset_z=0.0))
+    pool = dataclasses.replace(config, max_candidates=max(config.max_candidates, SECOND_POOL))
+    second = synthesize(model, _other(first_hand), hand, pool, avoidance)
+    index, counts = choose_first_grasp(first, second, hand, avoidance)
+    if index < 0 or counts[index] == 0:
+        raise UserInputError(
+            f"{model.yaml_path}: cannot be handed over: no grasp of the {first_hand} hand "
+            f"({len(counts)} synthesized) leaves the other hand a grasp clear of it")
+    return RigidTransform(first.candidates.poses()[index]).inverse(), int(counts[index])
+
+
 def narrowest_graspable_width(
     model: ObjectModel, config: SynthesisConfig | None = None
 ) -> float:
@@ -662,18 +757,14 @@ def cannot_hand_over(
     config: SynthesisConfig | None = None, avoidance: AvoidanceConfig | None = None,
 ) -> str:
     """Why no pinch of the hand can hold the object, in one line ('' when one may): a weight
-    the grip cannot hold even at the
-    centre of mass (:func:`..grasp.controllers.required_grip_strength` with no moment above
-    config.max_grip), or no graspable width within the aperture."""
+    the grip cannot hold even at the centre of mass (:func:`..grasp.wiring.grip_shortfall`
+    with config.max_grip), or no graspable width within the aperture."""
     hand = hand or HandConfig()
     config = config or SynthesisConfig()
     avoidance = avoidance or AvoidanceConfig()
-    need = required_grip_strength(model.spec.mass, model.spec.friction)
-    if need > config.max_grip:
-        heaviest = model.spec.mass * config.max_grip / need
-        return (f"{model.name}: its mass {model.spec.mass:g} kg needs a grip of {need:.1f} N "
-                f"at friction {model.spec.friction:g}, above the hand's {config.max_grip:g} N "
-                f"(at most {heaviest:.2f} kg)")
+    shortfall = grip_shortfall(model, config.max_grip)
+    if shortfall:
+        return f"{model.name}: its {shortfall}"
     narrowest = narrowest_graspable_width(model, config)
     aperture = max_pinch_width(hand, side, avoidance)
     if narrowest > aperture:

@@ -53,7 +53,7 @@ from handover_drake.station.noise import (
     has_depth_noise,
     varied_object_sdf,
 )
-from handover_drake.station.placement import object_pose_in_hand, touching_angles
+from handover_drake.station.placement import start_pose, touching_angles
 
 HOME_ARM = {
     "first": [-0.478, 0.178, 0.007, 1.54, -0.038, 0.072, 0.178],
@@ -106,13 +106,8 @@ def _set_home(station: Station) -> None:
         for name, angle in zip(arm_joints(side), HOME_ARM[role], strict=True):
             plant.GetJointByName(name).set_angle(context, angle)
     X_WH = plant.GetFrameByName(hand_frame(scenario.first_hand)).CalcPoseInWorld(context)
-    X_HO = object_pose_in_hand(
-        station.object_model,
-        scenario.hand,
-        scenario.first_hand,
-        scenario.grasp,
-        scenario.initial_tilt,
-    )
+    X_HO = start_pose(station.object_model, scenario.hand, scenario.first_hand, scenario.grasp,
+                      scenario.initial_tilt, scenario.in_hand_pose)
     station.X_H1O_start = X_HO
     gaze_neck_angles(plant, context, (X_WH @ X_HO).translation(), scenario.camera)
     icub_q = plant.GetPositions(context, station.icub)

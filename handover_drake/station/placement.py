@@ -6,7 +6,8 @@ horizontal axis x_O pinched along f:
 - lateral: the long axis z_O along t, y_O along n (the palm on a side face);
 - top: z_O along -n (the palm on the object's top face);
 - bottom: z_O along +n (the palm on its bottom face).
-The object is put as close to the palm as a 4 mm gap allows, and each
+The object is put as close to the palm as a 4 mm gap allows (grasp auto: where the
+grasp synthesis put it, :func:`start_pose`), and each
 finger's proximal angle is the first, from open, at which its fingertip
 sphere reaches the object surface (signed distances to the mesh by Open3D).
 """
@@ -14,7 +15,7 @@ sphere reaches the object surface (signed distances to the mesh by Open3D).
 import numpy as np
 import open3d as o3d
 from pydrake.common.eigen_geometry import AngleAxis
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from handover_drake.objects import ObjectModel
 from handover_drake.station.hands import (
@@ -105,6 +106,19 @@ def object_pose_in_hand(
     center_f = 0.5 * (config.thumb_base_f + config.finger_base_f)
     offset_n = palm_top + PALM_GAP - lowest_n
     return RigidTransform(R, d.to_H(center_f, 0.0, offset_n))
+
+
+def start_pose(model: ObjectModel, config: HandConfig, side: str, grasp: str, tilt: float,
+               in_hand_pose: list[float]) -> RigidTransform:
+    """X_HO where the object starts in the first hand: the named grasp tilted by `tilt`
+    (:func:`object_pose_in_hand`), or for grasp "auto" the synthesized in_hand_pose (xyz m,
+    rpy rad), which the station, the grip strength and the grasp start all share."""
+    if grasp != "auto":
+        return object_pose_in_hand(model, config, side, grasp, tilt)
+    if len(in_hand_pose) != 6:
+        raise ValueError("grasp auto needs the scenario's in_hand_pose; fill it with "
+                         "pose_selection.synthesis.first_hand_grasp first")
+    return RigidTransform(RollPitchYaw(in_hand_pose[3:]), in_hand_pose[:3])
 
 
 def touching_angles(
