@@ -113,6 +113,11 @@ class PoseSelectionConfig:
     them, so that its joint-space path stays near the straight line the finger avoidance
     checks. Each step costs a waypoint solve; 1: the waypoint alone."""
 
+    ipopt_every_up_to: int = 32
+    """Candidate sets up to this size get Eq. 9 by Ipopt for every candidate the avoidance
+    keeps (the paper's evaluation; its sets have 8-24); a larger set, such as a synthesized
+    one, is screened, pre-solved by Newton steps and confirmed by Ipopt only for the best
+    few (engine._LazyIk), which keeps its selection within a few tenths of a second."""
     candidates: str = ""
     """The second hand's candidates: "paper" (the annotated set of models/candidates, Table 2;
     for a user's object the generic positions), "synth" (synthesized from the mesh and

@@ -178,12 +178,15 @@ class PoseSelectionEngine:
         self.moment_arm = np.full(len(X_OOj), np.nan)
         self.finger_spread = np.full(len(X_OOj), np.nan)
         self._boxes_H2_closed: list = []
+        self._tips_H2 = np.full((len(X_OOj), 3, 3), np.nan)
         for j, X in enumerate(X_OOj):
             proximal = self._second_touching_angles(RigidTransform(X))
             if proximal is None:
                 self._boxes_H2_closed.append(None)
                 continue
             self.second_proximal[j] = proximal
+            self._tips_H2[j] = fingertip_points(self.config.hand, self.second_hand, proximal,
+                                                avoid.second_distal)
             self.moment_arm[j], self.finger_spread[j] = pinch_geometry(
                 self.config.hand, self.second_hand, proximal, avoid.second_distal,
                 RigidTransform(X).inverse().multiply(model.center_of_mass),
@@ -223,12 +226,31 @@ class PoseSelectionEngine:
         boxes_H1 = self.first_hand_boxes(X_H1O, first_proximal)
         collide, reaches = self._avoid(frames, boxes_H1)
         q_home = self.chain.chain_from_arms(q_first, q_second)
+        if len(self.candidates.candidates) > self.config.ipopt_every_up_to:
+            lazy = _LazyIk(self, X_H1O, frames, boxes_H1, collide, reaches, q_home)
+            choice = self._choose(X_H1O, boxes_H1, lazy.results, frames.distance, q_home, lazy)
+            return self._selection(choice, lazy.results, lazy.weight_arm,
+                                   time.perf_counter() - start)
         to_solve = (~collide & reaches) | self.config.solve_rejected
         solutions = self._solve_in_parallel(frames.X_H1Oj, to_solve, q_home)
         results, weight_arm = self._evaluate(
             X_H1O, frames, boxes_H1, collide, reaches, to_solve, solutions, q_home)
         choice = self._choose(X_H1O, boxes_H1, results, frames.distance, q_home)
         return self._selection(choice, results, weight_arm, time.perf_counter() - start)
+
+    def home_moment_arms(self, q_home: np.ndarray) -> np.ndarray:
+        """The weight's moment arm (m) about each candidate's pinch axis with the second arm at
+        q_home carrying the object (the home term of :meth:`gravity_moment_arm`, vectorized
+        over the candidates; nan where no finger reaches): (N,)."""
+        _, X_WH2 = self.chain.X_WH(q_home)
+        R, p = X_WH2.rotation().matrix(), X_WH2.translation()
+        tips_W = self._tips_H2 @ R.T + p  # (N, 3, 3)
+        X_H2O = np.linalg.inv(self._X_OOj)
+        com_W = (X_H2O[:, :3, :3] @ self.model.center_of_mass + X_H2O[:, :3, 3]) @ R.T + p
+        axis = 0.5 * (tips_W[:, 1] + tips_W[:, 2]) - tips_W[:, 0]
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        down = np.array([0.0, 0.0, -1.0])
+        return np.abs(np.einsum("ni,ni->n", np.cross(com_W - tips_W[:, 0], down), axis))
 
     def _frames(self, X_H1O: RigidTransform) -> _Frames:
         """Step 1: every candidate's final and approach frames in H1."""
@@ -333,10 +355,12 @@ class PoseSelectionEngine:
 
     def _choose(
         self, X_H1O: RigidTransform, boxes_H1: Boxes, results: list[CandidateResult],
-        distance: np.ndarray, q_home: np.ndarray,
+        distance: np.ndarray, q_home: np.ndarray, lazy: "_LazyIk | None" = None,
     ) -> _Choice:
         """Step 4: rank, then give the best its waypoint and retreat; a best candidate that
-        fails :meth:`_approach_problem` becomes infeasible and the ranking is redone."""
+        fails :meth:`_approach_problem` becomes infeasible and the ranking is redone. With
+        `lazy`, the best is first confirmed by Ipopt (re-ranked when that changes it), and
+        when none is left the candidates the pre-solve did not reach are solved and ranked."""
         manipulability = [r.manipulability for r in results]
         bounds = self.model.mesh.bounds
         obstacles = join_boxes(boxes_H1, object_box(
@@ -344,6 +368,13 @@ class PoseSelectionEngine:
         no_retreat = None  # the best candidate that passed every check but the retreat
         while True:
             ranking = rank_candidates(distance, manipulability, self._rankable(results))
+            if ranking.selected < 0 and lazy is not None and lazy.solve_deferred():
+                manipulability = [r.manipulability for r in results]
+                continue
+            if ranking.selected >= 0 and lazy is not None and not lazy.confirm(
+                    ranking.selected):
+                manipulability = [r.manipulability for r in results]
+                continue
             if ranking.selected < 0:
                 if no_retreat is None:
                     return _Choice(ranking, -1, q_home, q_home, None,
@@ -647,3 +678,94 @@ class PoseSelectionEngine:
         if hands_collide(boxes_H1, boxes, X_H1H2.GetAsMatrix4()[None])[0]:
             return "the closed second hand meets the first hand at the IK pose"
         return ""
+
+
+class _LazyIk:
+    """The selection of a large candidate set (more than ipopt_every_up_to candidates):
+    1. the screen, vectorized over all candidates, before any IK: the hands' boxes
+       (:meth:`PoseSelectionEngine._avoid`), a finger that cannot reach, and the weight's
+       moment with the second arm home (:meth:`PoseSelectionEngine.home_moment_arms`);
+    2. the Newton pre-solve (:meth:`.ik.TwoArmChain.reach`) of every candidate left: an exact
+       reach is a global minimum of Eq. 9, so it is ranked with its manipulability at once;
+    3. Ipopt only for the best few: the ranking's best is confirmed (:meth:`confirm`) before
+       its waypoint is solved, and the candidates the pre-solve did not reach are solved
+       (:meth:`solve_deferred`) only when no pre-solved one is left.
+    """
+
+    def __init__(self, engine: PoseSelectionEngine, X_H1O: RigidTransform, frames: _Frames,
+                 boxes_H1: Boxes, collide: np.ndarray, reaches: np.ndarray,
+                 q_home: np.ndarray):
+        self.engine, self.X_H1O, self.frames, self.boxes_H1 = engine, X_H1O, frames, boxes_H1
+        self.q_home = q_home
+        n = len(engine.candidates.candidates)
+        self.weight_arm = np.full(n, np.nan)
+        moment = engine.model.spec.mass * GRAVITY * engine.home_moment_arms(q_home)
+        heavy = reaches & (moment > engine.candidates.config.max_weight_moment)
+        self.confirmed = np.zeros(n, bool)
+        self.deferred: list[int] = []
+        self.results: list[CandidateResult] = []
+        for j, candidate in enumerate(engine.candidates.candidates):
+            X_target = RigidTransform(frames.X_H1Oj[j])
+            q, reason = q_home, ""
+            if collide[j]:
+                reason = "hands collide on approach or at the final pose"
+            elif not reaches[j]:
+                reason = "a finger of the second hand cannot reach the object"
+            elif heavy[j]:
+                reason = engine._moment_reason(moment[j] / (engine.model.spec.mass * GRAVITY))
+            else:
+                q_reach = engine.chain.reach(X_target, q_home)
+                if q_reach is None:
+                    self.deferred.append(j)
+                    reason = ("not reached by the Newton pre-solve; Ipopt solves it only when "
+                              "no pre-solved candidate is left")
+                else:
+                    q = q_reach
+            X_OjH2 = X_target.inverse() @ engine.chain.X_H1H2(q)
+            self.results.append(CandidateResult(
+                index=j, name=candidate.name, feasible=not reason, reason=reason, solved=False,
+                position_error=float(np.linalg.norm(X_OjH2.translation())),
+                orientation_error=orientation_error(X_OjH2.rotation().matrix()),
+                distance=float(frames.distance[j]),
+                manipulability=engine.chain.manipulability(q) if not reason else 0.0,
+                score=-1.0, q=q, X_H1Oj=X_target,
+                X_H1Oj_approach=RigidTransform(frames.X_H1Oj_approach[j]),
+                moment_arm=float(engine.moment_arm[j]),
+                finger_spread=float(engine.finger_spread[j]), fingertip=candidate.fingertip,
+            ))
+
+    def _solve(self, j: int, q_start: np.ndarray) -> None:
+        """Eq. 9 by Ipopt for candidate j from q_start, then the closed second hand at an IK
+        pose off the candidate's orientation and the weight's moment, as the full
+        evaluation judges every candidate."""
+        engine, r = self.engine, self.results[j]
+        ik = engine.chain.solve(r.X_H1Oj, q_start)
+        r.q, r.solved, r.feasible, r.reason = ik.q, True, ik.converged, ik.reason
+        r.position_error, r.orientation_error = ik.position_error, ik.orientation_error
+        r.manipulability = engine.chain.manipulability(ik.q)
+        if r.feasible and ik.orientation_error > SAME_POSE_ORIENTATION_ERROR:
+            r.reason = engine._closed_hand_check(self.X_H1O, self.boxes_H1, ik.q)
+            r.feasible = not r.reason
+        if r.feasible:
+            self.weight_arm[j] = engine.gravity_moment_arm(j, [ik.q, self.q_home])
+            r.reason = engine._moment_reason(self.weight_arm[j])
+            r.feasible = not r.reason
+        self.confirmed[j] = True
+
+    def confirm(self, j: int) -> bool:
+        """Ipopt on the pre-solved best candidate j (once); whether it stays feasible with the
+        same manipulability, so that the ranking stands."""
+        if self.confirmed[j]:
+            return True
+        before = self.results[j].manipulability
+        self._solve(j, self.results[j].q)
+        r = self.results[j]
+        return r.feasible and abs(r.manipulability - before) <= 1e-9 * max(before, 1.0)
+
+    def solve_deferred(self) -> bool:
+        """Ipopt from home on the candidates the pre-solve did not reach; whether there were
+        any (the ranking is then redone with them)."""
+        deferred, self.deferred = self.deferred, []
+        for j in deferred:
+            self._solve(j, self.q_home)
+        return bool(deferred)
