@@ -552,9 +552,10 @@ def feasible_second_counts(
     bases = np.array(sorted({c.base for c in first.candidates.candidates}), int)
     counts = np.zeros(len(first.candidates.candidates), int)
     poses = first.candidates.poses()
+    boxes_H2 = _second_boxes(second, hand, avoidance) if len(second.proximal) else None
     for chunk in np.array_split(bases, max(1, int(np.ceil(len(bases) / FIRST_CHUNK)))):
         counts[chunk] = _clear(first.candidates.second_hand, poses[chunk], first.proximal[chunk],
-                               second, hand, avoidance).sum(axis=1)
+                               second, hand, avoidance, boxes_H2).sum(axis=1)
     for j, c in enumerate(first.candidates.candidates):
         counts[j] = counts[c.base]
     return counts
@@ -595,14 +596,11 @@ def _swept(boxes: Boxes, direction: np.ndarray, length: float) -> Boxes:
                  boxes.half + 0.5 * length * along)
 
 
-def _clear(side1: str, X_OH1: np.ndarray, proximal1: np.ndarray, second: SynthesisResult,
-           hand: HandConfig, avoidance: AvoidanceConfig) -> np.ndarray:
-    """Whether each second grasp keeps clear of each first-hand pose X_OH1 (R, 4, 4) with
-    its fingers at proximal1 (R, 3): (R, N2) bool."""
+def _second_boxes(second: SynthesisResult, hand: HandConfig,
+                  avoidance: AvoidanceConfig) -> Boxes:
+    """Each second grasp's boxes in its hand frame (N2, B, ...): the open boxes swept along
+    its straight approach, then the boxes closed at its touching angles."""
     side2 = second.candidates.second_hand
-    X_OH2 = second.candidates.poses().reshape(-1, 4, 4)
-    if not len(X_OH2):
-        return np.zeros((len(X_OH1), 0), bool)
     distal = np.full(3, avoidance.second_distal)
     open_H2 = hand_boxes(hand, side2, np.full(3, avoidance.second_proximal), distal,
                          avoidance.margin)
@@ -610,13 +608,26 @@ def _clear(side1: str, X_OH1: np.ndarray, proximal1: np.ndarray, second: Synthes
     n_approach = np.array([approach_pose(RigidTransform(), side2, config, c.fingertip)
                            .translation() for c in second.candidates.candidates])
     length = np.linalg.norm(n_approach, axis=1)
-    swept = [_swept(open_H2, -v / max(L, 1e-12), L) for v, L in zip(n_approach, length,
-                                                                   strict=True)]
-    open_each = stack_boxes(swept)
+    open_each = stack_boxes([_swept(open_H2, -v / max(L, 1e-12), L)
+                             for v, L in zip(n_approach, length, strict=True)])
     closed_H2 = stack_boxes([hand_boxes(hand, side2, q, distal, avoidance.margin)
                              for q in second.proximal])
-    boxes_H2 = Boxes(*(np.concatenate([getattr(open_each, k), getattr(closed_H2, k)], axis=1)
-                       for k in ("centers", "rotations", "half")))
+    return Boxes(*(np.concatenate([getattr(open_each, k), getattr(closed_H2, k)], axis=1)
+                   for k in ("centers", "rotations", "half")))
+
+
+def _clear(side1: str, X_OH1: np.ndarray, proximal1: np.ndarray, second: SynthesisResult,
+           hand: HandConfig, avoidance: AvoidanceConfig,
+           boxes_H2: Boxes | None = None) -> np.ndarray:
+    """Whether each second grasp keeps clear of each first-hand pose X_OH1 (R, 4, 4) with
+    its fingers at proximal1 (R, 3): (R, N2) bool. boxes_H2: :func:`_second_boxes`, when
+    already made."""
+    X_OH2 = second.candidates.poses().reshape(-1, 4, 4)
+    if not len(X_OH2):
+        return np.zeros((len(X_OH1), 0), bool)
+    if boxes_H2 is None:
+        boxes_H2 = _second_boxes(second, hand, avoidance)
+    distal = np.full(3, avoidance.second_distal)
     boxes_H1 = stack_boxes([hand_boxes(hand, side1, q, distal, avoidance.margin)
                             for q in proximal1])
     X_H1O = np.linalg.inv(X_OH1)
@@ -663,6 +674,12 @@ first hand are dropped: the least-grip grasps come first and sit near the centre
 where the first hand often holds the object, and a round object's orbit has 24 images."""
 
 
+FIRST_CONSIDERED = 64
+"""First-hand grasps (symmetry orbits, least grip first) among which `--grasp auto` chooses:
+the first hand carries the object longest, and counting clear second grasps costs a
+box-overlap test per pair (about 10 s for 360 grasps of an object without symmetry)."""
+
+
 def _other(side: str) -> str:
     return "right" if side == "left" else "left"
 
@@ -694,7 +711,8 @@ def second_hand_candidates(
     SECOND_POOL grasps synthesized, those that meet the first hand holding the object at
     X_H1O with its fingers at first_proximal dropped (:func:`clear_of_first_hand`; X_H1O None:
     none dropped), the first config.max_candidates of the rest kept in the synthesis's order.
-    Returns the set and the counts: synthesized, clear of the first hand, kept."""
+    Returns the set and the counts: synthesized, clear of the first hand, kept; a one-line
+    UserInputError when none is kept."""
     hand = hand or HandConfig()
     avoidance = avoidance or AvoidanceConfig()
     config = config or SynthesisConfig()
@@ -705,6 +723,11 @@ def second_hand_candidates(
         clear = clear_of_first_hand(result, first_hand, X_H1O.inverse(),
                                     np.asarray(first_proximal, float), hand, avoidance)
     keep = np.flatnonzero(clear)[:config.max_candidates]
+    if not len(keep):
+        raise UserInputError(
+            f"{model.yaml_path}: cannot be handed over: none of the {len(clear)} grasps "
+            f"synthesized for the {_other(first_hand)} hand keeps clear of the first hand's "
+            "grasp; use --grasp auto")
     counts = {"synthesized": len(clear), "clear of the first hand": int(clear.sum()),
               "kept": len(keep)}
     return _subset(result.candidates, keep, model), counts
@@ -714,9 +737,11 @@ def first_hand_grasp(
     model: ObjectModel, first_hand: str, hand: HandConfig | None = None,
     avoidance: AvoidanceConfig | None = None, config: SynthesisConfig | None = None,
 ) -> tuple[RigidTransform, int]:
-    """X_H1O of `--grasp auto`: the first hand's synthesized grasp that leaves the most of the
-    second hand's synthesized grasps (up to SECOND_POOL) clear (:func:`choose_first_grasp`),
-    and how many. The first hand's grasps are placed with no back-off (CandidateConfig
+    """X_H1O of `--grasp auto`: of the first hand's FIRST_CONSIDERED synthesized grasps, the one
+    that leaves the most of the
+    second hand's synthesized grasps (config.max_candidates, the least-grip ones: a first
+    grasp that leaves them free leaves the best) clear (:func:`choose_first_grasp`), and
+    how many. The first hand's grasps are placed with no back-off (CandidateConfig
     offset_z 0), so a palm grasp has the object PALM_GAP off the palm, as the named grasps of
     :func:`..station.placement.object_pose_in_hand`: that is where the first hand holds it.
     Raises a one-line UserInputError when no first grasp leaves any second grasp clear."""
@@ -724,8 +749,13 @@ def first_hand_grasp(
     avoidance = avoidance or AvoidanceConfig()
     config = config or SynthesisConfig()
     first = synthesize(model, first_hand, hand, config, avoidance, CandidateConfig(offset_z=0.0))
-    pool = dataclasses.replace(config, max_candidates=max(config.max_candidates, SECOND_POOL))
-    second = synthesize(model, _other(first_hand), hand, pool, avoidance)
+    bases = sorted({c.base for c in first.candidates.candidates})[:FIRST_CONSIDERED]
+    keep = np.flatnonzero(np.isin([c.base for c in first.candidates.candidates], bases))
+    first = dataclasses.replace(
+        first, candidates=_subset(first.candidates, keep, model), proximal=first.proximal[keep],
+        moment_arm=first.moment_arm[keep], finger_spread=first.finger_spread[keep],
+        contacts_O=first.contacts_O[keep])
+    second = synthesize(model, _other(first_hand), hand, config, avoidance)
     index, counts = choose_first_grasp(first, second, hand, avoidance)
     if index < 0 or counts[index] == 0:
         raise UserInputError(
