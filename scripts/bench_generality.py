@@ -15,16 +15,26 @@ first grasp chosen (synthesis.choose_first_grasp) with the number of the other h
 grasps that stay clear of it; wall times of both (time.perf_counter). The 1-minute load
 average is printed before and after: other processes slow the times down.
 
-The full handover of each object (both first hands, noise-free and with realistic noise)
-needs the synthesized grasps wired into the pose selection and the station, which this
-script does not do yet.
+With --handover, each object that can be handed over then runs the full handover, one
+`handover run --object FILE --grasp auto --first-hand HAND --json` process at a time (never
+in parallel), with each first hand of --first-hands and each noise of --noise: "none" (the
+default scenario) and "realistic" (handover_drake/experiments/realistic.scenario.yaml, the
+campaigns' noise, --seed N + trial). Per run: success, the failure reason, the second
+hand's candidates synthesized / clear of the first hand's grasp / kept
+(synthesis.second_hand_candidates at the auto first grasp), the pose selection's wall time
+in the run and the run's wall time; then per noise the successes with the Wilson 95 %
+interval (experiments.stats.wilson_interval).
 
 Usage: .venv/bin/python scripts/bench_generality.py OUT_DIR [--seed 0] [--only OBJECT ...]
+       [--handover [--first-hands left right] [--noise none realistic]]
 """
 
 import argparse
 import dataclasses
+import json
 import os
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -33,12 +43,21 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from handover_drake.experiments.stats import wilson_interval
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.synthesis import (
     cannot_hand_over,
     choose_first_grasp,
+    first_hand_grasp,
+    second_hand_candidates,
     synthesize,
 )
+from handover_drake.station.hands import HandConfig
+from handover_drake.station.placement import touching_angles
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIOS = {"none": REPO / "models/scenarios/default.scenario.yaml",
+             "realistic": REPO / "handover_drake/experiments/realistic.scenario.yaml"}
 
 FORMATS = ("stl", "ply", "obj")
 MAX_OFFSET = 0.05  # m, of the mesh frame from the object
@@ -147,11 +166,70 @@ def write_objects(out_dir: Path, rng: np.random.Generator) -> list[Path]:
     return paths
 
 
+def candidate_counts(model, first_hand: str) -> str:
+    """synthesized / clear of the first hand / kept, at the auto first grasp."""
+    X_H1O, _ = first_hand_grasp(model, first_hand)
+    proximal = touching_angles(model, HandConfig(), first_hand, X_H1O, 0.3)
+    _, counts = second_hand_candidates(model, first_hand, X_H1O, proximal)
+    return " / ".join(str(v) for v in counts.values())
+
+
+def run_handover(path: Path, first_hand: str, noise: str, seed: int) -> dict:
+    """One `handover run --json` in its own process (waited for): its JSON, or the exit code
+    and the last line of stderr when it printed none."""
+    command = [sys.executable, "-m", "handover_drake.cli", "run", "--scenario",
+               str(SCENARIOS[noise]), "--object", str(path), "--grasp", "auto",
+               "--first-hand", first_hand, "--seed", str(seed), "--json"]
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, cwd=REPO)
+    wall = time.perf_counter() - start
+    try:
+        result = json.loads(done.stdout)
+    except json.JSONDecodeError:
+        lines = done.stderr.strip().splitlines() or [""]
+        result = {"success": False, "failure_reason": f"exit {done.returncode}: {lines[-1]}"}
+    result["bench_wall"] = wall
+    return result
+
+
+def handovers(objects: list[tuple[Everyday, Path]], hands: list[str], noises: list[str],
+              seed: int) -> None:
+    """The handover table and the success counts per noise (module docstring)."""
+    print(f"\nload average (1 min) before the handovers: {os.getloadavg()[0]:.2f}")
+    print("| object | first hand | noise | success | failure | candidates synthesized / "
+          "clear / kept | selection (s) | run wall (s) |")
+    print("|---|---|---|---|---|---|---|---|")
+    tally = {noise: [0, 0] for noise in noises}
+    for trial, (obj, path) in enumerate(objects):
+        model = load_object(path)
+        for hand in hands:
+            counts = candidate_counts(model, hand)
+            for noise in noises:
+                result = run_handover(path, hand, noise, seed + trial)
+                selection = (result.get("stage_seconds") or {}).get("pose_selection_wall")
+                tally[noise][0] += bool(result["success"])
+                tally[noise][1] += 1
+                print(f"| {obj.name} | {hand} | {noise} | {'yes' if result['success'] else 'no'}"
+                      f" | {result['failure_reason'] or '-'} | {counts} | "
+                      f"{'-' if selection is None else f'{selection:.2f}'} | "
+                      f"{result['bench_wall']:.0f} |", flush=True)
+    print("\n| noise | successes | Wilson 95 % |\n|---|---|---|")
+    for noise, (wins, runs) in tally.items():
+        low, high = wilson_interval(wins, runs)
+        print(f"| {noise} | {wins} / {runs} | {100 * low:.0f}-{100 * high:.0f} % |")
+    print(f"load average (1 min) after the handovers: {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out_dir", type=Path)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--only", nargs="*", default=None)
+    parser.add_argument("--handover", action="store_true",
+                        help="then run the full handover of each object (sequentially)")
+    parser.add_argument("--first-hands", nargs="+", choices=("left", "right"),
+                        default=["left", "right"])
+    parser.add_argument("--noise", nargs="+", choices=tuple(SCENARIOS), default=["none"])
     args = parser.parse_args()
     paths = write_objects(args.out_dir, np.random.default_rng(args.seed))
     print(f"load average (1 min) before: {os.getloadavg()[0]:.2f}, cores: {os.cpu_count()}")
@@ -160,6 +238,7 @@ def main() -> None:
           "L + R (s) | first-grasp choice (s) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     handed = 0
+    runnable: list[tuple[Everyday, Path]] = []
     for obj, path in zip(OBJECTS, paths, strict=True):
         if args.only and obj.name not in args.only:
             continue
@@ -183,11 +262,15 @@ def main() -> None:
         choice = time.perf_counter() - start
         sizes = [len(result[side].candidates.candidates) for side in ("left", "right")]
         handed += all(sizes)
+        if all(sizes):
+            runnable.append((obj, path))
         print(f"{row} {result['left'].counts['seeds']} | {sizes[0]} / {sizes[1]} | "
               f"{' / '.join(clear)} | {synthesis:.1f} | {choice:.1f} |")
     print(f"\nobjects with grasps for both hands: {handed} of "
           f"{len(args.only) if args.only else len(OBJECTS)}")
     print(f"load average (1 min) after: {os.getloadavg()[0]:.2f}")
+    if args.handover:
+        handovers(runnable, args.first_hands, args.noise, args.seed)
 
 
 if __name__ == "__main__":
