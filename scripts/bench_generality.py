@@ -25,8 +25,13 @@ hand's candidates synthesized / clear of the first hand's grasp / kept
 in the run and the run's wall time; then per noise the successes with the Wilson 95 %
 interval (experiments.stats.wilson_interval).
 
+With --selection-times, first the pose selection's wall time (PoseSelection.seconds, the
+best of 3 selects after a first one) for the sugar box and the chips can held laterally in
+the left hand, with the paper's candidates and with the synthesized set (goals: 0.1 s for
+the paper's 8, 0.3 s for the synthesized sets), with the 1-minute load average.
+
 Usage: .venv/bin/python scripts/bench_generality.py OUT_DIR [--seed 0] [--only OBJECT ...]
-       [--handover [--first-hands left right] [--noise none realistic]]
+       [--handover [--first-hands left right] [--noise none realistic]] [--selection-times]
 """
 
 import argparse
@@ -45,6 +50,8 @@ from scipy.spatial.transform import Rotation
 
 from handover_drake.experiments.stats import wilson_interval
 from handover_drake.objects import load_object
+from handover_drake.pose_selection.config import PoseSelectionConfig
+from handover_drake.pose_selection.engine import PoseSelectionEngine
 from handover_drake.pose_selection.synthesis import (
     cannot_hand_over,
     choose_first_grasp,
@@ -52,8 +59,9 @@ from handover_drake.pose_selection.synthesis import (
     second_hand_candidates,
     synthesize,
 )
+from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import HandConfig
-from handover_drake.station.placement import touching_angles
+from handover_drake.station.placement import object_pose_in_hand, touching_angles
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = {"none": REPO / "models/scenarios/default.scenario.yaml",
@@ -220,6 +228,27 @@ def handovers(objects: list[tuple[Everyday, Path]], hands: list[str], noises: li
     print(f"load average (1 min) after the handovers: {os.getloadavg()[0]:.2f}")
 
 
+def selection_times() -> None:
+    """The selection-time table (module docstring)."""
+    print(f"load average (1 min) before: {os.getloadavg()[0]:.2f}")
+    print("| object | candidates | in the set | Ipopt solves | selected | seconds (best of 3) |")
+    print("|---|---|---|---|---|---|")
+    for name in ("sugar_box", "chips_can"):
+        model = load_object(name)
+        X_H1O = object_pose_in_hand(model, HandConfig(), "left", "lateral")
+        for source in ("paper", "synth"):
+            engine = PoseSelectionEngine(model, "left", PoseSelectionConfig(candidates=source),
+                                         first_grasp=X_H1O)
+            runs = [engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+                    for _ in range(4)]
+            last = runs[-1]
+            picked = last.candidates[last.selected].name if last.selected >= 0 else "none"
+            print(f"| {name} | {source} | {len(last.candidates)} | "
+                  f"{sum(c.solved for c in last.candidates)} | {picked} | "
+                  f"{min(r.seconds for r in runs[1:]):.3f} |")
+    print(f"load average (1 min) after: {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out_dir", type=Path)
@@ -230,7 +259,11 @@ def main() -> None:
     parser.add_argument("--first-hands", nargs="+", choices=("left", "right"),
                         default=["left", "right"])
     parser.add_argument("--noise", nargs="+", choices=tuple(SCENARIOS), default=["none"])
+    parser.add_argument("--selection-times", action="store_true",
+                        help="first print the pose selection's times (module docstring)")
     args = parser.parse_args()
+    if args.selection_times:
+        selection_times()
     paths = write_objects(args.out_dir, np.random.default_rng(args.seed))
     print(f"load average (1 min) before: {os.getloadavg()[0]:.2f}, cores: {os.cpu_count()}")
     print("| object | shape | extents (mm) | mass (g) | mesh | seeds per hand | candidates "

@@ -160,12 +160,13 @@ class TestSugarBoxHandover:
 class TestUserObjectHandover:
     def test_an_object_given_only_by_its_yaml_is_handed_over(self, tmp_path, user_object):
         """A box from an STL and a YAML (no candidate file, no localizer model on disk):
-        candidates and the localizer's model are derived from the mesh."""
+        the second hand's candidates are synthesized from the mesh (the default for an
+        object YAML file), the localizer's model derived from it."""
         result = run_handover(load_scenario(object=str(user_object), seed=0))
         assert result.success, result.failure_reason
         assert result.object == "tea_box"
         assert result.localization_error < 0.005
-        assert list((tmp_path / "cache" / "candidates").glob("tea_box-*.right.yaml"))
+        assert not list((tmp_path / "cache" / "candidates").glob("tea_box-*.right.yaml"))
 
 
 class TestFingertipPinchHandover:
