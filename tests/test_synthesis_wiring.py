@@ -130,6 +130,13 @@ class TestAutoGrasp:
 
 
 class TestCannotHandOver:
+    def test_generic_candidates_too_wide_is_a_one_line_error(self, turned_box, capsys):
+        assert main(["select-pose", "--object", str(turned_box), "--candidates", "paper"]) == 2
+        captured = capsys.readouterr()
+        assert captured.err.count("\n") == 1
+        assert captured.err.rstrip().endswith(
+            "use --candidates synth (pose_selection.candidates: synth)")
+
     @pytest.mark.parametrize("command", [["run", "--max-time", "0.01"], ["select-pose"]])
     @pytest.mark.parametrize(("extents", "mass", "scale", "message"), [
         ((0.09, 0.10, 0.12), 0.2, 1.0,

@@ -399,7 +399,13 @@ def candidates_for(model: ObjectModel, second_hand: str) -> CandidateSet:
         return load_candidates(model, second_hand, committed)
     cached = cache_dir("candidates") / f"{model.name}-{fingerprint(model)}.{second_hand}.yaml"
     if not cached.is_file():
-        save_candidates(make_candidates(model, second_hand, generic_positions(model)), cached)
+        try:
+            generic = make_candidates(model, second_hand, generic_positions(model))
+        except ValueError as error:  # the generic positions pinch x_O, wider than the hand
+            raise UserInputError(
+                f"{model.yaml_path}: the generic candidates cannot pinch it ({error}); use "
+                "--candidates synth (pose_selection.candidates: synth)") from None
+        save_candidates(generic, cached)
     return load_candidates(model, second_hand, cached)
 
 
