@@ -126,6 +126,7 @@ class Scenario:
         self.perception.validate()
         self.localization.validate()
         self.pose_selection.validate()
+        self.supervisor.corrections.validate()
 
 
 def load_scenario(path: str | Path | None = None, **overrides: object) -> Scenario:

@@ -2,6 +2,42 @@
 
 import dataclasses
 
+from handover_drake.perception.config import HandRegistrationConfig
+
+
+def _wide_registration() -> HandRegistrationConfig:
+    """The first hand's fit at the waypoint look: its shift is the whole calibration error
+    near the hand (the icub profile's reaches 5-7 cm), so a wider start grid and limit."""
+    return HandRegistrationConfig(start_reach=3, max_shift=0.08)
+
+
+@dataclasses.dataclass
+class CorrectionConfig:
+    """The closed-loop corrections of the second hand's approach (issue 22), each a switch.
+
+    second_hand_look: the second arm stops at its approach's last via point (one
+    final_duration from the waypoint, another to the object) for `look_settle` s,
+    the camera cloud is registered on both hands (perception.two_hands) and the rest of the
+    approach is moved by the second hand's offset relative to the first, unless the fits
+    fail or the offset exceeds `max_correction` (m). first_registration and
+    second_registration: the two fits' knobs (the second's shift is the kinematic error
+    between the hands, about 1.4 cm RMS on the icub profile). first_rotation: the first
+    hand's fit goes on to a rigid motion, so that the calibration's rotation cancels too.
+    """
+
+    second_hand_look: bool = False
+    look_settle: float = 0.3
+    max_correction: float = 0.04
+    first_registration: HandRegistrationConfig = dataclasses.field(
+        default_factory=_wide_registration)
+    second_registration: HandRegistrationConfig = dataclasses.field(
+        default_factory=lambda: HandRegistrationConfig(start_reach=2, max_shift=0.04))
+    first_rotation: bool = True
+
+    def validate(self) -> None:
+        self.first_registration.validate()
+        self.second_registration.validate()
+
 
 @dataclasses.dataclass
 class SupervisorConfig:
@@ -36,6 +72,7 @@ class SupervisorConfig:
     check_grace: float = 0.1
     """Touch may flicker this long during the check before the object counts as lost."""
     max_attempts: int = 3
+    corrections: CorrectionConfig = dataclasses.field(default_factory=CorrectionConfig)
 
     def longest_run(self) -> float:
         """The longest a handover can take to DONE or ABORTED by these timings [s]: the first
@@ -44,6 +81,8 @@ class SupervisorConfig:
         check. The supervisor's update period adds a little to each stage."""
         look = 2.0 * self.gaze_duration  # the neck's move, then the rest before acquiring
         arrive = self.approach_duration + self.final_duration + self.arrive_settle
+        if self.corrections.second_hand_look:  # the final segment stops at the look point
+            arrive += self.final_duration + self.corrections.look_settle
         back_home = self.final_duration + self.approach_duration
         hand_over = self.release_duration + self.retreat_duration + self.check_duration
         attempt = look + arrive + self.second_grasp_timeout

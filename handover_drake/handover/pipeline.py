@@ -34,14 +34,16 @@ from handover_drake.localization.system import InHandLocalizer, TouchedPoints
 from handover_drake.localization.views import add_s
 from handover_drake.objects import ObjectModel
 from handover_drake.perception.results import CloudResult
-from handover_drake.perception.station_cloud import add_perception, show_clouds
+from handover_drake.perception.station_cloud import add_perception, hand_bodies, show_clouds
+from handover_drake.perception.systems import HandShapesFromState
+from handover_drake.perception.two_hands_system import TwoHandLook
 from handover_drake.pose_selection.engine import PoseSelectionEngine
 from handover_drake.pose_selection.picture import publish_to_meshcat
 from handover_drake.pose_selection.system import PoseSelector
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import Station, build_station
 from handover_drake.station.hands import behind_palm, model_name
-from handover_drake.station.icub import arm_joints, controlled_joints
+from handover_drake.station.icub import arm_joints, controlled_joints, hand_frame
 from handover_drake.station.selectors import state_selector
 
 SUPPORT_HOLD = 0.2
@@ -167,7 +169,7 @@ def build_handover(
     model = station.object_model
     supervisor = builder.AddSystem(HandoverSupervisor(
         core, scenario.perception_gate, plant, scenario.camera,
-        station.X_H1O_start.translation(), first,
+        station.X_H1O_start.translation(), first, second,
         second_grip=(
             None if scenario.grasp_controller.object_position.grip_strength > 0.0
             else lambda arm, spread: automatic_grip_strength(model, "second", arm, spread)
@@ -216,10 +218,41 @@ def build_handover(
         supervisor.GetInputPort("filtered_cloud"),
     )
     builder.Connect(localizer.GetOutputPort("estimate"), supervisor.GetInputPort("estimate"))
+    look = _add_two_hand_look(builder, st, station, scenario, perception.registration_shapes)
+    builder.Connect(look.get_output_port(), supervisor.GetInputPort("two_hand_fit"))
     builder.Connect(selector.GetOutputPort("selection"), supervisor.GetInputPort("selection"))
     diagram = builder.Build()
     diagram.set_name("handover")
     return HandoverSetup(diagram, station, st, controllers, supervisor, localizer)
+
+
+def _add_two_hand_look(builder: DiagramBuilder, st: Diagram, station: Station,
+                       scenario: Scenario, first_shapes: HandShapesFromState) -> TwoHandLook:
+    """The look at both hands (corrections.second_hand_look): the camera's cloud, the first
+    hand's model shapes and the second hand's, placed in H1 by the encoders' kinematics."""
+    plant, second = station.plant, scenario.second_hand
+    second_shapes = builder.AddSystem(HandShapesFromState(
+        plant, station.scene_graph.model_inspector(), [station.icub, station.hands[second]],
+        [(hand_bodies(station, second), "visual")],
+        plant.GetFrameByName(hand_frame(scenario.first_hand), station.icub)))
+    second_shapes.set_name("perception.second_hand_shapes")
+    builder.Connect(st.GetOutputPort("icub.state"), second_shapes.get_input_port(0))
+    builder.Connect(st.GetOutputPort(f"{model_name(second)}.state"),
+                    second_shapes.get_input_port(1))
+    corrections = scenario.supervisor.corrections
+    look = builder.AddSystem(TwoHandLook(scenario.perception.acquisition,
+                                         corrections.first_registration,
+                                         corrections.second_registration,
+                                         corrections.first_rotation))
+    look.set_name("perception.two_hand_look")
+    builder.Connect(st.GetOutputPort("camera.point_cloud"), look.GetInputPort("point_cloud"))
+    builder.Connect(st.GetOutputPort("camera.X_WC"), look.GetInputPort("X_WC"))
+    builder.Connect(st.GetOutputPort(f"{model_name(scenario.first_hand)}.X_WH"),
+                    look.GetInputPort("X_WH1"))
+    builder.Connect(first_shapes.GetOutputPort("hand_shapes"), look.GetInputPort("first_shapes"))
+    builder.Connect(second_shapes.GetOutputPort("hand_shapes"),
+                    look.GetInputPort("second_shapes"))
+    return look
 
 
 @dataclasses.dataclass
@@ -244,6 +277,8 @@ class HandoverResult:
     record: str | None = None
     second_grip_strength: float | None = None
     """The grip strength g (N) the plan asked of the second hand for the selected pose."""
+    second_hand_look: dict | None = None
+    """What the look at both hands measured (HandoverSupervisor.correct), when it ran."""
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -325,7 +360,7 @@ def run_handover(
         failure = f"not finished after {max_time:g} s (stage {state.stage.name})"
     if not failure and not held:
         failure = "object not in the second hand at the end"
-    localization_error, selected, second_grip = None, None, None
+    localization_error, selected, second_grip, look = None, None, None, None
     if state.perception is not None:
         estimate = state.perception.record.get("estimate")
         selection = state.perception.record.get("selection")
@@ -339,6 +374,7 @@ def run_handover(
         if selection is not None and selection.selected >= 0:
             selected = int(selection.selected)
         second_grip = state.perception.record.get("second_grip_strength")
+        look = state.perception.record.get("second_hand_look")
     return HandoverResult(
         object=setup.station.object_model.name,
         first_hand=scenario.first_hand,
@@ -354,4 +390,5 @@ def run_handover(
         retries=[(float(a), b) for a, b in state.retries],
         record=str(record) if record is not None else None,
         second_grip_strength=second_grip,
+        second_hand_look=look,
     )

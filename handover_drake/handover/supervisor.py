@@ -103,6 +103,13 @@ class Plan:
         return tuple(via)
 
 
+def look_point(plan: Plan) -> np.ndarray:
+    """Where the second hand stops for the look at both hands: the approach's last via
+    point, nearest the object (the calibration's rotation moves the hands apart in the cloud
+    in proportion to their distance), or the waypoint when the approach has none."""
+    return plan.approach[-1] if plan.approach else plan.q_waypoint
+
+
 @dataclasses.dataclass(frozen=True)
 class PerceptionResult:
     """The outcome of one acquisition -> filter -> localization -> selection."""
@@ -123,6 +130,11 @@ class Services(Protocol):
     def perceive(self, attempt: int) -> PerceptionResult:
         """Acquire, filter, localize and select; one attempt."""
 
+    def correct(self, plan: Plan) -> tuple[Plan, dict]:
+        """The plan with its approach corrected by a look at both hands, and what the look
+        measured (called at the look point, the approach's last via point, when
+        config.corrections.second_hand_look is on)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class SupervisorState:
@@ -139,6 +151,9 @@ class SupervisorState:
     """The failures that were retried, with their times."""
     perception: PerceptionResult | None = None
     history: tuple[tuple[float, str], ...] = ()
+    looking: bool = False
+    """APPROACH stops at its last via point for the look (corrections.second_hand_look): the
+    rest of the approach is planned once the look has corrected it."""
 
     @property
     def finished(self) -> bool:
@@ -231,6 +246,17 @@ class Supervisor:
         segments = self._move(state, t, target, self.config.gaze_duration)
         return self._goto(state, Stage.GAZE, t, segments=segments)
 
+    def _after_look(self, state: SupervisorState, t: float, services: Services) -> SupervisorState:
+        """The approach from the look point on, as the look at both hands corrected it; the
+        corrected plan replaces the perceived one (the back-off follows it too)."""
+        plan, look = services.correct(state.perception.plan)
+        record = dict(state.perception.record, second_hand_look=look)
+        perception = dataclasses.replace(state.perception, plan=plan, record=record)
+        final = Segment(t, t + self.config.final_duration, state.segments[-1].q_end,
+                        plan.q_final)
+        return dataclasses.replace(state, perception=perception, looking=False,
+                                   segments=state.segments + (final,))
+
     def _held_long_enough(
         self, state: SupervisorState, t: float, touch: Touch, duration: float
     ) -> tuple[SupervisorState, bool]:
@@ -272,12 +298,23 @@ class Supervisor:
                 state = dataclasses.replace(state, retries=state.retries + ((t, result.reason),))
                 return self._look(state, t, services)
             segments = self._move(state, t, result.plan.q_waypoint, c.approach_duration)
+            if c.corrections.second_hand_look:
+                plan = result.plan
+                start = segments[-1].t_end
+                look = Segment(start, start + c.final_duration, plan.q_waypoint,
+                               look_point(plan), plan.approach[:-1])
+                return self._goto(state, Stage.APPROACH, t, segments=segments + (look,),
+                                  looking=True)
             final = Segment(
                 segments[-1].t_end, segments[-1].t_end + c.final_duration,
                 result.plan.q_waypoint, result.plan.q_final, result.plan.approach,
             )
             return self._goto(state, Stage.APPROACH, t, segments=segments + (final,))
         if state.stage == Stage.APPROACH:
+            if state.looking:
+                if t >= state.segments[-1].t_end + c.corrections.look_settle:
+                    return self._after_look(state, t, services)
+                return state
             if t >= state.segments[-1].t_end + c.arrive_settle:
                 return self._goto(state, Stage.SECOND_GRASP, t, second_command=GraspCommand.GRASP)
             return state

@@ -15,6 +15,8 @@ Input ports:
   ``selection`` (PoseSelection)
 - ``X_H1O_true`` (RigidTransform): the simulator's object pose in the first
   hand, recorded with each perception for scoring, never used to decide
+- ``two_hand_fit`` (TwoHandFit): both hands registered in the camera cloud, pulled once at
+  the approach waypoint when supervisor.corrections.second_hand_look is on
 
 Output ports:
 - ``icub.desired_state`` (40): the arm motions, torso and neck held
@@ -34,23 +36,28 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 
 from handover_drake.grasp.stabilizer import GraspMode
 from handover_drake.handover.config import PerceptionGate
+from handover_drake.handover.corrections import shift_hand, shifted_plan
 from handover_drake.handover.supervisor import (
     PerceptionResult,
     Plan,
     Supervisor,
     SupervisorState,
     Touch,
+    look_point,
 )
 from handover_drake.handover.trajectory import evaluate
 from handover_drake.localization.system import LocalizationEstimate
+from handover_drake.perception.registration import HandFit
 from handover_drake.perception.results import CloudResult
+from handover_drake.perception.two_hands import TwoHandFit
 from handover_drake.pose_selection.results import PoseSelection
 from handover_drake.station.camera import HeadCameraConfig, gaze_neck_angles
-from handover_drake.station.icub import controlled_joints, hand_frame
+from handover_drake.station.icub import arm_joints, controlled_joints, hand_frame
 
 ROLES = ("first", "second")
 STABILIZED = (int(GraspMode.STABILIZE), int(GraspMode.HOLD))
@@ -89,6 +96,9 @@ class _Services:
     def perceive(self, attempt: int) -> PerceptionResult:
         return self.system.perceive(self.context, attempt)
 
+    def correct(self, plan: Plan) -> tuple[Plan, dict]:
+        return self.system.correct(self.context, plan)
+
 
 class HandoverSupervisor(LeafSystem):
     """The state machine on simulation time; see the module docstring for ports."""
@@ -101,6 +111,7 @@ class HandoverSupervisor(LeafSystem):
         camera: HeadCameraConfig,
         gaze_offset_H1: np.ndarray,
         first_hand: str,
+        second_hand: str,
         second_grip: Callable[[float, float], float] | None = None,
     ):
         """`second_grip(moment_arm, finger_spread)` gives the second hand's grip strength (N)
@@ -114,6 +125,12 @@ class HandoverSupervisor(LeafSystem):
         self._camera = camera
         self._gaze_offset = np.asarray(gaze_offset_H1, dtype=float)
         self._first_hand_frame = plant.GetFrameByName(hand_frame(first_hand))
+        self._second_hand_frame = plant.GetFrameByName(hand_frame(second_hand))
+        joints = [plant.GetJointByName(name) for name in arm_joints(second_hand)]
+        self._second_arm_positions = np.array([joint.position_start() for joint in joints])
+        self._second_arm_limits = (
+            np.array([joint.position_lower_limits()[0] for joint in joints]),
+            np.array([joint.position_upper_limits()[0] for joint in joints]))
         for role in ROLES:
             self.DeclareVectorInputPort(f"{role}_mode", 1)
             self.DeclareVectorInputPort(f"{role}_in_contact", 3)
@@ -122,6 +139,9 @@ class HandoverSupervisor(LeafSystem):
         self.DeclareAbstractInputPort("X_H1O_true", AbstractValue.Make(RigidTransform()))
         self.DeclareAbstractInputPort("filtered_cloud", AbstractValue.Make(CloudResult()))
         self.DeclareAbstractInputPort("estimate", AbstractValue.Make(LocalizationEstimate()))
+        unfitted = HandFit(np.zeros(3), 0, False, "not fitted")
+        self.DeclareAbstractInputPort(
+            "two_hand_fit", AbstractValue.Make(TwoHandFit(unfitted, unfitted)))
         self.DeclareAbstractInputPort(
             "selection",
             AbstractValue.Make(PoseSelection(-1, [], 0.0, [], np.zeros(7), np.zeros(7))),
@@ -177,8 +197,7 @@ class HandoverSupervisor(LeafSystem):
     def gaze(self, q_reference: np.ndarray) -> np.ndarray:
         """Neck pitch and yaw that look at the object in the first hand at `q_reference`."""
         plant, context = self._plant, self._plant_context
-        for name, angle in zip(controlled_joints(), q_reference, strict=True):
-            plant.GetJointByName(name).set_angle(context, float(angle))
+        self._set_posture(q_reference)
         X_WH1 = self._first_hand_frame.CalcPoseInWorld(context)
         gaze_neck_angles(plant, context, X_WH1 @ self._gaze_offset, self._camera)
         return np.array(
@@ -233,6 +252,63 @@ class HandoverSupervisor(LeafSystem):
         )
         record["second_grip_strength"] = grip
         return PerceptionResult(ok=True, plan=plan, record=record)
+
+    def _set_posture(self, q: np.ndarray) -> None:
+        """The supervisor's model plant at controlled-joint angles q (the encoders' model)."""
+        for name, angle in zip(controlled_joints(), q, strict=True):
+            self._plant.GetJointByName(name).set_angle(self._plant_context, float(angle))
+
+    def correct(self, context: Context, plan: Plan) -> tuple[Plan, dict]:
+        """The approach from the waypoint moved by the look at both hands (two_hand_fit, in
+        H1), expressed in the world through the model's first hand at the final posture; the
+        plan unchanged when the fits fail or the offset exceeds corrections.max_correction.
+        The record: the offset (m, H1), the first hand's shift and both fits' inliers."""
+        limit = self._supervisor.config.corrections.max_correction
+        start = time.perf_counter()
+        fit = self.GetInputPort("two_hand_fit").Eval(context)
+        offset = fit.offset
+        record = {
+            "ok": fit.ok, "reason": fit.reason, "offset": offset.tolist(),
+            "first_shift": fit.first.shift.tolist(),
+            "first_rotation_deg": float(np.degrees(np.arccos(np.clip(
+                (np.trace(fit.X_first[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))),
+            "inliers": [fit.first.inliers, fit.second.inliers],
+            "q_look": np.asarray(look_point(plan), dtype=float).tolist(),
+        }
+        if fit.ok and np.linalg.norm(offset) > limit:
+            record["ok"] = False
+            record["reason"] = (f"offset {1000 * np.linalg.norm(offset):.0f} mm beyond "
+                                f"corrections.max_correction = {1000 * limit:.0f} mm")
+        applied = plan
+        if record["ok"]:
+            self._set_posture(plan.q_final)
+            delta_W = self._first_hand_frame.CalcPoseInWorld(
+                self._plant_context).rotation().matrix() @ offset
+            q_base = np.array(plan.q_final, dtype=float)
+            arm = self._supervisor.second_arm
+            applied = shifted_plan(plan, arm, lambda q_arm: shift_hand(
+                q_arm, delta_W, lambda q: self._second_hand_pose(q_base, arm, q),
+                lambda q: self._second_hand_jacobian(q_base, arm, q),
+                *self._second_arm_limits))
+        record["seconds"] = time.perf_counter() - start
+        return applied, record
+
+    def _second_hand_pose(self, q_base: np.ndarray, arm: np.ndarray, q_arm: np.ndarray
+                          ) -> np.ndarray:
+        q = q_base.copy()
+        q[arm] = q_arm
+        self._set_posture(q)
+        return self._second_hand_frame.CalcPoseInWorld(self._plant_context).GetAsMatrix4()
+
+    def _second_hand_jacobian(self, q_base: np.ndarray, arm: np.ndarray, q_arm: np.ndarray
+                              ) -> np.ndarray:
+        """The second hand's (6, 7) spatial Jacobian in the world wrt its arm's angles."""
+        self._second_hand_pose(q_base, arm, q_arm)
+        world = self._plant.world_frame()
+        J = self._plant.CalcJacobianSpatialVelocity(
+            self._plant_context, JacobianWrtVariable.kQDot, self._second_hand_frame,
+            np.zeros(3), world, world)
+        return J[:, self._second_arm_positions]
 
     def _reference_posture(self, context: Context) -> np.ndarray:
         state = self.state(context)

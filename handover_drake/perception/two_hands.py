@@ -1,0 +1,128 @@
+"""Both hands registered in one camera cloud: where the second hand is relative to the first.
+
+The arms' kinematics place the second hand relative to the first (X_H1H2 from the encoders)
+about a centimetre off per arm on the real iCub (docs/results.md, "The icub noise profile").
+The camera sees both hands in one image, so the calibration error moves both hands' points
+alike: the first hand's fit (:func:`register_hand` against its own shapes) measures it,
+and the second hand's fit, started from the cloud already corrected by it, measures only
+what the kinematics got wrong between the hands. A translation alone does not cancel the
+calibration's rotation: it leaves (I - R) times the vector between the hands, 15 mm for 5
+deg at 17 cm, as large as the error sought. So the first fit goes on to a rigid motion
+(:func:`refine_rigid`, rotation about the fitted points' centroid) and the second hand is
+fitted in the cloud moved by it (see docs/decisions.md, "Both hands registered at the
+waypoint").
+"""
+
+import dataclasses
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from handover_drake.perception.color import saturation
+from handover_drake.perception.config import HandRegistrationConfig
+from handover_drake.perception.registration import HandFit, register_hand
+from handover_drake.station.hand_shapes import HandShapes
+
+
+@dataclasses.dataclass(frozen=True)
+class TwoHandFit:
+    """The first hand's fit (its shift: the calibration error near it) and the second's, on
+    the cloud moved by the first shift (its shift: the kinematic error between the hands).
+
+    `offset` (3,) in the cloud's frame: the move to add to the second hand's commanded
+    position so that it ends where its kinematics meant it to be relative to the first
+    hand, 0 unless both fits succeeded.
+    """
+
+    first: HandFit
+    second: HandFit
+    X_first: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(4))
+    """The rigid motion (4x4) that put the cloud on the first hand: its shift, then the
+    rotation refinement when it ran."""
+
+    @property
+    def ok(self) -> bool:
+        return self.first.ok and self.second.ok
+
+    @property
+    def offset(self) -> np.ndarray:
+        return self.second.shift if self.ok else np.zeros(3)
+
+    @property
+    def reason(self) -> str:
+        if not self.first.ok:
+            return f"first hand: {self.first.reason}"
+        return "" if self.second.ok else f"second hand: {self.second.reason}"
+
+
+def refine_rigid(points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig,
+                 shift: np.ndarray) -> np.ndarray:
+    """The rigid motion X (4x4) that best puts the points on the shapes, from the translation
+    `shift`: damped Gauss-Newton on a small rotation w about the centroid c of the points
+    within bands[1] (bands[0] if alone) and a translation, over bands[1:], on the Huber loss
+    of the signed distances. A point p moved to p + w x (p - c) + dt changes its distance by
+    J = [(p - c) x g, g] . (w, dt) for the surface gradient g."""
+    X = np.eye(4)
+    X[:3, 3] = shift
+    moved = np.asarray(points, dtype=float) + shift
+    first_band = config.bands[min(1, len(config.bands) - 1)]
+    fitted = moved[np.abs(shapes.signed_distance(moved)) < first_band]
+    fitted = fitted[:: max(1, -(-len(fitted) // config.max_points))]
+    if len(fitted) < 6:
+        return X
+    centre = fitted.mean(axis=0)
+    # The rotation's columns in length units (per radius of the points): the damping, scaled
+    # by the largest eigenvalue, would otherwise all but freeze the rotation.
+    radius = float(np.sqrt(np.mean(np.sum((fitted - centre) ** 2, axis=1))))
+    for band in config.bands[1:]:
+        for _ in range(config.iterations):
+            distance = shapes.signed_distance(fitted)
+            near = np.abs(distance) < band
+            if near.sum() < 6:
+                break
+            r = distance[near]
+            g = shapes.gradient(fitted[near])
+            J = np.hstack([np.cross(fitted[near] - centre, g) / radius, g])
+            w = np.minimum(1.0, config.huber / np.maximum(np.abs(r), 1e-12))
+            H = J.T @ (w[:, None] * J)
+            H += config.damping * max(np.linalg.eigvalsh(H).max(), 1e-12) * np.eye(6)
+            step = -np.linalg.solve(H, J.T @ (w * r))
+            step[:3] /= radius
+            R = Rotation.from_rotvec(step[:3]).as_matrix()
+            U = np.eye(4)
+            U[:3, :3], U[:3, 3] = R, centre - R @ centre + step[3:]
+            fitted = fitted @ R.T + U[:3, 3]
+            X = U @ X
+    return X
+
+
+def register_two_hands(
+    points: np.ndarray,
+    colors: np.ndarray,
+    first: HandShapes,
+    second: HandShapes,
+    first_config: HandRegistrationConfig,
+    second_config: HandRegistrationConfig,
+    rotation: bool = True,
+) -> TwoHandFit:
+    """Fit the first hand's shapes (a translation, then with `rotation` a rigid motion), then
+    the second's on the cloud moved by the first fit.
+
+    `points` (N, 3) and both shapes share one frame (the cloud's, H1); `colors` (N, 3) RGB;
+    only the points of saturation at most first_config.max_saturation (the hands' grey) are
+    fitted. The second hand's shapes are where the kinematics put it from the encoders, so
+    its shift is the opposite of its kinematic error relative to the first hand: adding it
+    to the second hand's target corrects that error.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    grey = points[saturation(np.asarray(colors).reshape(-1, 3)) <= first_config.max_saturation]
+    first_fit = register_hand(grey, first, first_config)
+    if not first_fit.ok:
+        return TwoHandFit(first_fit, HandFit(np.zeros(3), 0, False, "not fitted"))
+    if rotation:
+        X = refine_rigid(grey, first, first_config, first_fit.shift)
+    else:
+        X = np.eye(4)
+        X[:3, 3] = first_fit.shift
+    moved = grey @ X[:3, :3].T + X[:3, 3]
+    return TwoHandFit(first_fit, register_hand(moved, second, second_config), X)

@@ -1,0 +1,136 @@
+"""The icub profile with each closed-loop correction of the second hand on and off (issue 22).
+
+Each trial is one `handover run` of handover_drake/experiments/icub.scenario.yaml, with
+stabilization, on the campaign's trial seeds (TrialSpec.seed of object, grasp, pose a, trial
+index and --base-seed), once per condition: the same seed draws the same noise in every
+condition, so the conditions are paired. Conditions: "none" (no correction) and "look"
+(supervisor.corrections.second_hand_look) and "look_translation" (the same with
+first_rotation off: translations only). The look's measured offset is compared with the
+truth: where the encoders' kinematics put the second hand relative to the first at the look,
+minus where the true joint angles (reading minus the drawn offsets) put it, in H1, scored
+here only, never used by the run.
+
+Usage: python scripts/icub_ablation.py [--objects ...] [--trials N] [--first-trial K]
+       [--base-seed S] [--conditions none look ...] [--scenario YAML] --out DIR
+Runs sequentially (one simulation at a time), appends one JSON line per run to
+DIR/runs.jsonl (a rerun skips what is there) and prints markdown tables with Wilson 95 %
+intervals (docs/results.md, "The icub ablation, a sample")."""
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+
+from handover_drake.experiments.campaign import TrialSpec
+from handover_drake.experiments.stats import wilson_interval
+from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
+from handover_drake.handover.pipeline import run_handover
+from handover_drake.scenario import Scenario, load_scenario
+from handover_drake.station.icub import IcubConfig, add_icub, controlled_joints, hand_frame
+from handover_drake.station.noise import draw_noise
+
+SCENARIO = Path(__file__).resolve().parent.parent / "handover_drake/experiments/icub.scenario.yaml"
+CONDITIONS = {"none": {}, "look": {"second_hand_look": True},
+              "look_translation": {"second_hand_look": True, "first_rotation": False}}
+"""Each condition's corrections (supervisor.corrections fields switched on)."""
+
+
+def scenario_for(spec: TrialSpec, condition: str, path: Path) -> Scenario:
+    scenario = load_scenario(path, object=spec.object, grasp=spec.grasp,
+                             initial_pose=spec.initial_pose, stabilization=True,
+                             seed=spec.seed)
+    corrections = dataclasses.replace(scenario.supervisor.corrections, **CONDITIONS[condition])
+    scenario.supervisor = dataclasses.replace(scenario.supervisor, corrections=corrections)
+    return scenario
+
+
+def true_offset(scenario: Scenario, q_look: np.ndarray) -> np.ndarray:
+    """p_H1H2 by the encoders' model minus p_H1H2 at the true angles (m, in H1), at q_look."""
+    plant = MultibodyPlant(0.0)
+    icub = add_icub(plant, IcubConfig())
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    joints = controlled_joints()
+    offsets = draw_noise(scenario.noise, scenario.seed, joints).encoder_offsets
+    frames = [plant.GetFrameByName(hand_frame(side), icub)
+              for side in (scenario.first_hand, scenario.second_hand)]
+    p = []
+    for q in (q_look, q_look - offsets):
+        for name, angle in zip(joints, q, strict=True):
+            plant.GetJointByName(name, icub).set_angle(context, float(angle))
+        p.append(frames[1].CalcPose(context, frames[0]).translation())
+    return p[0] - p[1]
+
+
+def run(spec: TrialSpec, condition: str, gmm: GraspGMM | None, path: Path) -> dict:
+    scenario = scenario_for(spec, condition, path)
+    result = run_handover(scenario, gmm=gmm)
+    row = {"object": spec.object, "grasp": spec.grasp, "trial": spec.trial,
+           "seed": spec.seed, "condition": condition, "success": result.success,
+           "failure_reason": result.failure_reason,
+           "localization_error": result.localization_error,
+           "retries": len(result.retries), "wall_seconds": result.wall_seconds}
+    look = result.second_hand_look
+    if look is not None:
+        truth = true_offset(scenario, np.asarray(look["q_look"]))
+        row |= {"look_ok": look["ok"], "look_reason": look["reason"],
+                "look_offset_mm": [round(1000 * x, 2) for x in look["offset"]],
+                "true_offset_mm": [round(1000 * x, 2) for x in truth],
+                "look_error_mm": round(1000 * float(np.linalg.norm(
+                    np.asarray(look["offset"]) - truth)), 2) if look["ok"] else None,
+                "look_inliers": look["inliers"],
+                "first_shift_mm": [round(1000 * x, 2) for x in look["first_shift"]],
+                "first_rotation_deg": round(look["first_rotation_deg"], 2)}
+    return row
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| condition | object | succeeded | rate (Wilson 95 %) | failures |",
+             "|---|---|---|---|---|"]
+    keys = sorted({(r["condition"], r["object"]) for r in rows})
+    for condition, obj in keys + sorted({(r["condition"], "all") for r in rows}):
+        cell = [r for r in rows if r["condition"] == condition and obj in ("all", r["object"])]
+        k, n = sum(r["success"] for r in cell), len(cell)
+        low, high = wilson_interval(k, n)
+        failures = "; ".join(sorted({r["failure_reason"] for r in cell if not r["success"]}))
+        lines.append(f"| {condition} | {obj} | {k}/{n} | {100 * k / n:.0f} % "
+                     f"({100 * low:.0f}-{100 * high:.0f} %) | {failures or '-'} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--objects", nargs="+", default=["sugar_box", "little_cup"])
+    parser.add_argument("--grasp", default="lateral")
+    parser.add_argument("--trials", type=int, default=2)
+    parser.add_argument("--first-trial", type=int, default=0)
+    parser.add_argument("--base-seed", type=int, default=22)
+    parser.add_argument("--conditions", nargs="+", choices=sorted(CONDITIONS),
+                        default=list(CONDITIONS))
+    parser.add_argument("--scenario", type=Path, default=SCENARIO)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / "runs.jsonl"
+    rows = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+    done = {(r["object"], r["trial"], r["condition"]) for r in rows}
+    gmm = GraspGMM.load(DEFAULT_GMM) if DEFAULT_GMM.is_file() else None
+    for trial in range(args.first_trial, args.first_trial + args.trials):
+        for obj in args.objects:
+            spec = TrialSpec(obj, args.grasp, "a", True, trial, args.base_seed)
+            for condition in args.conditions:
+                if (obj, trial, condition) in done:
+                    continue
+                row = run(spec, condition, gmm, args.scenario)
+                print(json.dumps(row), flush=True)
+                rows.append(row)
+                with path.open("a") as stream:
+                    stream.write(json.dumps(row) + "\n")
+    print(table(rows))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,227 @@
+"""The second hand's closed-loop corrections (issue 22) on synthetic cases with known offsets."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from handover_drake.grasp.stabilizer import GraspCommand
+from handover_drake.handover.config import CorrectionConfig, SupervisorConfig
+from handover_drake.handover.corrections import shift_hand, shifted_plan
+from handover_drake.handover.supervisor import (
+    PerceptionResult,
+    Plan,
+    Stage,
+    Supervisor,
+    Touch,
+)
+from handover_drake.perception.config import HandRegistrationConfig
+from handover_drake.perception.synthetic import HAND_RGB, TOY_HAND_GRASP, sample_surface, toy_hand
+from handover_drake.perception.two_hands import register_two_hands
+
+X_H1H2 = np.eye(4)
+X_H1H2[:3, :3] = Rotation.from_euler("z", 180.0, degrees=True).as_matrix()
+X_H1H2[:3, 3] = (0.17, 0.02, 0.03)
+"""Where the encoders' kinematics put the second toy hand in H1 (facing the first)."""
+KINEMATIC_ERROR = np.array([0.009, -0.007, 0.006])
+"""Where the second hand truly is, minus where the kinematics put it (m, H1)."""
+
+
+def calibration_error() -> np.ndarray:
+    """A rigid error of the cloud: 5 deg about a tilted axis through a point 0.35 m ahead of
+    the first hand (the camera's), then 40 mm."""
+    R = Rotation.from_rotvec(np.radians(5.0) * np.array([1.0, 1.0, 0.5]) / 1.5).as_matrix()
+    c = np.array([0.0, -0.1, 0.35])
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = R, c - R @ c + np.array([0.03, -0.02, 0.02])
+    return X
+
+
+def two_hand_scene():
+    """The grey cloud of both toy hands, the second where it truly is, all moved by the
+    calibration error; and both hands' shapes where the kinematics put them."""
+    rng = np.random.default_rng(seed=3)
+    first = toy_hand(TOY_HAND_GRASP)
+    second = first.transformed(X_H1H2)
+    X_true = X_H1H2.copy()
+    X_true[:3, 3] += KINEMATIC_ERROR
+    points = np.concatenate([sample_surface(first, 0.005, rng),
+                             sample_surface(first.transformed(X_true), 0.005, rng)])
+    X_E = calibration_error()
+    points = points @ X_E[:3, :3].T + X_E[:3, 3]
+    colors = np.tile(np.array(HAND_RGB, dtype=np.uint8), (len(points), 1))
+    return points, colors, first, second
+
+
+CONFIGS = (CorrectionConfig().first_registration, CorrectionConfig().second_registration)
+
+
+class TestRegisterTwoHands:
+    def test_the_offset_undoes_the_kinematic_error_despite_the_calibration(self):
+        points, colors, first, second = two_hand_scene()
+        fit = register_two_hands(points, colors, first, second, *CONFIGS)
+        assert fit.ok, fit.reason
+        # The second hand's target moves by -KINEMATIC_ERROR to end where it was meant to.
+        assert np.linalg.norm(fit.offset + KINEMATIC_ERROR) < 1e-3
+        angle = np.degrees(Rotation.from_matrix(fit.X_first[:3, :3]).magnitude())
+        assert abs(angle - 5.0) < 0.3
+
+    def test_translations_alone_leave_the_rotations_lever_arm(self):
+        """Without the rotation the 5 deg at 17 cm stays in the offset (about 15 mm)."""
+        points, colors, first, second = two_hand_scene()
+        fit = register_two_hands(points, colors, first, second, *CONFIGS, rotation=False)
+        assert fit.ok, fit.reason
+        assert np.linalg.norm(fit.offset + KINEMATIC_ERROR) > 0.008
+
+    def test_a_failed_first_fit_gives_no_offset(self):
+        points, colors, first, second = two_hand_scene()
+        strict = dataclasses.replace(CONFIGS[0], min_points=10**6)
+        fit = register_two_hands(points, colors, first, second, strict, CONFIGS[1])
+        assert not fit.ok
+        np.testing.assert_array_equal(fit.offset, np.zeros(3))
+        assert fit.reason.startswith("first hand: ")
+
+    def test_coloured_points_are_not_fitted(self):
+        points, colors, first, second = two_hand_scene()
+        colors[:] = (200, 40, 40)
+        fit = register_two_hands(points, colors, first, second, *CONFIGS)
+        assert not fit.ok
+        assert "fewer than registration.min_points" in fit.reason
+
+
+AXES = np.array([[0, 0, 1], [0, 1, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 0, 0], [0, 1, 0]],
+                dtype=float)
+LINK = np.array([0.0, 0.0, 0.08])
+
+
+def toy_arm_pose(q: np.ndarray) -> np.ndarray:
+    """A 7-joint arm: joint i turns about AXES[i], links of 8 cm along z between joints."""
+    X = np.eye(4)
+    for axis, angle in zip(AXES, q, strict=True):
+        step = np.eye(4)
+        step[:3, :3] = Rotation.from_rotvec(angle * axis).as_matrix()
+        step[:3, 3] = LINK
+        X = X @ step
+    return X
+
+
+def toy_arm_jacobian(q: np.ndarray) -> np.ndarray:
+    """The spatial Jacobian (angular rows first) by central differences."""
+    J = np.zeros((6, len(q)))
+    X0 = toy_arm_pose(q)
+    for i in range(len(q)):
+        dq = np.zeros(len(q))
+        dq[i] = 1e-6
+        plus, minus = toy_arm_pose(q + dq), toy_arm_pose(q - dq)
+        J[:3, i] = Rotation.from_matrix(plus[:3, :3] @ minus[:3, :3].T).as_rotvec() / 2e-6
+        J[3:, i] = (plus[:3, 3] - minus[:3, 3]) / 2e-6
+    assert np.allclose(X0, toy_arm_pose(q))
+    return J
+
+
+class TestShiftHand:
+    Q = np.array([0.3, -0.5, 0.2, 1.1, -0.4, 0.6, 0.1])
+    LIMITS = (np.full(7, -3.0), np.full(7, 3.0))
+
+    def test_the_hand_translates_by_the_offset_and_keeps_its_orientation(self):
+        delta = np.array([0.012, -0.02, 0.008])
+        q = shift_hand(self.Q, delta, toy_arm_pose, toy_arm_jacobian, *self.LIMITS)
+        before, after = toy_arm_pose(self.Q), toy_arm_pose(q)
+        np.testing.assert_allclose(after[:3, 3] - before[:3, 3], delta, atol=1e-6)
+        np.testing.assert_allclose(after[:3, :3], before[:3, :3], atol=1e-6)
+
+    def test_the_joint_limits_hold(self):
+        upper = self.Q + 0.01
+        q = shift_hand(self.Q, np.array([0.05, 0.05, -0.05]), toy_arm_pose, toy_arm_jacobian,
+                       self.LIMITS[0], upper)
+        assert np.all(q <= upper)
+
+
+FIRST_ARM, SECOND_ARM = np.arange(6, 13), np.arange(13, 20)
+PLAN = Plan(q_waypoint=np.full(20, 0.1), q_final=np.full(20, 0.2),
+            q_retreat=np.concatenate([np.full(13, 0.3), np.full(7, 0.2)]),
+            approach=(np.full(20, 0.15),))
+
+
+class TestShiftedPlan:
+    def test_the_approach_after_the_waypoint_moves_with_the_second_arm(self):
+        plan = shifted_plan(PLAN, SECOND_ARM, lambda q: q + 0.01)
+        np.testing.assert_array_equal(plan.q_waypoint, PLAN.q_waypoint)
+        np.testing.assert_allclose(plan.q_final[SECOND_ARM], 0.21)
+        np.testing.assert_array_equal(plan.q_final[FIRST_ARM], PLAN.q_final[FIRST_ARM])
+        np.testing.assert_allclose(plan.approach[0][SECOND_ARM], 0.16)
+        np.testing.assert_allclose(plan.q_retreat[SECOND_ARM], 0.21)
+        np.testing.assert_array_equal(plan.q_retreat[FIRST_ARM], PLAN.q_retreat[FIRST_ARM])
+
+
+HOLDING = Touch(stabilized=True, in_contact=(True, True, True), forces=(2.0, 1.0, 1.0))
+
+
+class LookServices:
+    """Perceive returns PLAN; correct moves the second arm's final target by 0.05 rad."""
+
+    def __init__(self):
+        self.looks = []
+
+    def gaze(self, q_reference: np.ndarray) -> np.ndarray:
+        return q_reference
+
+    def perceive(self, attempt: int) -> PerceptionResult:
+        return PerceptionResult(ok=True, plan=PLAN, record={})
+
+    def correct(self, plan: Plan) -> tuple[Plan, dict]:
+        self.looks.append(plan)
+        return shifted_plan(plan, SECOND_ARM, lambda q: q + 0.05), {"ok": True}
+
+
+class TestSupervisorLook:
+    def run(self, look: bool):
+        config = SupervisorConfig(corrections=CorrectionConfig(second_hand_look=look))
+        sup = Supervisor(config, np.zeros(20), FIRST_ARM, SECOND_ARM)
+        services, state, t = LookServices(), sup.initial(), 0.0
+        while state.stage not in (Stage.SECOND_GRASP, Stage.ABORTED) and t < 20.0:
+            state = sup.step(state, t, HOLDING, HOLDING, services)
+            t = round(t + 0.01, 10)
+        return state, services, t
+
+    def test_the_approach_stops_at_its_last_via_point_for_the_look(self):
+        state, services, t = self.run(look=True)
+        assert state.stage == Stage.SECOND_GRASP
+        assert state.second_command == GraspCommand.GRASP
+        assert len(services.looks) == 1
+        waypoint, look, final = state.segments[-3:]
+        np.testing.assert_array_equal(waypoint.q_end, PLAN.q_waypoint)
+        np.testing.assert_array_equal(look.q_start, PLAN.q_waypoint)
+        np.testing.assert_array_equal(look.q_end, PLAN.approach[-1])
+        assert look.via == ()
+        assert final.t_start >= look.t_end + CorrectionConfig().look_settle
+        np.testing.assert_array_equal(final.q_start, PLAN.approach[-1])
+        np.testing.assert_allclose(final.q_end[SECOND_ARM], 0.25)
+        np.testing.assert_allclose(state.perception.plan.q_final[SECOND_ARM], 0.25)
+        np.testing.assert_allclose(state.perception.plan.approach[-1][SECOND_ARM], 0.2)
+        assert state.perception.record["second_hand_look"] == {"ok": True}
+        assert t >= final.t_end + SupervisorConfig().arrive_settle
+
+    def test_without_the_look_the_plan_is_as_perceived(self):
+        state, services, _ = self.run(look=False)
+        assert state.stage == Stage.SECOND_GRASP
+        assert services.looks == []
+        np.testing.assert_array_equal(state.segments[-1].q_end, PLAN.q_final)
+
+    def test_the_look_lengthens_the_longest_run_by_its_stop(self):
+        on = SupervisorConfig(corrections=CorrectionConfig(second_hand_look=True))
+        assert on.longest_run() - SupervisorConfig().longest_run() == pytest.approx(
+            on.max_attempts * (on.final_duration + CorrectionConfig().look_settle))
+
+
+class TestConfig:
+    def test_a_bad_registration_knob_names_the_field(self):
+        from handover_drake.errors import UserInputError
+        config = CorrectionConfig(second_registration=HandRegistrationConfig(max_shift=0.0))
+        try:
+            config.validate()
+        except UserInputError as error:
+            assert "registration.max_shift = 0.0" in str(error)
+        else:
+            raise AssertionError("validate accepted max_shift = 0")
