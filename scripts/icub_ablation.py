@@ -11,10 +11,12 @@ minus where the true joint angles (reading minus the drawn offsets) put it, in H
 here only, never used by the run.
 
 Usage: python scripts/icub_ablation.py [--objects ...] [--trials N] [--first-trial K]
-       [--base-seed S] [--conditions none look ...] [--scenario YAML] --out DIR
+       [--base-seed S] [--conditions none look ...] [--scenario YAML] [--max-time S]
+       --out DIR
 Runs sequentially (one simulation at a time), appends one JSON line per run to
 DIR/runs.jsonl (a rerun skips what is there) and prints markdown tables with Wilson 95 %
-intervals (docs/results.md, "The icub ablation, a sample")."""
+intervals, then the looks' errors against the truth (docs/results.md, "The icub ablation,
+a sample")."""
 
 import argparse
 import dataclasses
@@ -65,9 +67,10 @@ def true_offset(scenario: Scenario, q_look: np.ndarray) -> np.ndarray:
     return p[0] - p[1]
 
 
-def run(spec: TrialSpec, condition: str, gmm: GraspGMM | None, path: Path) -> dict:
+def run(spec: TrialSpec, condition: str, gmm: GraspGMM | None, path: Path,
+        max_time: float | None) -> dict:
     scenario = scenario_for(spec, condition, path)
-    result = run_handover(scenario, gmm=gmm)
+    result = run_handover(scenario, gmm=gmm, max_time=max_time)
     row = {"object": spec.object, "grasp": spec.grasp, "trial": spec.trial,
            "seed": spec.seed, "condition": condition, "success": result.success,
            "failure_reason": result.failure_reason,
@@ -101,6 +104,23 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def look_table(rows: list[dict]) -> str:
+    """How far each condition's looks were from the truth (the last look of each run)."""
+    lines = ["| condition | looks (fitted / taken) | true offset, median (mm) | "
+             "look error, median (max) (mm) | error < true offset |", "|---|---|---|---|---|"]
+    for condition in sorted({r["condition"] for r in rows if "look_ok" in r}):
+        looks = [r for r in rows if r["condition"] == condition and "look_ok" in r]
+        fitted = [r for r in looks if r["look_ok"]]
+        true = [float(np.linalg.norm(r["true_offset_mm"])) for r in looks]
+        errors = [r["look_error_mm"] for r in fitted]
+        better = sum(e < float(np.linalg.norm(r["true_offset_mm"]))
+                     for e, r in zip(errors, fitted, strict=True))
+        spread = f"{np.median(errors):.1f} ({max(errors):.1f})" if errors else "-"
+        lines.append(f"| {condition} | {len(fitted)} / {len(looks)} | {np.median(true):.1f} | "
+                     f"{spread} | {better} of {len(fitted)} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", nargs="+", default=["sugar_box", "little_cup"])
@@ -111,6 +131,9 @@ def main() -> None:
     parser.add_argument("--conditions", nargs="+", choices=sorted(CONDITIONS),
                         default=list(CONDITIONS))
     parser.add_argument("--scenario", type=Path, default=SCENARIO)
+    parser.add_argument("--max-time", type=float, default=None,
+                        help="simulated s per run (default: the supervisor's longest run); "
+                             "about 8 s ends the runs after the first look")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -124,12 +147,14 @@ def main() -> None:
             for condition in args.conditions:
                 if (obj, trial, condition) in done:
                     continue
-                row = run(spec, condition, gmm, args.scenario)
+                row = run(spec, condition, gmm, args.scenario, args.max_time)
                 print(json.dumps(row), flush=True)
                 rows.append(row)
                 with path.open("a") as stream:
                     stream.write(json.dumps(row) + "\n")
     print(table(rows))
+    print()
+    print(look_table(rows))
 
 
 if __name__ == "__main__":

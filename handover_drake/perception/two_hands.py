@@ -9,8 +9,8 @@ what the kinematics got wrong between the hands. A translation alone does not ca
 calibration's rotation: it leaves (I - R) times the vector between the hands, 15 mm for 5
 deg at 17 cm, as large as the error sought. So the first fit goes on to a rigid motion
 (:func:`refine_rigid`, rotation about the fitted points' centroid) and the second hand is
-fitted in the cloud moved by it (see docs/decisions.md, "Both hands registered at the
-waypoint").
+fitted in the cloud moved by it (see docs/decisions.md, "Both hands registered before the
+final approach").
 """
 
 import dataclasses
