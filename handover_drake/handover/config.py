@@ -6,7 +6,7 @@ from handover_drake.perception.config import HandRegistrationConfig
 
 
 def _wide_registration() -> HandRegistrationConfig:
-    """The first hand's fit at the waypoint look: its shift is the whole calibration error
+    """The first hand's fit at the look: its shift is the whole calibration error
     near the hand (the icub profile's reaches 5-7 cm), so a wider start grid and limit."""
     return HandRegistrationConfig(start_reach=3, max_shift=0.08)
 
