@@ -146,6 +146,7 @@ class Scenario:
         self.pose_selection.validate()
         for index, fault in enumerate(self.faults):
             fault.validate(index)
+        self.supervisor.corrections.validate()
 
 
 def load_scenario(path: str | Path | None = None, **overrides: object) -> Scenario:
