@@ -155,7 +155,12 @@ class TestShiftedPlan:
         np.testing.assert_array_equal(plan.q_retreat[FIRST_ARM], PLAN.q_retreat[FIRST_ARM])
 
 
-HOLDING = Touch(stabilized=True, in_contact=(True, True, True), forces=(2.0, 1.0, 1.0))
+def holding(step: int) -> Touch:
+    """A hand holding, its forces drifting by a nano-newton per step as a live sensor's do (the
+    supervisor takes a reading that repeats to the bit for a frozen sensor)."""
+    drift = 1e-9 * step
+    return Touch(stabilized=True, in_contact=(True, True, True),
+                 forces=(2.0 + drift, 1.0 + drift, 1.0 + drift))
 
 
 class LookServices:
@@ -179,10 +184,12 @@ class TestSupervisorLook:
     def run(self, look: bool):
         config = SupervisorConfig(corrections=CorrectionConfig(second_hand_look=look))
         sup = Supervisor(config, np.zeros(20), FIRST_ARM, SECOND_ARM)
-        services, state, t = LookServices(), sup.initial(), 0.0
+        services, state, step = LookServices(), sup.initial(), 0
+        t = 0.0
         while state.stage not in (Stage.SECOND_GRASP, Stage.ABORTED) and t < 20.0:
-            state = sup.step(state, t, HOLDING, HOLDING, services)
-            t = round(t + 0.01, 10)
+            state = sup.step(state, t, holding(step), holding(step), services)
+            step += 1
+            t = round(step * 0.01, 10)
         return state, services, t
 
     def test_the_approach_stops_at_its_last_via_point_for_the_look(self):
