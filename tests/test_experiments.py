@@ -3,6 +3,7 @@ failure classifier, CLI; one real trial through the default trial function."""
 
 import csv
 import io
+import os
 import sys
 
 import numpy as np
@@ -13,6 +14,7 @@ from handover_drake.cli import main
 from handover_drake.experiments.campaign import (
     COLUMNS,
     RESULTS,
+    TRIALS_PER_WORKER,
     CampaignSettings,
     TrialSpec,
     handover_trial,
@@ -50,6 +52,11 @@ def fake_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
         "friction_scale": 1.0,
         "mass_scale": 1.0,
     }
+
+
+def pid_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
+    """Reports the worker process it ran in."""
+    return {"success": True, "failure_reason": f"pid {os.getpid()}"}
 
 
 def raising_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
@@ -125,6 +132,13 @@ class TestProcessBackend:
             return sorted(tuple(r[c] for c in COLUMNS) for r in rows)
 
         assert content(tmp_path / "one") == content(tmp_path / "two")
+
+    def test_workers_are_replaced_after_their_share_of_trials(self, tmp_path):
+        campaign(tmp_path, sugar_specs(2 * TRIALS_PER_WORKER + 1), workers=1, trial_fn=pid_trial)
+        pids = [row["failure_reason"] for row in read_results(tmp_path)]
+        assert len(pids) == 2 * TRIALS_PER_WORKER + 1
+        assert sorted(pids.count(pid) for pid in set(pids)) == [1, TRIALS_PER_WORKER,
+                                                               TRIALS_PER_WORKER]
 
     def test_a_raising_trial_is_recorded(self, tmp_path):
         campaign(tmp_path, sugar_specs(1), trial_fn=raising_trial)

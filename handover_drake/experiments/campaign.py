@@ -362,18 +362,29 @@ class CampaignSummary:
     out_dir: Path
 
 
+TRIALS_PER_WORKER = 8
+"""Trials per worker process: the trials go to a fresh pool in batches of this many per
+worker, because a worker kept about 0.14 GB per trial it ran (4.7 GB after some 33 trials,
+docs/decisions.md) and a 200-trial campaign on two workers would otherwise outgrow a 24 GB
+machine. (The executor's own max_tasks_per_child hung here, Python 3.11.) A fresh worker
+costs its imports, a few seconds against the trials' 15-40 s each."""
+
+
 def _process_results(
     trial_fn: TrialFn, specs: list[TrialSpec], settings: CampaignSettings, workers: int
 ) -> Iterable[dict[str, str]]:
     context = multiprocessing.get_context("spawn")  # no fork of a process holding Drake
-    with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
-        futures = [pool.submit(_run_one, trial_fn, spec, settings) for spec in specs]
-        try:
-            for future in concurrent.futures.as_completed(futures):
-                yield future.result()
-        finally:
-            for future in futures:
-                future.cancel()
+    batch = workers * TRIALS_PER_WORKER
+    for start in range(0, len(specs), batch):
+        with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+            futures = [pool.submit(_run_one, trial_fn, spec, settings)
+                       for spec in specs[start:start + batch]]
+            try:
+                for future in concurrent.futures.as_completed(futures):
+                    yield future.result()
+            finally:
+                for future in futures:
+                    future.cancel()
 
 
 def _ray_results(
