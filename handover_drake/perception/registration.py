@@ -95,6 +95,17 @@ def _screened(
     return chosen
 
 
+def huber_step(J: np.ndarray, r: np.ndarray, huber: float, damping: float) -> np.ndarray:
+    """The damped Gauss-Newton step s that J s best matches the residuals r (the caller
+    subtracts it), on the Huber loss of threshold `huber` (m): each residual weighted
+    min(1, huber / |r|), and Levenberg-Marquardt damping `damping` relative to the largest
+    eigenvalue of the normal matrix."""
+    w = np.minimum(1.0, huber / np.maximum(np.abs(r), 1e-12))
+    H = J.T @ (w[:, None] * J)
+    H += damping * max(np.linalg.eigvalsh(H).max(), 1e-12) * np.eye(J.shape[1])
+    return np.linalg.solve(H, J.T @ (w * r))
+
+
 def _gauss_newton(
     points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig, t: np.ndarray,
     bands: list[float], max_points: int,
@@ -111,12 +122,8 @@ def _gauss_newton(
             near = np.abs(distance) < band
             if near.sum() < 3:
                 break
-            r = distance[near]
             J = shapes.gradient(moved[near])
-            w = np.minimum(1.0, config.huber / np.maximum(np.abs(r), 1e-12))
-            H = J.T @ (w[:, None] * J)
-            H += config.damping * max(np.linalg.eigvalsh(H).max(), 1e-12) * np.eye(3)
-            t = t - np.linalg.solve(H, J.T @ (w * r))
+            t = t - huber_step(J, distance[near], config.huber, config.damping)
     inliers = int((np.abs(shapes.signed_distance(points + t)) < config.bands[-1]).sum())
     return t, inliers
 

@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from handover_drake.perception.color import saturation
 from handover_drake.perception.config import HandRegistrationConfig
-from handover_drake.perception.registration import HandFit, register_hand
+from handover_drake.perception.registration import HandFit, huber_step, register_hand
 from handover_drake.station.hand_shapes import HandShapes
 
 
@@ -80,13 +80,9 @@ def refine_rigid(points: np.ndarray, shapes: HandShapes, config: HandRegistratio
             near = np.abs(distance) < band
             if near.sum() < 6:
                 break
-            r = distance[near]
             g = shapes.gradient(fitted[near])
             J = np.hstack([np.cross(fitted[near] - centre, g) / radius, g])
-            w = np.minimum(1.0, config.huber / np.maximum(np.abs(r), 1e-12))
-            H = J.T @ (w[:, None] * J)
-            H += config.damping * max(np.linalg.eigvalsh(H).max(), 1e-12) * np.eye(6)
-            step = -np.linalg.solve(H, J.T @ (w * r))
+            step = -huber_step(J, distance[near], config.huber, config.damping)
             step[:3] /= radius
             R = Rotation.from_rotvec(step[:3]).as_matrix()
             U = np.eye(4)
