@@ -15,7 +15,11 @@ Its URDF is rewritten once into the cache (keyed on the icub-models version):
 - the forearm and wrist are grey, like the real iCub's covers next to the
   hand (so that the camera sees low-saturation robot parts around the hand,
   the assumption of the paper's colour filter, Sec. 3.2);
-- the Gazebo plugins are removed.
+- the Gazebo plugins are removed;
+- the bare frame links (no mass, no geometry, no child, on a fixed joint: the skin
+  patches, IMUs and force-torque frames, 173 of the 214 links) are dropped, except the
+  hand frames: each was a welded body that every dynamics pass of the plant walked
+  (docs/decisions.md, "The station's cost").
 
 :func:`arms_chain_urdf` prunes that URDF to the links between the root and
 the two hand frames, without geometry: the kinematic model of the paper's
@@ -52,7 +56,7 @@ ARM_JOINT_SUFFIXES = (
 BOX_COLLISION_SUFFIXES = ("upper_arm", "forearm")
 GREY_SUFFIXES = ("forearm", "wrist_1")
 GREY = "0.6 0.6 0.62 1"
-REWRITE_VERSION = 2
+REWRITE_VERSION = 3
 """Bump when the rewrite below changes, so that cached URDFs are rebuilt."""
 
 
@@ -122,6 +126,21 @@ def link_box(link: str) -> tuple[np.ndarray, np.ndarray]:
     return np.array(center), 0.5 * np.array(size)
 
 
+def _drop_bare_frames(robot: ET.Element, keep: set[str]) -> None:
+    """Remove the leaf links on fixed joints that carry no inertia and no geometry (pure
+    frames), and their joints, except the links named in `keep`."""
+    joints = robot.findall("joint")
+    parents = {joint.find("parent").get("link") for joint in joints}
+    links = {link.get("name"): link for link in robot.findall("link")}
+    for joint in joints:
+        name = joint.find("child").get("link")
+        link = links[name]
+        bare = all(link.find(tag) is None for tag in ("inertial", "visual", "collision"))
+        if joint.get("type") == "fixed" and bare and name not in parents | keep:
+            robot.remove(joint)
+            robot.remove(link)
+
+
 def icub_urdf() -> Path:
     """The rewritten URDF in the cache (built on first use)."""
     out_dir = cache_dir(
@@ -157,6 +176,7 @@ def icub_urdf() -> Path:
             mesh.set("filename", str(obj))
             if name == "chest" or name.endswith(BOX_COLLISION_SUFFIXES):
                 _box_collision(link, visual, obj)
+    _drop_bare_frames(robot, {hand_frame(side) for side in SIDES})
     with written_as(urdf) as path:
         tree.write(path)
     return urdf
