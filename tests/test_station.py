@@ -2,17 +2,19 @@
 
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.geometry import Role
 
 from handover_drake.errors import UserInputError
 from handover_drake.objects import registered_objects
 from handover_drake.scenario import load_scenario
 from handover_drake.station.builder import build_station
 from handover_drake.station.hands import FINGERS, HandConfig, HandDirections, behind_palm
-from handover_drake.station.icub import SIDES, controlled_joints
+from handover_drake.station.icub import SIDES, controlled_joints, hand_frame, icub_urdf
 from handover_drake.station.sim import simulate_station
 
 REPO = Path(__file__).resolve().parent.parent
@@ -49,6 +51,23 @@ class TestBuild:
             "camera.X_WC",
         ):
             assert port in outputs
+
+
+class TestIcubModel:
+    def test_only_the_hand_frames_are_bare_links(self) -> None:
+        robot = ET.parse(icub_urdf()).getroot()
+        parents = {joint.find("parent").get("link") for joint in robot.findall("joint")}
+        bare = {
+            link.get("name") for link in robot.findall("link")
+            if link.get("name") not in parents
+            and all(link.find(tag) is None for tag in ("inertial", "visual", "collision"))
+        }
+        assert bare == {hand_frame(side) for side in SIDES}
+
+    def test_plant_size(self) -> None:
+        station = build_station(load_scenario())
+        assert len(station.plant.GetBodyIndices(station.icub)) == 41
+        assert station.plant.num_positions() == 39
 
 
 class TestBehindPalm:
@@ -90,6 +109,36 @@ class TestCamera:
         assert np.isfinite(window).sum() > 100
         object_pixels = int((labels == station.object_body_index).sum())
         assert object_pixels > 2000
+
+    def test_renders_in_its_own_scene_graph(self) -> None:
+        station = build_station(load_scenario())
+        render = station.diagram.GetSubsystemByName("camera.scene_graph")
+        assert station.scene_graph.RendererCount() == 0
+        assert render.RendererCount() == 1
+        assert render.model_inspector().NumGeometriesWithRole(Role.kPerception) == (
+            station.scene_graph.model_inspector().NumGeometriesWithRole(Role.kPerception))
+
+    def test_the_picture_follows_the_arm(self) -> None:
+        station = build_station(load_scenario())
+        diagram, plant = station.diagram, station.plant
+        context = diagram.CreateDefaultContext()
+
+        def object_pixel_centre() -> np.ndarray:
+            labels = diagram.GetOutputPort("camera.label_image").Eval(context).data[:, :, 0]
+            return np.argwhere(labels == station.object_body_index).mean(axis=0)
+
+        before = object_pixel_centre()
+        plant_context = plant.GetMyMutableContextFromRoot(context)
+        joint = plant.GetJointByName("l_shoulder_yaw")
+        joint.set_angle(plant_context, joint.get_angle(plant_context) + 0.1)
+        body = plant.GetBodyByName(station.object_model.name, station.object_instance)
+        X_WO = plant.EvalBodyPoseInWorld(plant_context, body)
+        X_WH = diagram.GetOutputPort("left_hand.X_WH").Eval(context)
+        # Carry the object with the hand, as the grasp would: the whole blob moves.
+        X_WO_carried = X_WH @ station.X_H1O_start
+        plant.SetFreeBodyPose(plant_context, body, X_WO_carried)
+        assert np.linalg.norm(X_WO.translation() - X_WO_carried.translation()) > 0.01
+        assert np.linalg.norm(object_pixel_centre() - before) > 5.0
 
     def test_depth_noise_is_seeded(self) -> None:
         def depth(seed: int) -> np.ndarray:

@@ -8,24 +8,37 @@ in the head link +z points forward and +y up, hence R_head_C = Rz(pi).
 The gaze turns neck pitch and yaw so that the optical axis passes through a
 target (the first hand), as the iCub's gaze controller does before an
 acquisition (Sec. 3.2).
+
+The camera renders in a SceneGraph of its own that mirrors the plant's perception
+geometries: a renderer in the plant's SceneGraph would have its poses updated at every
+plant step (about a third of the stepping's cost), while the mirror's poses are copied
+only when a picture is taken (docs/decisions.md, "The station's cost").
 """
 
 
+import copy
+
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
     ClippingRange,
     ColorRenderCamera,
     DepthRange,
     DepthRenderCamera,
+    FrameId,
+    FramePoseVector,
+    GeometryFrame,
+    GeometryInstance,
     MakeRenderEngineVtk,
     RenderCameraCore,
     RenderEngineVtkParams,
+    Role,
     SceneGraph,
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import ModelInstanceIndex
-from pydrake.systems.framework import Context, DiagramBuilder
+from pydrake.multibody.tree import Body, ModelInstanceIndex
+from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from handover_drake.station.config import HeadCameraConfig
@@ -50,6 +63,63 @@ def camera_info(config: HeadCameraConfig) -> CameraInfo:
     )
 
 
+class RenderFramePoses(LeafSystem):
+    """The render graph's frame poses (FramePoseVector): the plant's body poses, computed
+    only when the camera's output is evaluated."""
+
+    def __init__(self, frames: dict[int, FrameId]) -> None:
+        super().__init__()
+        self._frames = list(frames.items())
+        self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self.DeclareAbstractOutputPort(
+            "frame_poses", lambda: AbstractValue.Make(FramePoseVector()), self._calc)
+
+    def _calc(self, context: Context, output: AbstractValue) -> None:
+        X_WB = self.get_input_port().Eval(context)
+        poses = output.get_mutable_value()
+        poses.clear()
+        for body, frame in self._frames:
+            poses.set_value(frame, X_WB[body])
+
+
+def add_render_graph(
+    builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: SceneGraph, parents: list[Body]
+) -> tuple[SceneGraph, dict[int, FrameId]]:
+    """A SceneGraph with the VTK renderer (EGL, headless) and a copy of every perception
+    geometry of the plant's `scene_graph` (shape, pose in its body, properties: colours and
+    labels), posed from the plant's body poses; `parents` get a frame even without
+    geometry. Returns the graph and its frame of each body index."""
+    inspector = scene_graph.model_inspector()
+    render = builder.AddSystem(SceneGraph())
+    render.set_name("camera.scene_graph")
+    render.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    source = render.RegisterSource("camera.bodies")
+    frames: dict[int, FrameId] = {}
+
+    def frame_of(body: Body) -> FrameId:
+        if body.index() == plant.world_body().index():
+            return render.world_frame_id()
+        if int(body.index()) not in frames:
+            name = f"{plant.GetModelInstanceName(body.model_instance())}::{body.name()}"
+            frames[int(body.index())] = render.RegisterFrame(source, GeometryFrame(name))
+        return frames[int(body.index())]
+
+    for body in parents:
+        frame_of(body)
+    for geometry in inspector.GetAllGeometryIds(Role.kPerception):
+        body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry))
+        instance = GeometryInstance(inspector.GetPoseInFrame(geometry),
+                                    inspector.GetShape(geometry), inspector.GetName(geometry))
+        instance.set_perception_properties(
+            copy.copy(inspector.GetPerceptionProperties(geometry)))
+        render.RegisterGeometry(source, frame_of(body), instance)
+    poses = builder.AddSystem(RenderFramePoses(frames))
+    poses.set_name("camera.frame_poses")
+    builder.Connect(plant.get_body_poses_output_port(), poses.get_input_port())
+    builder.Connect(poses.get_output_port(), render.get_source_pose_port(source))
+    return render, frames
+
+
 def add_camera(
     builder: DiagramBuilder,
     plant: MultibodyPlant,
@@ -57,22 +127,22 @@ def add_camera(
     icub: ModelInstanceIndex,
     config: HeadCameraConfig,
 ) -> RgbdSensor:
-    """Add the VTK renderer (EGL, headless) and the head RgbdSensor."""
-    if not scene_graph.HasRenderer(RENDERER):
-        scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    """Add the head RgbdSensor, rendering in its own mirror of the perception geometries
+    (:func:`add_render_graph`). Call after `plant.Finalize()`."""
+    head = plant.GetBodyByName(HEAD_BODY, icub)
+    render, frames = add_render_graph(builder, plant, scene_graph, [head])
     core = RenderCameraCore(
         RENDERER, camera_info(config), ClippingRange(config.near, config.far), RigidTransform()
     )
-    head = plant.GetBodyByName(HEAD_BODY, icub)
     sensor = RgbdSensor(
-        parent_id=plant.GetBodyFrameIdOrThrow(head.index()),
+        parent_id=frames[int(head.index())],
         X_PB=X_head_camera(config),
         color_camera=ColorRenderCamera(core, show_window=False),
         depth_camera=DepthRenderCamera(core, DepthRange(config.near, config.far)),
     )
     sensor.set_name("head_camera")
     builder.AddSystem(sensor)
-    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    builder.Connect(render.get_query_output_port(), sensor.query_object_input_port())
     return sensor
 
 
