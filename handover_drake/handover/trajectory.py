@@ -6,6 +6,7 @@ to rest between two configurations.
 """
 
 import dataclasses
+from functools import cached_property
 
 import numpy as np
 
@@ -31,19 +32,26 @@ class Segment:
         if any(np.shape(q) != np.shape(self.q_start) for q in (self.q_end, *self.via)):
             raise ValueError("q_start, q_end and the via points must have the same shape")
 
-    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(q, v) at time t; clamped to the end points outside the segment."""
-        duration = self.t_end - self.t_start
-        s = float(np.clip((t - self.t_start) / duration, 0.0, 1.0))
-        shape = 10 * s**3 - 15 * s**4 + 6 * s**5
-        rate = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+    @cached_property
+    def _path(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
+        """The polyline's points, pieces, piece lengths, total length and the fraction of
+        the path at each piece's end, computed once: evaluate runs at every plant step."""
         points = np.array([self.q_start, *self.via, self.q_end], dtype=float)
         deltas = np.diff(points, axis=0)
         lengths = np.linalg.norm(deltas, axis=1)
-        total = lengths.sum()
+        total = float(lengths.sum())
+        ends = np.cumsum(lengths) / total if total > 0.0 else np.ones(len(lengths))
+        return points, deltas, lengths, total, ends
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) at time t; clamped to the end points outside the segment."""
+        duration = self.t_end - self.t_start
+        s = min(max((t - self.t_start) / duration, 0.0), 1.0)
+        shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+        rate = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+        points, deltas, lengths, total, ends = self._path
         if len(points) == 2 or total == 0.0:
             return points[0] + shape * deltas[0], rate * deltas[0]
-        ends = np.cumsum(lengths) / total  # fraction of the path at each piece's end
         k = min(int(np.searchsorted(ends, shape)), len(deltas) - 1)
         while lengths[k] == 0.0:  # a repeated point: the next piece that moves
             k += 1
