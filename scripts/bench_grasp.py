@@ -7,6 +7,10 @@ all fingertips on the object, the object still in the hand at the end); falls, u
 grasps and contact-solver failures are counted as such.
 
     .venv/bin/python scripts/bench_grasp.py --seeds 3 [--stabilization on] [--objects ...]
+        [--scenario FILE]
+
+--scenario starts every trial from that scenario file (default: the default scenario), so
+that controller or hand settings can be compared on the same trials.
 """
 
 import argparse
@@ -24,15 +28,17 @@ def main() -> int:
     parser.add_argument("--jitter", type=float, default=0.002, help="start offset bound [m]")
     parser.add_argument("--objects", nargs="*", default=None)
     parser.add_argument("--stabilization", choices=["on", "off", "both"], default="both")
+    parser.add_argument("--scenario", default=None, help="scenario YAML (default: the default)")
     args = parser.parse_args()
     objects = args.objects or registered_objects()
     rows = ["| object | stabilization | held | fell | unstable | failed | "
-            "median slip of held [mm] | max slip of held [mm] | median rotation of held [deg] |",
-            "|---|---|---|---|---|---|---|---|---|"]
+            "median slip of held [mm] | max slip of held [mm] | median rotation of held [deg] | "
+            "max rotation of held [deg] |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for name in objects:
         for stabilization in {"on": (True,), "off": (False,), "both": (True, False)}[
                 args.stabilization]:
-            results = [hold_object(load_scenario(object=name, seed=seed,
+            results = [hold_object(load_scenario(args.scenario, object=name, seed=seed,
                                                  stabilization=stabilization),
                                    args.motion, jitter=args.jitter)
                        for seed in range(args.seeds)]
@@ -42,13 +48,15 @@ def main() -> int:
             slip = [r.displacement_mm for r in held]
             rotation = [r.rotation_deg for r in held]
             cells = (f"{statistics.median(slip):.2f} | {max(slip):.2f} | "
-                     f"{statistics.median(rotation):.2f}") if held else "- | - | -"
+                     f"{statistics.median(rotation):.2f} | {max(rotation):.2f}") if held \
+                else "- | - | - | -"
             n = len(results)
             rows.append(f"| {name} | {'on' if stabilization else 'off'} | {count['held']}/{n} | "
                         f"{count['fell']}/{n} | {count['unstable']}/{n} | {count['failed']}/{n} | "
                         f"{cells} |")
             print(rows[-1], flush=True)
-    print(f"\n{args.motion} motion, {args.seeds} seeds, start jitter {1000 * args.jitter:g} mm\n")
+    print(f"\n{args.motion} motion, {args.seeds} seeds, start jitter {1000 * args.jitter:g} mm, "
+          f"scenario {args.scenario or 'default'}\n")
     print("\n".join(rows))
     return 0
 
