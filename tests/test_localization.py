@@ -15,14 +15,21 @@ from handover_drake.localization.euler import (
 )
 from handover_drake.localization.model import MeshDistanceModel, surface_samples
 from handover_drake.localization.mupf import (
+    AXIS_PERMUTATIONS,
     MemoryUnscentedParticleFilter,
+    _cross,
+    _gauss_newton_step,
     downsample,
+    hand_depths,
     isolated,
     log_proximity,
+    shape_bounds,
     split_finite,
+    state_to_transform,
 )
 from handover_drake.localization.views import add_s, far_side_contacts, random_pose, render_view
 from handover_drake.objects import load_object, registered_objects
+from handover_drake.station.hand_shapes import HandShapes
 from handover_drake.station.hands import HandConfig, behind_palm
 
 DATA = Path(__file__).parent / "data"
@@ -332,3 +339,78 @@ class TestOutliers:
         ]
         assert errors[0] < 0.0005
         assert errors[1] > 0.0009
+
+
+class TestLookFastPaths:
+    """The look's fast paths (issue 24) give what the direct computations give."""
+
+    @staticmethod
+    def slow_downsample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
+        """Farthest-point sampling on distances, one new array per point (the old code)."""
+        chosen = [int(rng.integers(len(points)))]
+        nearest = np.linalg.norm(points - points[chosen[0]], axis=1)
+        for _ in range(1, count):
+            chosen.append(int(np.argmax(nearest)))
+            nearest = np.minimum(nearest, np.linalg.norm(points - points[chosen[-1]], axis=1))
+        return points[chosen]
+
+    def test_downsample_picks_what_distances_pick(self):
+        points = np.random.default_rng(3).normal(size=(2000, 3))
+        np.testing.assert_array_equal(
+            downsample(points, 100, np.random.default_rng(4)),
+            self.slow_downsample(points, 100, np.random.default_rng(4)),
+        )
+
+    def test_cross_and_batched_transforms(self):
+        a, b = np.random.default_rng(5).normal(size=(2, 7, 11, 3))
+        np.testing.assert_allclose(_cross(a, b), np.cross(a, b), rtol=0, atol=1e-15)
+        states = np.random.default_rng(6).normal(size=(5, 6))
+        np.testing.assert_array_equal(
+            state_to_transform(states), np.stack([state_to_transform(s) for s in states]))
+
+    def test_hand_depths_outside_the_bounds_are_zero_as_computed(self):
+        shapes = HandShapes.union([
+            behind_palm(HandConfig(), "left", 0.2),
+            HandShapes(frame="H", capsule_starts=[[0.05, 0.0, 0.0]],
+                       capsule_ends=[[0.08, 0.02, 0.01]], capsule_radii=[0.006],
+                       sphere_centers=[[-0.06, 0.01, 0.03]], sphere_radii=[0.007]),
+        ])
+        points = np.random.default_rng(7).uniform(-0.12, 0.22, size=(20000, 3))
+        bounds = shape_bounds(shapes)
+        expected = np.minimum(shapes.signed_distance(points), 0.0)
+        assert (expected < 0).sum() > 300
+        outside = ~((points >= bounds[0]) & (points <= bounds[1])).all(axis=1)
+        assert outside.sum() > 1000 and not (expected[outside] < 0).any()
+        np.testing.assert_array_equal(hand_depths(points, shapes), expected)
+        lower, upper = shape_bounds(HandShapes())
+        assert (lower == np.inf).all() and (upper == -np.inf).all()
+
+    def test_free_space_rows_step_as_all_samples_do(self, mupf, held_bottle):
+        """Only the samples inside the hand go into the Gauss-Newton step: the same step (and
+        likelihood) as with every sample at weight 0 outside, on 24 refinement starts."""
+        scene = held_bottle(bias=0.006)
+        rng = np.random.default_rng(8)
+        starts = np.repeat(scene.X_H1O[None], len(AXIS_PERMUTATIONS), axis=0)
+        starts[:, :3, :3] = starts[:, :3, :3] @ AXIS_PERMUTATIONS
+        starts[:, :3, 3] += rng.normal(scale=0.01, size=(len(starts), 3))
+        hand = scene.free_space
+        samples = mupf._samples_O @ np.swapaxes(starts[:, :3, :3], 1, 2) + starts[:, None, :3, 3]
+        flat = samples.reshape(-1, 3)
+        depth = np.minimum(hand.signed_distance(flat), 0.0)
+        inside = depth < 0
+        normals = np.zeros_like(flat)
+        gradient = hand.gradient(flat[inside])
+        normals[inside] = gradient / np.linalg.norm(gradient, axis=1, keepdims=True)
+        full = (samples, normals.reshape(samples.shape),
+                (flat - depth[:, None] * normals).reshape(samples.shape),
+                (inside / mupf.config.hand_noise).reshape(samples.shape[:2]))
+        touching = full[3].any(axis=1)
+        assert 2 <= touching.sum() < len(starts)
+        starts, full = starts[touching], tuple(a[touching] for a in full)
+        rows = mupf._free_space(starts, hand)
+        assert rows[0].shape[1] < samples.shape[1] / 2
+        np.testing.assert_allclose(_gauss_newton_step(starts, *rows),
+                                   _gauss_newton_step(starts, *full), rtol=0, atol=1e-12)
+        def log_likelihood(r):
+            return -0.5 * (r[3] * ((r[0] - r[2]) ** 2).sum(-1)).sum(-1)
+        np.testing.assert_allclose(log_likelihood(rows), log_likelihood(full), rtol=1e-12)

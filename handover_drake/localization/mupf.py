@@ -114,14 +114,20 @@ def split_finite(points: np.ndarray) -> tuple[np.ndarray, int]:
 def downsample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
     """`count` points by farthest-point sampling from a random start; all of them, in
     farthest-point order, when there are fewer. The order spreads the first measurements
-    over the whole visible surface."""
+    over the whole visible surface. Squared distances, in place: the same choice as
+    distances (the order is kept) without a square root and new arrays per point."""
     count = min(count, len(points))
     chosen = np.empty(count, dtype=np.int64)
     chosen[0] = rng.integers(len(points))
-    nearest = np.linalg.norm(points - points[chosen[0]], axis=1)
-    for k in range(1, count):
-        chosen[k] = int(np.argmax(nearest))
-        nearest = np.minimum(nearest, np.linalg.norm(points - points[chosen[k]], axis=1))
+    nearest = np.full(len(points), np.inf)
+    offset = np.empty_like(points)
+    squared = np.empty(len(points))
+    for k in range(count):
+        if k:
+            chosen[k] = int(np.argmax(nearest))
+        np.subtract(points, points[chosen[k]], out=offset)
+        np.einsum("ij,ij->i", offset, offset, out=squared)
+        np.minimum(nearest, squared, out=nearest)
     return points[chosen]
 
 
@@ -148,10 +154,11 @@ def log_proximity(
 
 
 def state_to_transform(state: np.ndarray) -> np.ndarray:
-    """4x4 X_CO of a state (Eq. 3)."""
-    transform = np.eye(4)
-    transform[:3, :3] = euler_zyz_to_matrix(state[3:])
-    transform[:3, 3] = state[:3]
+    """4x4 X_CO (..., 4, 4) of states (..., 6) (Eq. 3)."""
+    transform = np.zeros(state.shape[:-1] + (4, 4))
+    transform[..., :3, :3] = euler_zyz_to_matrix(state[..., 3:])
+    transform[..., :3, 3] = state[..., :3]
+    transform[..., 3, 3] = 1.0
     return transform
 
 
@@ -180,6 +187,54 @@ def _state_delta(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return delta
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for arrays (..., 3): np.cross's values, several times faster on small batches
+    (np.cross moves the axes and checks its arguments at every call)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def shape_bounds(shapes: HandShapes, margin: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) corners (3,) of an axis-aligned box holding all of `shapes`, `margin`
+    (m) wider; both +inf and -inf (an empty box) when there is no shape. A point outside it
+    is outside every shape, so its signed distance need not be computed."""
+    lower, upper = [np.full((1, 3), np.inf)], [np.full((1, 3), -np.inf)]
+    if len(shapes.box_poses):
+        centres = shapes.box_poses[:, :3, 3]
+        reach = np.einsum("kij,kj->ki", np.abs(shapes.box_poses[:, :3, :3]),
+                          shapes.box_half_extents)
+        lower.append(centres - reach)
+        upper.append(centres + reach)
+    if len(shapes.capsule_radii):
+        radii = shapes.capsule_radii[:, None]
+        ends = np.stack([shapes.capsule_starts, shapes.capsule_ends])
+        lower.append(ends.min(axis=0) - radii)
+        upper.append(ends.max(axis=0) + radii)
+    if len(shapes.sphere_radii):
+        radii = shapes.sphere_radii[:, None]
+        lower.append(shapes.sphere_centers - radii)
+        upper.append(shapes.sphere_centers + radii)
+    return np.vstack(lower).min(axis=0) - margin, np.vstack(upper).max(axis=0) + margin
+
+
+def hand_depths(points: np.ndarray, shapes: HandShapes) -> np.ndarray:
+    """min(signed distance, 0) (N,) of points (N, 3) to `shapes`: the signed distances of the
+    points inside the shapes' :func:`shape_bounds` only (the free-space term's samples mostly
+    lie outside the palm's space), tested one axis at a time (a reduction along a 3-wide axis
+    costs about ten times more)."""
+    lower, upper = shape_bounds(shapes)
+    depth = np.zeros(len(points))
+    within = np.ones(len(points), dtype=bool)
+    for axis in range(3):
+        within &= points[:, axis] >= lower[axis]
+        within &= points[:, axis] <= upper[axis]
+    near = np.flatnonzero(within)
+    if len(near):
+        depth[near] = np.minimum(shapes.signed_distance(points[near]), 0.0)
+    return depth
+
+
 def _gauss_newton_step(
     transforms: np.ndarray,
     closest_C: np.ndarray,
@@ -203,7 +258,7 @@ def _gauss_newton_step(
     centre = np.einsum("km,kmi->ki", w, closest_C)
     lever = closest_C - centre[:, None]
     residual = np.einsum("kmi,kmi->km", normals_C, points - closest_C)
-    jacobian = np.concatenate([np.cross(lever, normals_C), normals_C], axis=-1)
+    jacobian = np.concatenate([_cross(lever, normals_C), normals_C], axis=-1)
     weighted = jacobian * w[..., None]
     hessian = np.swapaxes(weighted, 1, 2) @ jacobian
     diagonal = np.diagonal(hessian, axis1=1, axis2=2)
@@ -259,9 +314,9 @@ class MemoryUnscentedParticleFilter:
 
     def _predicted_measurements(self, sigma: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Closest points of the mesh posed at each sigma point (N, S, 6) to y, in C."""
-        p_O = self._to_object(sigma, y[None, None, None, :])[..., 0, :]
-        closest_O = self.model.closest_points(p_O)
         rotation = euler_zyz_to_matrix(sigma[..., 3:])
+        p_O = ((y - sigma[..., :3])[..., None, :] @ rotation)[..., 0, :]
+        closest_O = self.model.closest_points(p_O)
         return (rotation @ closest_O[..., None])[..., 0] + sigma[..., :3]
 
     def _initial_particles(
@@ -393,31 +448,34 @@ class MemoryUnscentedParticleFilter:
     def _free_space(
         self, transforms: np.ndarray, hand_C: HandShapes
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The free-space measurements of K poses (4x4 X_CO): the object's surface samples
-        s (K, S, 3) in C, the hand's outward normals g at them, the points s - d g on the
-        hand's surface (d < 0 the signed distance) and weights 1 / hand_noise inside, 0
-        outside; as closest points, normals, measurements and weights of a Gauss-Newton step."""
+        """The free-space measurements of K poses (4x4 X_CO): of the object's surface samples
+        s in C, those inside the hand (at most S of them per pose, (K, S, 3), the rest of a
+        row padding of weight 0), the hand's outward normals g at them, the points s - d g on
+        the hand's surface (d < 0 the signed distance) and weights 1 / hand_noise inside, 0
+        for the padding; as closest points, normals, measurements and weights of a
+        Gauss-Newton step. The samples outside the hand, most of them, weigh 0 and are left
+        out, so that the step's sums run over the measurements that count."""
         samples_C = self._samples_O @ np.swapaxes(transforms[:, :3, :3], 1, 2)
         samples_C += transforms[:, None, :3, 3]
-        flat = samples_C.reshape(-1, 3)
-        depth = np.minimum(hand_C.signed_distance(flat), 0.0)
-        normals = np.zeros_like(flat)
+        depth = hand_depths(samples_C.reshape(-1, 3), hand_C)
+        inside = depth.reshape(samples_C.shape[:2]) < 0.0
+        order = np.argsort(~inside, axis=1, kind="stable")[:, : inside.sum(axis=1).max()]
+        samples = np.take_along_axis(samples_C, order[..., None], axis=1)
+        depth = np.take_along_axis(depth.reshape(inside.shape), order, axis=1)
         inside = depth < 0.0
+        normals = np.zeros_like(samples)
         if inside.any():
-            gradient = hand_C.gradient(flat[inside])
+            gradient = hand_C.gradient(samples[inside])
             normals[inside] = gradient / np.linalg.norm(gradient, axis=1, keepdims=True)
-        surface = flat - depth[:, None] * normals
-        weights = inside / self.config.hand_noise
-        shape = samples_C.shape
-        return samples_C, normals.reshape(shape), surface.reshape(shape), weights.reshape(shape[:2])
+        surface = samples - depth[..., None] * normals
+        return samples, normals, surface, inside / self.config.hand_noise
 
     def _hand_log_likelihood(self, states: np.ndarray, hand_C: HandShapes | None) -> np.ndarray:
         """The log likelihood (K,) of the free-space measurements of states (K, 6), up to a
         constant: -1/2 sum of squared depths inside the hand over hand_noise; 0 without hand."""
         if hand_C is None:
             return np.zeros(len(states))
-        transforms = np.stack([state_to_transform(s) for s in states])
-        samples, _, surface, weights = self._free_space(transforms, hand_C)
+        samples, _, surface, weights = self._free_space(state_to_transform(states), hand_C)
         return -0.5 * (weights * ((samples - surface) ** 2).sum(-1)).sum(-1)
 
     def _refine(
@@ -436,9 +494,7 @@ class MemoryUnscentedParticleFilter:
         if c.refine_candidates == 0:
             return ranked[0]
         _, first = np.unique(ranked, axis=0, return_index=True)
-        starts = np.stack(
-            [state_to_transform(s) for s in ranked[np.sort(first)[: c.refine_candidates]]]
-        )
+        starts = state_to_transform(ranked[np.sort(first)[: c.refine_candidates]])
         transforms = np.repeat(starts, len(AXIS_PERMUTATIONS), axis=0)
         transforms[:, :3, :3] = np.einsum(
             "kij,ajl->kail", starts[:, :3, :3], AXIS_PERMUTATIONS
