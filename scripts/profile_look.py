@@ -222,10 +222,16 @@ def time_look(args: argparse.Namespace) -> None:
         for stage, text in column["profiles"].items():
             print(f"--- {name}: {stage} (cProfile, by own time) ---\n{text}")
     if args.baseline:
-        old = np.asarray(columns[args.baseline]["X_H1O"])
-        new = np.asarray(result["X_H1O"])
-        print(f"estimates differ by {1000 * np.linalg.norm(old[:3, 3] - new[:3, 3]):.3f} mm in "
-              f"position, {np.abs(old[:3, :3] - new[:3, :3]).max():.2e} in rotation entries")
+        from handover_drake.localization.model import MeshDistanceModel, surface_samples
+        from handover_drake.localization.views import add_s
+        from handover_drake.objects import load_object
+
+        data = np.load(args.capture)
+        mesh = load_object(_scenario(str(data["scenario"]) or None, int(data["seed"])).object).mesh
+        old, new = (np.asarray(c["X_H1O"]) for c in (columns[args.baseline], result))
+        between = add_s(MeshDistanceModel(mesh), surface_samples(mesh), new, old)
+        print(f"the two estimates are {1000 * between:.4f} mm apart (ADD-S), "
+              f"{1000 * np.linalg.norm(old[:3, 3] - new[:3, 3]):.4f} mm in position")
     print(_table(columns))
     print(f"{args.repeats} repeats; load average {os.getloadavg()[0]:.2f} "
           f"{os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")

@@ -8,7 +8,7 @@ from pydrake.common.yaml import yaml_load_typed
 
 from handover_drake.errors import UserInputError
 from handover_drake.perception.acquisition import acquire
-from handover_drake.perception.blob import NOISE, blob_labels, nearest_blob
+from handover_drake.perception.blob import NOISE, blob_labels, nearest_blob, voxel_of_points
 from handover_drake.perception.cloud_filter import filter_cloud, injected_error
 from handover_drake.perception.config import (
     AcquisitionConfig,
@@ -46,6 +46,20 @@ def grid(centre: tuple[float, float, float], side: int, spacing: float) -> np.nd
 def scene_result() -> CloudResult:
     s = scene()
     return CloudResult(ok=True, reason="", frame="H1", points=s.points, colors=s.colors)
+
+
+class TestVoxelOfPoints:
+    """The packed voxel numbering (issue 24's faster acquisition) is np.unique's by rows."""
+
+    def test_same_numbering_as_unique_rows(self):
+        points = np.random.default_rng(0).normal(scale=0.3, size=(20000, 3)) - [0.5, 0.0, 2.0]
+        expected = np.unique(np.floor(points / 0.004).astype(np.int64), axis=0,
+                             return_inverse=True)[1].reshape(-1)
+        np.testing.assert_array_equal(voxel_of_points(points, 0.004), expected)
+
+    def test_too_many_voxels_is_an_error(self):
+        with pytest.raises(ValueError, match="too many to number"):
+            voxel_of_points(np.array([[0.0, 0.0, 0.0], [1e4, 1e4, 1e4]]), 1e-3)
 
 
 class TestBlob:

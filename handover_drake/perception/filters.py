@@ -12,6 +12,7 @@ Each returns the mask of the points to keep.
 import numpy as np
 from scipy.spatial import cKDTree
 
+from handover_drake.perception.blob import voxel_of_points
 from handover_drake.perception.color import saturation
 from handover_drake.perception.config import CoarseBox, SaturationFilterConfig
 from handover_drake.station.hand_shapes import HandShapes
@@ -64,9 +65,7 @@ def voxel_neighbourhood_mean(
     values = np.asarray(values, dtype=float)
     if len(points) == 0:
         return np.zeros(0), np.zeros(0)
-    keys = np.floor(points / voxel_size).astype(np.int64)
-    _, voxel_of_point = np.unique(keys, axis=0, return_inverse=True)
-    voxel_of_point = voxel_of_point.reshape(-1)
+    voxel_of_point = voxel_of_points(points, voxel_size)
     weights = np.bincount(voxel_of_point).astype(float)
     centroids = np.column_stack(
         [np.bincount(voxel_of_point, points[:, k]) / weights for k in range(3)]
