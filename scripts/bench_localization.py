@@ -378,7 +378,7 @@ def shipped_section(args: argparse.Namespace) -> list[str]:
             for label, extra in (("vision", None), ("vision + contacts", contacts)):
                 X_est = ours.localize(cloud, np.random.default_rng(run), extra).X_CO
                 errors[label].append(add_s(model, samples, X_est, X_true))
-        for label, values in errors.items():
+        for label, values in errors.items() if "faces" in args.sections else ():
             face_totals[label][0].extend(values)
             face_totals[label][1].extend(np.asarray(values) / obj.diameter)
             face_rows.append(
