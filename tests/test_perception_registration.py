@@ -10,8 +10,6 @@ from handover_drake.errors import UserInputError
 from handover_drake.experiments.campaign import REALISTIC_SCENARIO
 from handover_drake.perception.registration import (
     HandRegistrationConfig,
-    _gauss_newton,
-    huber_step,
     register_cloud,
     register_hand,
 )
@@ -60,37 +58,6 @@ class TestRegisterHand:
         assert not fit.ok
         np.testing.assert_array_equal(fit.shift, np.zeros(3))
         assert "more than registration.max_shift = 5 mm" in fit.reason
-
-
-class TestFitsSideBySide:
-    """The fits from all the starts at once (issue 24) end where one fit at a time ends."""
-
-    @staticmethod
-    def one_fit(points, shapes, config, t, bands, max_points):
-        """The previous code: one start, its own queries, a break below 3 points in a band."""
-        fitted = points[np.abs(shapes.signed_distance(points + t)) < bands[0]]
-        fitted = fitted[:: max(1, -(-len(fitted) // max_points))]
-        for band in bands:
-            for _ in range(config.iterations):
-                moved = fitted + t
-                distance = shapes.signed_distance(moved)
-                near = np.abs(distance) < band
-                if near.sum() < 3:
-                    break
-                t = t - huber_step(shapes.gradient(moved[near]), distance[near], config.huber,
-                                   config.damping)
-        return t, int((np.abs(shapes.signed_distance(points + t)) < config.bands[-1]).sum())
-
-    def test_same_shifts_and_inliers_as_one_at_a_time(self):
-        scene, points = shifted_scene()
-        config = HandRegistrationConfig()
-        starts = 0.015 * np.array([[0, 0, 0], [1, 0, 0], [0, -1, 1], [-1, 1, 1], [9, 9, 9]])
-        shifts, inliers = _gauss_newton(points, scene.hand, config, starts, config.bands, 150)
-        assert inliers[-1] == 0 and inliers[0] > config.min_points  # one start finds nothing
-        for start, shift, count in zip(starts, shifts, inliers, strict=True):
-            expected = self.one_fit(points, scene.hand, config, start, config.bands, 150)
-            np.testing.assert_allclose(shift, expected[0], rtol=0, atol=1e-12)
-            assert count == expected[1]
 
 
 class TestRegisterCloud:

@@ -55,10 +55,10 @@ def register_hand(
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     points = points[np.abs(shapes.signed_distance(points)) < config.bands[0] + config.max_shift]
-    shifts, counts = _gauss_newton(points, shapes, config, _screened(points, shapes, config),
-                                   config.bands[config.screen_bands - 1:], config.max_points)
-    t, inliers = max(zip(shifts, counts.tolist(), strict=True),
-                     key=lambda fit: _preference(fit, config))
+    t, inliers = max(
+        (_gauss_newton(points, shapes, config, t, config.bands[config.screen_bands - 1:],
+                       config.max_points) for t in _screened(points, shapes, config)),
+        key=lambda fit: _preference(fit, config))
     if inliers < config.min_points:
         return HandFit(np.zeros(3), inliers, False, (
             f"{inliers} points within {1000 * config.bands[-1]:.0f} mm of the hand, fewer "
@@ -77,87 +77,54 @@ def _preference(fit: tuple[np.ndarray, int], config: HandRegistrationConfig) -> 
 
 def _screened(
     points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig
-) -> np.ndarray:
-    """The config.refine best shifts (K, 3), more than bands[-1] apart, of the screening fits
+) -> list[np.ndarray]:
+    """The config.refine best (3,) shifts, more than bands[-1] apart, of the screening fits
     from every node of the start grid (see :class:`HandRegistrationConfig`)."""
     axis = config.bands[0] * np.arange(-config.start_reach, config.start_reach + 1)
     grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
     sample = points[:: max(1, -(-len(points) // config.screen_sample))]
-    shifts, counts = _gauss_newton(sample, shapes, config, grid,
-                                   config.bands[: config.screen_bands], config.screen_points)
-    fits = sorted(zip(shifts, counts.tolist(), strict=True),
-                  key=lambda fit: _preference(fit, config), reverse=True)
+    fits = sorted(
+        (_gauss_newton(sample, shapes, config, t, config.bands[: config.screen_bands],
+                       config.screen_points) for t in grid),
+        key=lambda fit: _preference(fit, config), reverse=True)
     chosen: list[np.ndarray] = []
     for t, _ in fits:
         if len(chosen) < config.refine and all(
                 np.linalg.norm(t - u) > config.bands[-1] for u in chosen):
             chosen.append(t)
-    return np.array(chosen)
-
-
-def huber_steps(
-    J: np.ndarray, r: np.ndarray, huber: float, damping: float, groups: np.ndarray | None = None
-) -> np.ndarray:
-    """The damped Gauss-Newton steps s (G, n), one per group of rows, that J s best matches
-    the residuals r (the caller subtracts them), on the Huber loss of threshold `huber` (m):
-    each residual weighted min(1, huber / |r|), and Levenberg-Marquardt damping `damping`
-    relative to the largest eigenvalue of each group's normal matrix. `groups` (R,) numbers
-    the rows' groups, non-decreasing, each group with a row; None: one group of all rows."""
-    w = np.minimum(1.0, huber / np.maximum(np.abs(r), 1e-12))
-    n = J.shape[1]
-    offsets = [0] if groups is None else np.flatnonzero(np.r_[True, np.diff(groups) > 0])
-    outer = (w[:, None] * J)[:, :, None] * J[:, None, :]
-    H = np.add.reduceat(outer.reshape(len(r), n * n), offsets, axis=0).reshape(-1, n, n)
-    g = np.add.reduceat(J * (w * r)[:, None], offsets, axis=0)
-    scale = np.maximum(np.linalg.eigvalsh(H).max(axis=1), 1e-12)
-    H += damping * scale[:, None, None] * np.eye(n)
-    return np.linalg.solve(H, g[..., None])[..., 0]
+    return chosen
 
 
 def huber_step(J: np.ndarray, r: np.ndarray, huber: float, damping: float) -> np.ndarray:
-    """:func:`huber_steps` of all the rows as one group: the step (n,)."""
-    return huber_steps(J, r, huber, damping)[0]
-
-
-def _band_distances(points: np.ndarray, shifts: np.ndarray, shapes: HandShapes) -> np.ndarray:
-    """Signed distances (K, N) of the points (N, 3) moved by each shift (K, 3), one query."""
-    moved = points[None] + shifts[:, None]
-    return shapes.signed_distance(moved.reshape(-1, 3)).reshape(moved.shape[:2])
+    """The damped Gauss-Newton step s that J s best matches the residuals r (the caller
+    subtracts it), on the Huber loss of threshold `huber` (m): each residual weighted
+    min(1, huber / |r|), and Levenberg-Marquardt damping `damping` relative to the largest
+    eigenvalue of the normal matrix."""
+    w = np.minimum(1.0, huber / np.maximum(np.abs(r), 1e-12))
+    H = J.T @ (w[:, None] * J)
+    H += damping * max(np.linalg.eigvalsh(H).max(), 1e-12) * np.eye(J.shape[1])
+    return np.linalg.solve(H, J.T @ (w * r))
 
 
 def _gauss_newton(
-    points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig, starts: np.ndarray,
+    points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig, t: np.ndarray,
     bands: list[float], max_points: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The damped Gauss-Newton fits from the shifts `starts` (K, 3) over `bands`, each on
-    every k-th of the points within bands[0] of the surfaces at its start (at most
-    max_points): the shifts (K, 3), and how many of all the points each puts within
-    config.bands[-1]. A fit stops a band once fewer than 3 of its points lie within it. The
-    fits run side by side, one distance query and one gradient query per iteration for
-    all of them, since on a few hundred points a query costs mostly its call."""
-    close = np.abs(_band_distances(points, starts, shapes)) < bands[0]
-    strides = np.maximum(1, -(-close.sum(axis=1) // max_points))
-    chosen = close & ((np.cumsum(close, axis=1) - 1) % strides[:, None] == 0)
-    order = np.argsort(~chosen, axis=1, kind="stable")[:, : chosen.sum(axis=1).max(initial=0)]
-    fitted = points[order]
-    valid = np.take_along_axis(chosen, order, axis=1)
-    t = np.array(starts, dtype=float)
+) -> tuple[np.ndarray, int]:
+    """The damped Gauss-Newton fit from the shift t over `bands`, on every k-th of the points
+    within bands[0] of the surfaces at t (at most max_points): the shift, and how many of
+    all the points it puts within config.bands[-1]."""
+    fitted = points[np.abs(shapes.signed_distance(points + t)) < bands[0]]
+    fitted = fitted[:: max(1, -(-len(fitted) // max_points))]
     for band in bands:
-        going = np.ones(len(t), dtype=bool)
         for _ in range(config.iterations):
-            moved = fitted + t[:, None]
-            rows = valid & going[:, None]
-            distance = np.zeros(valid.shape)
-            distance[rows] = shapes.signed_distance(moved[rows])
-            near = rows & (np.abs(distance) < band)
-            going &= near.sum(axis=1) >= 3
-            near &= going[:, None]
-            if not going.any():
+            moved = fitted + t
+            distance = shapes.signed_distance(moved)
+            near = np.abs(distance) < band
+            if near.sum() < 3:
                 break
             J = shapes.gradient(moved[near])
-            t[going] -= huber_steps(J, distance[near], config.huber, config.damping,
-                                    np.nonzero(near)[0])
-    inliers = (np.abs(_band_distances(points, t, shapes)) < config.bands[-1]).sum(axis=1)
+            t = t - huber_step(J, distance[near], config.huber, config.damping)
+    inliers = int((np.abs(shapes.signed_distance(points + t)) < config.bands[-1]).sum())
     return t, inliers
 
 
