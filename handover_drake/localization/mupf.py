@@ -459,7 +459,7 @@ class MemoryUnscentedParticleFilter:
         samples_C += transforms[:, None, :3, 3]
         depth = hand_depths(samples_C.reshape(-1, 3), hand_C)
         inside = depth.reshape(samples_C.shape[:2]) < 0.0
-        order = np.argsort(~inside, axis=1, kind="stable")[:, : inside.sum(axis=1).max()]
+        order = np.argsort(~inside, axis=1, kind="stable")[:, : inside.sum(axis=1).max(initial=0)]
         samples = np.take_along_axis(samples_C, order[..., None], axis=1)
         depth = np.take_along_axis(depth.reshape(inside.shape), order, axis=1)
         inside = depth < 0.0
