@@ -91,6 +91,8 @@ def capture(args: argparse.Namespace) -> None:
                       "free_space": setup.localizer.free_space}
             saved["shapes_seconds"] = np.array(time.perf_counter() - start)
             for name, value in shapes.items():
+                if value is None:  # localization.free_space off
+                    continue
                 for field in SHAPE_FIELDS:
                     saved[f"{name}.{field}"] = getattr(value, field)
                 saved[f"{name}.frame"] = np.array(value.frame)
