@@ -284,7 +284,7 @@ def time_look(args: argparse.Namespace) -> None:
                   f" hand shapes {capture['shapes_seconds_at_capture']:.3f} s\n")
             estimates = [np.asarray(c["X_H1O"]) for c in columns.values()]
             between = add_s(MeshDistanceModel(mine.mesh), surface_samples(mine.mesh),
-                            *estimates[::-1])
+                            estimates[-1], estimates[0])
             row = [mine.scenario.object]
             for part in (STAGES[:3], STAGES[3:]):
                 row += [f"{sum(c['median'][s]['cpu'] for s in part):.3f}"
