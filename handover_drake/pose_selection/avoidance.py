@@ -28,6 +28,7 @@ from handover_drake.station.hands import (
 )
 
 PARALLEL_EPS = 1e-9
+SPHERE_SLACK = 1e-4  # m: bounding spheres farther apart than this cannot hide an overlap
 
 
 @dataclasses.dataclass
@@ -77,6 +78,23 @@ def hand_boxes(
 
 
 def boxes_overlap(a: Boxes, b: Boxes) -> np.ndarray:
+    """Whether box a overlaps box b, broadcast over leading dimensions: the separating-axis
+    test only for the pairs whose bounding spheres meet (within SPHERE_SLACK, m), since
+    most pairs of a screen are far apart and a sphere test costs one norm per pair."""
+    shape = np.broadcast_shapes(a.centers.shape[:-1], b.centers.shape[:-1])
+    reach = np.linalg.norm(a.half, axis=-1) + np.linalg.norm(b.half, axis=-1) + SPHERE_SLACK
+    near = np.broadcast_to(np.linalg.norm(a.centers - b.centers, axis=-1) <= reach, shape)
+    overlap = np.zeros(shape, bool)
+    if near.any():
+        def pick(boxes: Boxes) -> Boxes:
+            return Boxes(*(np.broadcast_to(v, shape + v.shape[len(v.shape) - tail:])[near]
+                           for v, tail in ((boxes.centers, 1), (boxes.rotations, 2),
+                                           (boxes.half, 1))))
+        overlap[near] = _separating_axes_overlap(pick(a), pick(b))
+    return overlap
+
+
+def _separating_axes_overlap(a: Boxes, b: Boxes) -> np.ndarray:
     """Whether box a overlaps box b, broadcast over leading dimensions (SAT, 15 axes)."""
     R = np.swapaxes(a.rotations, -1, -2) @ b.rotations  # b's axes in a's frame
     t = np.einsum("...ji,...j->...i", a.rotations, b.centers - a.centers)
