@@ -213,7 +213,7 @@ class TestPresolve:
         target = RigidTransform(RotationMatrix.MakeXRotation(2.0) @ X_H2H1.rotation(),
                                 wanted).inverse()
         free = np.arange(14) < 7
-        q = chain.reach(target, q_home, free=free, position_only=True)
+        q = chain.reach(target, q_home, free=free, position_of="H1")
         assert q is not None
         reached = chain.X_H1H2(q).inverse()
         assert np.linalg.norm(reached.translation() - wanted) <= 0.1 * engine.config.ik.epsilon
@@ -401,7 +401,9 @@ class TestWaypoint:
         engine.chain.solve_waypoint(best.X_H1Oj_approach, best.q)
         again = engine.chain.solve(best.X_H1Oj, q0)
         np.testing.assert_array_equal(again.q, fresh.q)
-        np.testing.assert_array_equal(again.q, best.q)
+        # The selection pre-solved its candidates together through the numpy kinematics,
+        # which equal Drake's to rounding.
+        np.testing.assert_allclose(again.q, best.q, rtol=0.0, atol=1e-12)
 
 
 class TestRetreatAndPinch:
@@ -702,10 +704,13 @@ class TestWorkers:
         a = every.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
         b = parallel.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
         assert b.selected == a.selected == selection.selected
+        # Pre-solves stepped together by Drake's kinematics (a few) or numpy's (more): equal
+        # to rounding.
         for c, d in zip(a.candidates, b.candidates, strict=True):
-            np.testing.assert_array_equal(c.q, d.q)
+            np.testing.assert_allclose(c.q, d.q, rtol=0.0, atol=1e-12)
             assert (c.feasible, c.reason) == (d.feasible, d.reason)
-        np.testing.assert_array_equal(b.q_second_waypoint, a.q_second_waypoint)
+        np.testing.assert_allclose(b.q_second_waypoint, a.q_second_waypoint, rtol=0.0,
+                                   atol=1e-12)
 
 
 class TestPoseSelector:

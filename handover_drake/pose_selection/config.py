@@ -94,7 +94,7 @@ class PoseSelectionConfig:
     touch the object at the estimated pose.
     workers: 2 solves every other candidate's Eq. 9 in a second process with
     its own chain (Drake's kinematic constraints are not thread-safe and
-    Solve holds the GIL); same results, about half the Ipopt wall time on
+    Solve holds the GIL); same results (to rounding), about half the Ipopt wall time on
     two free cores; the engine waits (about 1 s) for the worker to build its
     chain. Only with ik.warm_start "home". 1 (default): all in this process.
     """

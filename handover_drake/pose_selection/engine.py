@@ -61,7 +61,12 @@ from handover_drake.pose_selection.candidates import (
     is_registered,
 )
 from handover_drake.pose_selection.config import PoseSelectionConfig
-from handover_drake.pose_selection.ik import IkSolution, TwoArmChain, orientation_error
+from handover_drake.pose_selection.ik import (
+    CHAIN_DOF,
+    IkSolution,
+    TwoArmChain,
+    orientation_error,
+)
 from handover_drake.pose_selection.ranking import Ranking, rank_candidates
 from handover_drake.pose_selection.results import CandidateResult, PoseSelection
 from handover_drake.pose_selection.synthesis import second_hand_candidates
@@ -82,6 +87,9 @@ TOUCH_STRIDE = 10
 # Below this Eq. 9 cost (about 0.3 deg) and within epsilon the IK pose is the candidate
 # pose, whose closed-hand check was done once at construction.
 SAME_POSE_ORIENTATION_ERROR = 1e-4
+# Candidates whose approach the waypoint screen pre-solves together once the best needs it:
+# the next bests after a dropped one are then screened already.
+WAYPOINT_SCREEN_BATCH = 8
 
 
 @dataclasses.dataclass(frozen=True)
@@ -232,7 +240,7 @@ class PoseSelectionEngine:
             return self._selection(choice, lazy.results, lazy.weight_arm,
                                    time.perf_counter() - start)
         to_solve = (~collide & reaches) | self.config.solve_rejected
-        solutions = self._solve_in_parallel(frames.X_H1Oj, to_solve, q_home)
+        solutions = self._solve_from_home(frames.X_H1Oj, to_solve, q_home)
         results, weight_arm = self._evaluate(
             X_H1O, frames, boxes_H1, collide, reaches, to_solve, solutions, q_home)
         choice = self._choose(X_H1O, boxes_H1, results, frames.distance, q_home)
@@ -272,22 +280,29 @@ class PoseSelectionEngine:
             collide[check] = hands_collide_each(boxes_H1, closed, frames.X_H1Oj[check])
         return collide, reaches
 
-    def _solve_in_parallel(
+    def _solve_from_home(
         self, X_H1Oj: np.ndarray, to_solve: np.ndarray, q_home: np.ndarray
     ) -> dict[int, IkSolution]:
-        """Eq. 9 from q_home for the candidates to solve, every other one in the worker (only
-        with a worker and ik.warm_start "home"; else none here, :meth:`_evaluate` solves)."""
+        """Eq. 9 from q_home for the candidates to solve, with ik.warm_start "home" (else
+        none here: :meth:`_evaluate` solves them in turn): every other one in the worker when
+        there is one, the rest here, their pre-solves stepped together
+        (:meth:`.ik.TwoArmChain.solve_many`)."""
         solutions: dict[int, IkSolution] = {}
-        if self._pool is None or self.config.ik.warm_start != "home":
+        if self.config.ik.warm_start != "home":
             return solutions
         indices = np.flatnonzero(to_solve)
-        remote = [int(j) for j in indices[1::2]]
-        self._pool.send(X_H1Oj[remote], q_home)
+        local, remote = indices, []
+        if self._pool is not None:
+            local, remote = indices[0::2], [int(j) for j in indices[1::2]]
+        if remote:
+            self._pool.send(X_H1Oj[remote], q_home)
         try:
-            for j in indices[0::2]:
-                solutions[int(j)] = self.chain.solve(RigidTransform(X_H1Oj[j]), q_home)
+            if len(local):
+                solutions.update(zip(local.tolist(), self.chain.solve_many(X_H1Oj[local], q_home),
+                                     strict=True))
         finally:
-            solutions.update(zip(remote, self._pool.receive(), strict=True))
+            if remote:
+                solutions.update(zip(remote, self._pool.receive(), strict=True))
         return solutions
 
     def _evaluate(
@@ -366,10 +381,33 @@ class PoseSelectionEngine:
         obstacles = join_boxes(boxes_H1, object_box(
             bounds[0], bounds[1], X_H1O.GetAsMatrix4(), self.config.avoidance.margin))
         no_retreat = None  # the best candidate that passed every check but the retreat
+        # The waypoint screen's approach paths by candidate (None: not reached), and the
+        # bests it set aside, whose waypoints Ipopt solves only when no other is left.
+        screened: dict[int, list[np.ndarray | None] | None] = {}
+        set_aside: list[CandidateResult] = []
         while True:
             ranking = rank_candidates(distance, manipulability, self._rankable(results))
+            if ranking.selected < 0 and set_aside:  # Ipopt solves each of their steps
+                for r in set_aside:
+                    r.feasible, r.reason = True, ""
+                    screened[r.index] = [None] * self.config.approach_path_steps
+                set_aside = []
+                continue
             if ranking.selected < 0 and lazy is not None and lazy.solve_deferred():
                 manipulability = [r.manipulability for r in results]
+                continue
+            if ranking.selected >= 0 and ranking.selected not in screened:
+                # The best and the next unscreened ones in the ranking, screened together.
+                bests = [results[j] for j in ranking.order
+                         if ranking.score[j] >= 0 and j not in screened][:WAYPOINT_SCREEN_BATCH]
+                screened.update(zip([b.index for b in bests], self._waypoint_screen(bests),
+                                    strict=True))
+            if ranking.selected >= 0 and screened[ranking.selected] is None:
+                best = results[ranking.selected]
+                best.feasible, best.reason = False, (
+                    "approach waypoint: not reached by the Newton pre-solve; Ipopt solves "
+                    "it only when no other candidate is left")
+                set_aside.append(best)
                 continue
             if ranking.selected >= 0 and lazy is not None and not lazy.confirm(
                     ranking.selected):
@@ -387,7 +425,7 @@ class PoseSelectionEngine:
                 return _Choice(ranking, best.index, best.q, waypoint.q, waypoint, approach,
                                best.q, 0.0)
             best = results[ranking.selected]
-            waypoint, approach = self._solve_approach(best)
+            waypoint, approach = self._solve_approach(best, screened[best.index])
             problem = self._approach_problem(X_H1O, obstacles, best, waypoint, approach, q_home)
             if problem:
                 best.reason = problem
@@ -455,16 +493,53 @@ class PoseSelectionEngine:
             second_moment_arm=arm,
         )
 
-    def _solve_approach(self, best: CandidateResult) -> tuple[IkSolution, np.ndarray]:
+    def _approach_poses(self, best: CandidateResult) -> np.ndarray:
+        """The approach_path_steps poses X_H1H2 of `best`'s straight approach back from the
+        final pose (next to it first) to the waypoint (last): (steps, 4, 4)."""
+        steps = self.config.approach_path_steps
+        return approach_path(best.X_H1Oj.GetAsMatrix4()[None],
+                             best.X_H1Oj_approach.GetAsMatrix4()[None], steps + 1)[0, -2::-1]
+
+    def _waypoint_screen(
+        self, bests: list[CandidateResult]
+    ) -> list[list[np.ndarray | None] | None]:
+        """The waypoint screen of each candidate's approach poses (:meth:`_approach_poses`),
+        each from the last and from its q, the first arm held, by the Newton pre-solve
+        (stepped together for all `bests`): per pose its exact reach, or None where only
+        H2's position was reached (Eq. 9's constraint, its cost left to Ipopt); None when
+        not even that is reached at some pose. Ipopt could meet the constraint there only
+        where Newton's steps on the position alone cannot, so such a candidate is dropped
+        for a few Newton steps instead of up to waypoint_max_iter Ipopt iterations."""
+        free = np.arange(CHAIN_DOF) >= 7
+        poses = np.array([self._approach_poses(b) for b in bests])  # (K, steps, 4, 4)
+        q = np.array([b.q for b in bests])
+        alive = np.ones(len(bests), bool)
+        paths: list[list[np.ndarray | None]] = [[] for _ in bests]
+        for k in range(poses.shape[1]):
+            idx = np.flatnonzero(alive)
+            q_exact, exact = self.chain.reach_many(poses[idx, k], q[idx], free)
+            q[idx[exact]] = q_exact[exact]
+            miss = idx[~exact]
+            if len(miss):
+                q_position, placed = self.chain.reach_many(poses[miss, k], q[miss], free, "H2")
+                q[miss[placed]] = q_position[placed]
+                alive[miss[~placed]] = False
+            for i, j in enumerate(idx):
+                paths[j].append(q_exact[i] if exact[i] else None)
+        return [path if ok else None for path, ok in zip(paths, alive, strict=True)]
+
+    def _solve_approach(
+        self, best: CandidateResult, reached: list[np.ndarray | None] | None = None,
+    ) -> tuple[IkSolution, np.ndarray]:
         """The waypoint of `best`, solved approach_path_steps steps back along the straight
         approach from best.q, each from the last (the arm's joints change continuously), and
-        the chain configurations between waypoint and final pose, from the waypoint on."""
-        steps = self.config.approach_path_steps
-        poses = approach_path(best.X_H1Oj.GetAsMatrix4()[None],
-                              best.X_H1Oj_approach.GetAsMatrix4()[None], steps + 1)[0]
+        the chain configurations between waypoint and final pose, from the waypoint on.
+        `reached`: the waypoint screen's exact reaches of those steps, which Ipopt then
+        confirms (None, or None for a step: pre-solved and solved here)."""
         q, path = best.q, []
-        for X in poses[-2::-1]:  # from next to the final pose back to the waypoint
-            solution = self.chain.solve_waypoint(RigidTransform(X), q)
+        for k, X in enumerate(self._approach_poses(best)):
+            solution = self.chain.solve_waypoint(
+                RigidTransform(X), q, None if reached is None else reached[k])
             if not solution.converged:
                 return solution, np.zeros((0, len(q)))
             q = solution.q
@@ -500,13 +575,16 @@ class PoseSelectionEngine:
             for side in (d.f, -d.f, d.t, -d.t) for k in (1.5, 2.0)
         ]
         first_counting = (q, 0.0)
-        for position_only in (False, True):
-            for direction, factor in tries:
-                distance = factor * self.config.first_retreat
-                # H1' = H1 moved by distance * direction, so X_H1'H2 = Translation(-...) X_H1H2.
-                target = RigidTransform(-distance * direction) @ X_H1H2
-                q_retreat = self.chain.reach(target, q, free=free, position_only=position_only)
-                if q_retreat is None or self._retreat_strikes(X_OH2, q, q_retreat):
+        distances = [factor * self.config.first_retreat for _, factor in tries]
+        # H1' = H1 moved by distance * direction, so X_H1'H2 = Translation(-...) X_H1H2.
+        targets = np.array([
+            (RigidTransform(-distance * direction) @ X_H1H2).GetAsMatrix4()
+            for (direction, _), distance in zip(tries, distances, strict=True)
+        ])
+        for position_of in ("", "H1"):  # every try's pre-solve stepped together
+            q_tries, reached = self.chain.reach_many(targets, q, free, position_of)
+            for q_retreat, ok, distance in zip(q_tries, reached, distances, strict=True):
+                if not ok or self._retreat_strikes(X_OH2, q, q_retreat):
                     continue
                 if not self._sweeps(obstacle, self._boxes_H1_open, q_retreat, q_end,
                                     inverse=True):
@@ -685,8 +763,9 @@ class _LazyIk:
     1. the screen, vectorized over all candidates, before any IK: the hands' boxes
        (:meth:`PoseSelectionEngine._avoid`), a finger that cannot reach, and the weight's
        moment with the second arm home (:meth:`PoseSelectionEngine.home_moment_arms`);
-    2. the Newton pre-solve (:meth:`.ik.TwoArmChain.reach`) of every candidate left: an exact
-       reach is a global minimum of Eq. 9, so it is ranked with its manipulability at once;
+    2. the Newton pre-solve of every candidate left, stepped together
+       (:meth:`.ik.TwoArmChain.reach_many`): an exact reach is a global minimum of Eq. 9, so
+       it is ranked with its manipulability at once;
     3. Ipopt only for the best few: the ranking's best is confirmed (:meth:`confirm`) before
        its waypoint is solved, and the candidates the pre-solve did not reach are solved
        (:meth:`solve_deferred`) only when no pre-solved one is left.
@@ -702,33 +781,35 @@ class _LazyIk:
         moment = engine.model.spec.mass * GRAVITY * engine.home_moment_arms(q_home)
         heavy = reaches & (moment > engine.candidates.config.max_weight_moment)
         self.confirmed = np.zeros(n, bool)
-        self.deferred: list[int] = []
+        # The Newton pre-solve of every candidate the screen keeps, stepped together.
+        kept = np.flatnonzero(~collide & reaches & ~heavy)
+        q = np.tile(q_home, (n, 1))
+        q_reach, reached = engine.chain.reach_many(frames.X_H1Oj[kept], q_home)
+        q[kept[reached]] = q_reach[reached]
+        self.deferred: list[int] = kept[~reached].tolist()
+        deferred = np.zeros(n, bool)
+        deferred[self.deferred] = True
+        position_error, rotation_error, manipulability = engine.chain.pose_errors(
+            frames.X_H1Oj, q)
         self.results: list[CandidateResult] = []
         for j, candidate in enumerate(engine.candidates.candidates):
-            X_target = RigidTransform(frames.X_H1Oj[j])
-            q, reason = q_home, ""
+            reason = ""
             if collide[j]:
                 reason = "hands collide on approach or at the final pose"
             elif not reaches[j]:
                 reason = "a finger of the second hand cannot reach the object"
             elif heavy[j]:
                 reason = engine._moment_reason(moment[j] / (engine.model.spec.mass * GRAVITY))
-            else:
-                q_reach = engine.chain.reach(X_target, q_home)
-                if q_reach is None:
-                    self.deferred.append(j)
-                    reason = ("not reached by the Newton pre-solve; Ipopt solves it only when "
-                              "no pre-solved candidate is left")
-                else:
-                    q = q_reach
-            X_OjH2 = X_target.inverse() @ engine.chain.X_H1H2(q)
+            elif deferred[j]:
+                reason = ("not reached by the Newton pre-solve; Ipopt solves it only when "
+                          "no pre-solved candidate is left")
             self.results.append(CandidateResult(
                 index=j, name=candidate.name, feasible=not reason, reason=reason, solved=False,
-                position_error=float(np.linalg.norm(X_OjH2.translation())),
-                orientation_error=orientation_error(X_OjH2.rotation().matrix()),
+                position_error=float(position_error[j]),
+                orientation_error=float(rotation_error[j]),
                 distance=float(frames.distance[j]),
-                manipulability=engine.chain.manipulability(q) if not reason else 0.0,
-                score=-1.0, q=q, X_H1Oj=X_target,
+                manipulability=float(manipulability[j]) if not reason else 0.0,
+                score=-1.0, q=q[j], X_H1Oj=RigidTransform(frames.X_H1Oj[j]),
                 X_H1Oj_approach=RigidTransform(frames.X_H1Oj_approach[j]),
                 moment_arm=float(engine.moment_arm[j]),
                 finger_spread=float(engine.finger_spread[j]), fingertip=candidate.fingertip,

@@ -57,6 +57,7 @@ q_j*, so only the second arm moves between the waypoint and the final pose.
 
 import copy
 import dataclasses
+import logging
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
@@ -69,6 +70,7 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram, SolverOptions
 
 from handover_drake.pose_selection.avoidance import Boxes
 from handover_drake.pose_selection.config import IkConfig
+from handover_drake.pose_selection.kinematics import ChainKinematics, rotation_vectors
 from handover_drake.station.icub import (
     SIDES,
     TORSO_JOINTS,
@@ -79,6 +81,7 @@ from handover_drake.station.icub import (
 )
 
 CHAIN_DOF = 14
+DRAKE_KINEMATICS_UP_TO = 4
 MAX_NEWTON_STEP = 0.3  # rad: the pre-solve's largest joint step, to stay in Newton's basin
 # The pre-solve gives up when its residual (rad + m / STALL_LENGTH) has not halved in
 # STALL_WINDOW steps: Newton's steps converge quadratically once near a reachable pose.
@@ -90,6 +93,19 @@ STALL_LENGTH = 0.1
 CABLE_ROWS = np.array([[1.71, -1.71, 0.0], [1.71, -1.71, -1.71], [0.0, 1.0, 1.0]])
 CABLE_LOWER_DEG = np.array([-347.0, -366.57, -66.6])
 CABLE_UPPER_DEG = np.array([np.inf, 112.42, 213.3])
+
+
+class _IterationLimitFilter(logging.Filter):
+    """Drops Drake's warning that Ipopt stopped at its iteration limit: every solve's status
+    is checked and reported (IkSolution.reason), and a waypoint that cannot be reached
+    stops there by design (IkConfig.waypoint_max_iter), so the warning is only noise."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith(
+            "IPOPT terminated after exceeding the maximum iteration limit")
+
+
+_ITERATION_LIMIT_FILTER = _IterationLimitFilter()
 
 
 @dataclasses.dataclass
@@ -148,12 +164,16 @@ class TwoArmChain:
         self.upper = np.array([j.position_upper_limits()[0] for j in joints])
         self.frame_H1 = plant.GetFrameByName(hand_frame(first_hand))
         self.frame_H2 = plant.GetFrameByName(hand_frame(self.second_hand))
+        self.kinematics = ChainKinematics(
+            plant, self.frame_H1, self.frame_H2,
+            (arm_joints(first_hand), arm_joints(self.second_hand)))
         center, half = link_box("chest")
         X_WChest = plant.GetFrameByName("chest").CalcPoseInWorld(self.context)
         self.chest_box = Boxes(  # fixed: the torso is welded
             (X_WChest @ center)[None], X_WChest.rotation().matrix()[None], half[None])
         """The chest's collision box in the chain's world (the root link)."""
         self._solver = IpoptSolver()
+        logging.getLogger("drake").addFilter(_ITERATION_LIMIT_FILTER)  # added once
         self._build_program()
         self._options = SolverOptions()
         for key, value in (
@@ -276,95 +296,170 @@ class TwoArmChain:
         Ipopt starts from the pre-solve's exact reach when there is one (and
         that confirming solve converges), else from q_start.
         """
-        return self._reach_then_solve(
-            X_H1Oj, q_start, self.lower, self.upper, self._options, self.config.presolve
-        )
+        q_reach = self.reach(X_H1Oj, q_start) if self.config.presolve else None
+        return self._confirm_or_solve(
+            X_H1Oj, q_start, q_reach, self.lower, self.upper, self._options)
 
-    def _reach_then_solve(
-        self, X_H1Oj: RigidTransform, q_start: np.ndarray, lower: np.ndarray,
-        upper: np.ndarray, options: SolverOptions, presolve: bool,
+    def solve_many(self, X_H1Oj: np.ndarray, q_start: np.ndarray) -> list[IkSolution]:
+        """:meth:`solve` for K candidate frames (K, 4, 4) from one q_start, their pre-solves
+        stepped together (:meth:`reach_many`), then Ipopt per candidate."""
+        if self.config.presolve:
+            q_reach, reached = self.reach_many(X_H1Oj, q_start)
+        else:
+            q_reach, reached = None, np.zeros(len(X_H1Oj), bool)
+        return [
+            self._confirm_or_solve(RigidTransform(X), q_start, q_reach[k] if reached[k] else None,
+                                   self.lower, self.upper, self._options)
+            for k, X in enumerate(X_H1Oj)
+        ]
+
+    def _confirm_or_solve(
+        self, X_H1Oj: RigidTransform, q_start: np.ndarray, q_reach: np.ndarray | None,
+        lower: np.ndarray, upper: np.ndarray, options: SolverOptions,
     ) -> IkSolution:
-        """Ipopt confirming the pre-solve's exact reach (moving the joints whose bounds are
-        open), or, without one or when that fails, Ipopt from q_start with `options`."""
-        if presolve:
-            q_reach = self.reach(X_H1Oj, q_start, free=lower < upper)
-            if q_reach is not None:
-                solution = self._solve(X_H1Oj, q_reach, lower, upper, self._confirm_options)
-                if solution.converged:
-                    return solution
+        """Ipopt confirming the exact reach q_reach when there is one and that converges,
+        else Ipopt from q_start with `options`."""
+        if q_reach is not None:
+            solution = self._solve(X_H1Oj, q_reach, lower, upper, self._confirm_options)
+            if solution.converged:
+                return solution
         return self._solve(X_H1Oj, q_start, lower, upper, options)
+
+    def pose_errors(self, X_H1Oj: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, ...]:
+        """For candidate frames (K, 4, 4) and chain configurations q (K, 14): the position
+        error ||p_OjH2|| (m), the Eq. 9 cost ||I - R_OjH2||_F^2 and the manipulability
+        (Eq. 11), each (K,), by the batched kinematics."""
+        X_H1H2, J = self.kinematics.relative(q)
+        X_OjH2 = np.linalg.inv(X_H1Oj) @ X_H1H2
+        cost = np.sum((np.eye(3) - X_OjH2[:, :3, :3]) ** 2, axis=(1, 2))
+        manipulability = np.sqrt(np.maximum(np.linalg.det(J @ np.swapaxes(J, 1, 2)), 0.0))
+        return np.linalg.norm(X_OjH2[:, :3, 3], axis=1), cost, manipulability
 
     def reach(
         self, X_H1Oj: RigidTransform, q_start: np.ndarray, free: np.ndarray | None = None,
-        position_only: bool = False,
+        position_of: str = "",
     ) -> np.ndarray | None:
-        """Damped Newton steps from q_start onto X_H1H2 = X_H1Oj, moving only the `free` joints.
+        """:meth:`reach_many` for one target: q (chain order) when reached exactly, else None."""
+        q, reached = self.reach_many(
+            X_H1Oj.GetAsMatrix4()[None], np.asarray(q_start, float)[None], free, position_of)
+        return q[0] if reached[0] else None
 
-        Returns q (chain order) when the pose is reached exactly (position
-        within epsilon / 10, Eq. 9 cost below 1e-10) inside the joint and cable
-        limits, else None. `position_only`: only where H1's origin lies in H2 is sought (X_H1Oj's
-        inverse's translation), H1's orientation left free, for moves where the hand may turn.
+    def reach_many(
+        self, X_H1Oj: np.ndarray, q_start: np.ndarray, free: np.ndarray | None = None,
+        position_of: str = "",
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Damped Newton steps from q_start (N, 14) onto X_H1H2 = X_H1Oj (N, 4, 4), each
+        target on its own, moving only the `free` joints ((14,) or (N, 14)).
+
+        Returns q (N, 14) and whether each was reached exactly (position within
+        epsilon / 10, Eq. 9 cost below 1e-10) inside the joint and cable limits.
+        `position_of` "H1": only where H1's origin lies in H2 is sought (X_H1Oj's inverse's
+        translation), H1's orientation left free, for moves where the hand may turn; "H2":
+        only where H2's origin lies in H1 (Eq. 9's constraint without its cost).
+        Targets are stepped together, so that hundreds cost a few numpy calls per step.
         """
-        free = np.ones(CHAIN_DOF, bool) if free is None else np.asarray(free, bool)
-        q = np.clip(np.asarray(q_start, float), self.lower, self.upper)
-        R_target, p_target = X_H1Oj.rotation(), X_H1Oj.translation()
-        damping = self.config.presolve_damping ** 2 * np.eye(3 if position_only else 6)
-        p_H2H1_target = X_H1Oj.inverse().translation()
-        residuals = []
+        n = len(X_H1Oj)
+        free = np.broadcast_to(np.ones(CHAIN_DOF, bool) if free is None else free, (n, CHAIN_DOF))
+        q = np.clip(np.broadcast_to(np.asarray(q_start, float), (n, CHAIN_DOF)),
+                    self.lower, self.upper)
+        R_target, p_target = X_H1Oj[:, :3, :3], X_H1Oj[:, :3, 3]
+        p_H2H1_target = -np.einsum("nji,nj->ni", R_target, p_target)
+        if position_of not in ("", "H1", "H2"):
+            raise ValueError(f"position_of must be '', 'H1' or 'H2', got {position_of!r}")
+        damping = self.config.presolve_damping ** 2 * np.eye(3 if position_of else 6)
+        residuals = np.full((self.config.presolve_iterations + 1, n), np.nan)
+        active, reached = np.ones(n, bool), np.zeros(n, bool)
         for iteration in range(self.config.presolve_iterations + 1):
-            X_H1H2 = self.X_H1H2(q)  # sets q in the context: the Jacobian below reuses it
-            if position_only:  # H1's origin in H2, whatever H1's orientation
-                R, p = X_H1H2.rotation().matrix(), X_H1H2.translation()
-                error, turn = p_H2H1_target + R.T @ p, 0.0
-            else:
-                rotation = (R_target @ X_H1H2.rotation().inverse()).ToAngleAxis()
-                error = np.concatenate([
-                    rotation.axis() * rotation.angle(), p_target - X_H1H2.translation()
-                ])  # spatial velocity order: angular, then translational (in H1)
-                turn = rotation.angle()
-            position = np.linalg.norm(error[-3:])
-            if (position <= 0.1 * self.config.epsilon
-                    and 4.0 * (1.0 - np.cos(turn)) <= 1e-10):
-                return q if self._within_cables(q) else None
-            residuals.append(turn + position / STALL_LENGTH)
-            if iteration >= 2 * STALL_WINDOW and residuals[-1] > 0.5 * residuals[-1 - STALL_WINDOW]:
-                return None  # not converging: joint limits in the way, or a singularity
-            J = self._jacobian_at_set()
-            if position_only:  # d/dt (-R^T p) = -R^T (p x w + v), w and v in H1
-                J = -R.T @ (np.cross(p, J[:3].T).T + J[3:])
-            moving = free.copy()
-            for _ in range(CHAIN_DOF):  # joints on a limit that the step pushes out: hold them
-                Jm = J[:, moving]
-                step = np.zeros(CHAIN_DOF)
-                step[moving] = Jm.T @ np.linalg.solve(Jm @ Jm.T + damping, error)
-                blocked = moving & (
-                    ((q <= self.lower) & (step < 0.0)) | ((q >= self.upper) & (step > 0.0))
-                )
-                if not blocked.any():
-                    break
-                moving &= ~blocked
-            scale = min(1.0, MAX_NEWTON_STEP / max(np.abs(step).max(), 1e-12))
-            q = np.clip(q + scale * step, self.lower, self.upper)
-        return None
+            idx = np.flatnonzero(active)
+            if not len(idx):
+                break
+            X, J = self._poses_and_jacobians(q[idx])
+            R, p = X[:, :3, :3], X[:, :3, 3]
+            turn = np.zeros(len(idx))
+            if position_of == "H1":  # H1's origin in H2, whatever H1's orientation
+                error = p_H2H1_target[idx] + np.einsum("nji,nj->ni", R, p)
+            elif position_of == "H2":  # H2's origin in H1, whatever H2's orientation
+                error = p_target[idx] - p
+            else:  # spatial velocity order: angular, then translational (in H1)
+                rotation = rotation_vectors(R_target[idx] @ np.swapaxes(R, 1, 2))
+                error = np.concatenate([rotation, p_target[idx] - p], axis=1)
+                turn = np.linalg.norm(rotation, axis=1)
+            position = np.linalg.norm(error[:, -3:], axis=1)
+            done = ((position <= 0.1 * self.config.epsilon)
+                    & (4.0 * (1.0 - np.cos(turn)) <= 1e-10))
+            if done.any():
+                reached[idx[done]] = self.within_cables(q[idx[done]])
+            residuals[iteration, idx] = turn + position / STALL_LENGTH
+            go = ~done
+            if iteration >= 2 * STALL_WINDOW:  # not converging: limits in the way, or a
+                go &= ~(residuals[iteration, idx]  # singularity
+                        > 0.5 * residuals[iteration - STALL_WINDOW, idx])
+            active[idx[~go]] = False
+            idx, J, error, R, p = idx[go], J[go], error[go], R[go], p[go]
+            if position_of == "H1":  # d/dt (-R^T p) = -R^T (p x w + v), w and v in H1
+                J = -np.swapaxes(R, 1, 2) @ (
+                    np.swapaxes(np.cross(p[:, None], np.swapaxes(J[:, :3], 1, 2)), 1, 2)
+                    + J[:, 3:])
+            elif position_of == "H2":
+                J = J[:, 3:]
+            q[idx] += self._newton_steps(J, error, q[idx], free[idx], damping)
+            q[idx] = np.clip(q[idx], self.lower, self.upper)
+        return q, reached
 
-    def _within_cables(self, q: np.ndarray) -> bool:
+    def _newton_steps(self, J: np.ndarray, error: np.ndarray, q: np.ndarray, free: np.ndarray,
+                      damping: np.ndarray) -> np.ndarray:
+        """The damped Newton steps dq = J^T (J J^T + lambda^2 I)^-1 e of the free joints
+        (K, 14), each scaled to at most MAX_NEWTON_STEP; a joint on a limit that its step
+        pushes out is held and the step recomputed (at most CHAIN_DOF times)."""
+        moving, step = free.copy(), np.zeros_like(q)
+        pending = np.ones(len(q), bool)
+        for _ in range(CHAIN_DOF):
+            sub = np.flatnonzero(pending)
+            Jm = J[sub] * moving[sub][:, None, :]
+            step[sub] = np.einsum("nji,nj->ni", Jm, np.linalg.solve(
+                Jm @ np.swapaxes(Jm, 1, 2) + damping, error[sub][..., None])[..., 0])
+            blocked = moving[sub] & (((q[sub] <= self.lower) & (step[sub] < 0.0))
+                                     | ((q[sub] >= self.upper) & (step[sub] > 0.0)))
+            stuck = blocked.any(axis=1)
+            pending[sub[~stuck]] = False
+            moving[sub[stuck]] &= ~blocked[stuck]
+            if not pending.any():
+                break
+        scale = np.minimum(1.0, MAX_NEWTON_STEP / np.maximum(np.abs(step).max(axis=1), 1e-12))
+        return scale[:, None] * step
+
+    def _poses_and_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """X_H1H2 (K, 4, 4) and J (K, 6, 14) at q (K, 14): Drake's per configuration up to
+        DRAKE_KINEMATICS_UP_TO of them (faster than numpy's call overhead), else batched."""
+        if len(q) > DRAKE_KINEMATICS_UP_TO:
+            return self.kinematics.relative(q)
+        X, J = np.empty((len(q), 4, 4)), np.empty((len(q), 6, CHAIN_DOF))
+        for k, q_k in enumerate(q):
+            X[k] = self.X_H1H2(q_k).GetAsMatrix4()
+            J[k] = self._jacobian_at_set()
+        return X, J
+
+    def within_cables(self, q: np.ndarray) -> np.ndarray:
+        """Whether each chain configuration (K, 14) meets iKin's shoulder cable limits."""
+        q = np.atleast_2d(q)
+        ok = np.ones(len(q), bool)
         if not self.config.cable_limits:
-            return True
-        for arm in (q[:7][::-1], q[7:]):
-            rows = CABLE_ROWS @ arm[:3]
-            if np.any(rows < np.deg2rad(CABLE_LOWER_DEG)) or np.any(
-                rows > np.deg2rad(CABLE_UPPER_DEG)
-            ):
-                return False
-        return True
+            return ok
+        for shoulder in (q[:, 6:3:-1], q[:, 7:10]):
+            rows = shoulder @ CABLE_ROWS.T
+            ok &= np.all((rows >= np.deg2rad(CABLE_LOWER_DEG))
+                         & (rows <= np.deg2rad(CABLE_UPPER_DEG)), axis=1)
+        return ok
 
     def solve_waypoint(
-        self, X_H1Oj_approach: RigidTransform, q_final: np.ndarray
+        self, X_H1Oj_approach: RigidTransform, q_final: np.ndarray,
+        q_reach: np.ndarray | None = None,
     ) -> IkSolution:
         """Eq. 9 for the approach frame with the first arm held at q_final's first arm.
 
         Only the second arm moves: from the pre-solve's exact reach of the
-        approach frame when there is one (Ipopt confirms it), else Ipopt from
+        approach frame when there is one (Ipopt confirms it; `q_reach`: that reach when
+        already found, with q_final's first arm), else Ipopt from
         q_final (chain order), capped at waypoint_max_iter. The returned q has
         its first seven coordinates equal to q_final's.
         """
@@ -374,9 +469,10 @@ class TwoArmChain:
         if self._cables:  # constant once the first arm is fixed
             self._cables[0].evaluator().set_bounds(np.full(3, -np.inf), np.full(3, np.inf))
         try:
-            return self._reach_then_solve(
-                X_H1Oj_approach, q_final, lower, upper, self._waypoint_options, presolve=True
-            )
+            if q_reach is None:
+                q_reach = self.reach(X_H1Oj_approach, q_final, free=lower < upper)
+            return self._confirm_or_solve(
+                X_H1Oj_approach, q_final, q_reach, lower, upper, self._waypoint_options)
         finally:
             if self._cables:
                 self._cables[0].evaluator().set_bounds(

@@ -2,7 +2,8 @@
 
 Drake's kinematic constraints are not thread-safe and Solve holds the GIL, so the parallel
 solves run in a spawned process with its own :class:`.ik.TwoArmChain`; the results are the
-same as in-process solves from the same start.
+same as in-process solves from the same start (to rounding: a few pre-solves step through
+Drake's kinematics, more through numpy's).
 """
 
 import multiprocessing
@@ -10,7 +11,6 @@ import weakref
 from multiprocessing.connection import Connection
 
 import numpy as np
-from pydrake.math import RigidTransform
 
 from handover_drake.pose_selection.config import IkConfig
 from handover_drake.pose_selection.ik import IkSolution, TwoArmChain
@@ -25,7 +25,7 @@ def _serve(connection: Connection, first_hand: str, ik: IkConfig) -> None:
         if message is None:
             return
         targets, q_start = message
-        connection.send([chain.solve(RigidTransform(X), q_start) for X in targets])
+        connection.send(chain.solve_many(targets, q_start))
 
 
 class SolverWorker:
