@@ -1,21 +1,25 @@
 """Time the whole pose selection (avoidance + Ipopt per candidate + ranking + waypoint IK).
 
-For each object: a warm engine (plant, candidates and their touching angles
-loaded), the lateral in-hand pose of the first hand (--first-hand, default
-left), arms at home; the median and the best of `--repeats` calls of
-PoseSelectionEngine.select (wall clock, time.perf_counter) and the median
-process CPU time, first as it runs (the avoidance rejects candidates before
-Eq. 9 is solved), then with solve_rejected=True (Eq. 9 solved for all N
-candidates, as the paper does: the figure to set against Table 2). Both
-include the avoidance, the ranking and the waypoint solve of the selected
-candidate. Last, all N solved again with PoseSelectionConfig(workers=2)
-(every other candidate in a second process; identical results). The
-1-minute load average is printed before and after: other processes on the
-machine slow the figures down.
+First, the goals of issue 20 per object, held laterally in the first hand (--first-hand,
+default left), arms at home: the paper's annotated set and the synthesized set
+(PoseSelectionConfig(candidates="synth"), filtered against that lateral grasp, as
+`handover select-pose --candidates synth` builds it). For each: the candidates, how many
+Ipopt solved Eq. 9 for, the selected candidate, the Eq. 9 cost ||I - R||_F^2 at its pose
+and at its approach waypoint, and the median and best wall time (PoseSelection.seconds)
+and the median process CPU time of `--repeats` calls after a first, untimed one. Goals:
+0.1 s for the paper's 8 candidates, 0.3 s for the synthesized sets of the sugar box and
+the chips can.
 
-Goal (issue 6): at most 0.1 s for 8 candidates and 0.3 s for 24 on 2 cores.
+Then (unless --goals-only) the paper's sets against Table 2: first as it runs (the
+avoidance rejects candidates before Eq. 9 is solved), then with solve_rejected=True (Eq. 9
+solved for all N candidates, as the paper does), then all N solved with
+PoseSelectionConfig(workers=2) (every other candidate in a second process).
+
+The 1-minute load average is printed before and after: other processes on the machine
+slow the figures down.
 
 Usage: .venv/bin/python scripts/bench_pose_selection.py [--repeats 7] [--first-hand left]
+       [--objects sugar_box chips_can] [--goals-only]
 """
 
 import argparse
@@ -39,6 +43,31 @@ TABLE_2 = {  # seconds, Vezzani et al. 2017
     "chips_can": 9.45,
 }
 GOAL = {8: 0.1, 24: 0.3}
+SYNTH_GOAL = {"sugar_box": 0.3, "chips_can": 0.3}  # s, issue 20
+
+
+def goals_table(names: list[str], first_hand: str, repeats: int) -> None:
+    """The issue 20 table (module docstring): paper and synthesized sets per object."""
+    print("| object | candidates | N | Ipopt solves | selected | Eq. 9 cost at the pose "
+          "| at the waypoint | median (s) | best (s) | CPU (s) | goal (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name in names:
+        model = load_object(name)
+        X_H1O = object_pose_in_hand(model, HandConfig(), first_hand, "lateral")
+        for source in ("paper", "synth"):
+            engine = PoseSelectionEngine(model, first_hand, PoseSelectionConfig(
+                candidates=source), first_grasp=X_H1O)
+            engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])  # warm
+            selection, median, best, cpu = timed(engine, X_H1O, repeats)
+            n = len(selection.candidates)
+            goal = SYNTH_GOAL.get(name) if source == "synth" else GOAL.get(n)
+            chosen = selection.candidates[selection.selected] if selection.selected >= 0 else None
+            print(f"| {name} | {source} | {n} | {sum(c.solved for c in selection.candidates)} "
+                  f"| {chosen.name if chosen else 'none'} "
+                  f"| {chosen.orientation_error if chosen else float('nan'):.2e} "
+                  f"| {selection.waypoint_orientation_error:.2e} "
+                  f"| {median:.3f} | {best:.3f} | {cpu:.3f} "
+                  f"| {'-' if goal is None else f'{goal:.1f}'} |")
 
 
 def timed(engine: PoseSelectionEngine, X_H1O, repeats: int):
@@ -55,13 +84,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--first-hand", choices=("left", "right"), default="left")
+    parser.add_argument("--objects", nargs="+", choices=list(TABLE_2), default=list(TABLE_2))
+    parser.add_argument("--goals-only", action="store_true",
+                        help="only the issue 20 table (paper and synthesized sets)")
     args = parser.parse_args()
     print(f"load average (1 min) before: {os.getloadavg()[0]:.2f}, cores: {os.cpu_count()}")
+    goals_table(args.objects, args.first_hand, args.repeats)
+    print(f"load average (1 min) after the goals: {os.getloadavg()[0]:.2f}")
+    if args.goals_only:
+        return
     print("| object | N | rejected | feasible | selected | paper (s) | skip rejected: median (s) "
           "| best (s) | CPU (s) | all N solved: median (s) | best (s) | CPU (s) "
           "| all N, 2 workers: median (s) | best (s) | goal (s) | speed-up (all solved) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for name, paper in TABLE_2.items():
+    for name in args.objects:
+        paper = TABLE_2[name]
         model = load_object(name)
         X_H1O = object_pose_in_hand(model, HandConfig(), args.first_hand, "lateral")
         engine = PoseSelectionEngine(model, args.first_hand)

@@ -581,16 +581,19 @@ class PoseSelectionEngine:
             (RigidTransform(-distance * direction) @ X_H1H2).GetAsMatrix4()
             for (direction, _), distance in zip(tries, distances, strict=True)
         ])
-        for position_of in ("", "H1"):  # every try's pre-solve stepped together
-            q_tries, reached = self.chain.reach_many(targets, q, free, position_of)
-            for q_retreat, ok, distance in zip(q_tries, reached, distances, strict=True):
-                if not ok or self._retreat_strikes(X_OH2, q, q_retreat):
-                    continue
-                if not self._sweeps(obstacle, self._boxes_H1_open, q_retreat, q_end,
-                                    inverse=True):
-                    return q_retreat, distance
-                if first_counting[1] == 0.0:
-                    first_counting = (q_retreat, distance)
+        for position_of in ("", "H1"):
+            # The first try alone (it usually counts), then the others' pre-solves together.
+            for batch in (slice(0, 1), slice(1, None)):
+                q_tries, reached = self.chain.reach_many(targets[batch], q, free, position_of)
+                for q_retreat, ok, distance in zip(q_tries, reached, distances[batch],
+                                                   strict=True):
+                    if not ok or self._retreat_strikes(X_OH2, q, q_retreat):
+                        continue
+                    if not self._sweeps(obstacle, self._boxes_H1_open, q_retreat, q_end,
+                                        inverse=True):
+                        return q_retreat, distance
+                    if first_counting[1] == 0.0:
+                        first_counting = (q_retreat, distance)
             if first_counting[1] > 0.0:
                 return first_counting
         return first_counting

@@ -412,19 +412,19 @@ class TwoArmChain:
         (K, 14), each scaled to at most MAX_NEWTON_STEP; a joint on a limit that its step
         pushes out is held and the step recomputed (at most CHAIN_DOF times)."""
         moving, step = free.copy(), np.zeros_like(q)
-        pending = np.ones(len(q), bool)
+        at_lower, at_upper = q <= self.lower, q >= self.upper
+        sub = np.arange(len(q))  # the targets whose step is still to be found
         for _ in range(CHAIN_DOF):
-            sub = np.flatnonzero(pending)
             Jm = J[sub] * moving[sub][:, None, :]
-            step[sub] = np.einsum("nji,nj->ni", Jm, np.linalg.solve(
-                Jm @ np.swapaxes(Jm, 1, 2) + damping, error[sub][..., None])[..., 0])
-            blocked = moving[sub] & (((q[sub] <= self.lower) & (step[sub] < 0.0))
-                                     | ((q[sub] >= self.upper) & (step[sub] > 0.0)))
+            Jm_T = np.swapaxes(Jm, 1, 2)
+            s = (Jm_T @ np.linalg.solve(Jm @ Jm_T + damping, error[sub][..., None]))[..., 0]
+            step[sub] = s
+            blocked = moving[sub] & ((at_lower[sub] & (s < 0.0)) | (at_upper[sub] & (s > 0.0)))
             stuck = blocked.any(axis=1)
-            pending[sub[~stuck]] = False
-            moving[sub[stuck]] &= ~blocked[stuck]
-            if not pending.any():
+            if not stuck.any():
                 break
+            sub, blocked = sub[stuck], blocked[stuck]
+            moving[sub] &= ~blocked
         scale = np.minimum(1.0, MAX_NEWTON_STEP / np.maximum(np.abs(step).max(axis=1), 1e-12))
         return scale[:, None] * step
 

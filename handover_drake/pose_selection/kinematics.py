@@ -1,8 +1,8 @@
 """The two-arm chain's forward kinematics and Jacobian in numpy, batched over configurations.
 
 Each arm is a serial chain from the chest (welded to the world through the fixed torso):
-X_WH = C_0 R_1(q_1) C_1 ... R_7(q_7) C_7, with R_k a rotation about joint k's axis (in its
-frame on the parent) and C_k the constant transforms between (the welds folded in). The
+X_WH = C_0 Rz(q_1) C_1 ... Rz(q_7) C_7, with each joint's frame on its parent turned so
+that its axis is z, and C_k the constant transforms between (the welds folded in). The
 constants are read once from the chain's MultibodyPlant, so these are the plant's
 kinematics, evaluated for N configurations at once: the pose selection's screen steps
 hundreds of candidates' Newton iterations together instead of one Drake call per
@@ -14,12 +14,12 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame
 
 
-def _rotations(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """Rodrigues' rotations (..., 3, 3) about unit axes (3,) by angles (...,) rad."""
-    x, y, z = axes
-    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    s, c = np.sin(angles)[..., None, None], np.cos(angles)[..., None, None]
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+def _frame_along(axis: np.ndarray) -> np.ndarray:
+    """A rotation (3, 3) whose z column is the unit vector `axis`."""
+    helper = np.eye(3)[np.argmin(np.abs(axis))]
+    x = np.cross(helper, axis)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(axis, x), axis])
 
 
 def rotation_vectors(R: np.ndarray) -> np.ndarray:
@@ -91,24 +91,33 @@ class ChainKinematics:
                 plant.CalcRelativeTransform(zero, a, b).GetAsMatrix4()
                 for a, b in zip(frames, [*frames[1:], frame_H], strict=True)
             ])
-            axes = np.array([plant.GetJointByName(n).revolute_axis() for n in names], float)
+            # Each joint's frame turned so that its axis is z (A_k e_z = axis_k): then
+            # R(axis_k, q) = A_k Rz(q) A_k^T, and the A_k fold into the constants around it.
+            A = np.array([np.eye(4)] * (len(names) + 1))
+            for k, n in enumerate(names):
+                A[k, :3, :3] = _frame_along(np.asarray(plant.GetJointByName(n).revolute_axis()))
             X_WF0 = plant.CalcRelativeTransform(zero, world, frames[0]).GetAsMatrix4()
-            self._chains.append((X_WF0, axes, links))
+            links = np.swapaxes(A[:-1], 1, 2) @ links @ A[1:]
+            self._chains.append((X_WF0 @ A[0], links[:, :3, :3], links[:, :3, 3]))
 
     def _arm(self, arm: int, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One arm, q (N, 7) shoulder to wrist: X_WH (N, 4, 4), joint axes and origins in
         the world (N, 7, 3) each."""
-        X_WF0, axes, links = self._chains[arm]
+        X_WF0, link_R, link_p = self._chains[arm]
         n = len(q)
-        X = np.broadcast_to(X_WF0, (n, 4, 4)).copy()
+        R = np.broadcast_to(X_WF0[:3, :3], (n, 3, 3))
+        p = np.broadcast_to(X_WF0[:3, 3], (n, 3))
         axes_W, origins_W = np.empty((n, 7, 3)), np.empty((n, 7, 3))
-        step = np.zeros((n, 4, 4))
-        step[:, 3, 3] = 1.0
+        c, s = np.cos(q), np.sin(q)
         for k in range(7):
-            axes_W[:, k] = X[:, :3, :3] @ axes[k]
-            origins_W[:, k] = X[:, :3, 3]
-            step[:, :3, :3] = _rotations(axes[k], q[:, k])
-            X = X @ step @ links[k]
+            x, y, z = R[:, :, 0], R[:, :, 1], R[:, :, 2]
+            axes_W[:, k], origins_W[:, k] = z, p
+            ck, sk = c[:, k, None], s[:, k, None]
+            turned = np.stack([ck * x + sk * y, ck * y - sk * x, z], axis=2)  # R Rz(q_k)
+            p = p + turned @ link_p[k]
+            R = turned @ link_R[k]
+        X = np.zeros((n, 4, 4))
+        X[:, :3, :3], X[:, :3, 3], X[:, 3, 3] = R, p, 1.0
         return X, axes_W, origins_W
 
     def poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -123,8 +132,11 @@ class ChainKinematics:
         X_WH1, a1, o1 = self._arm(0, q[:, 6::-1])
         X_WH2, a2, o2 = self._arm(1, q[:, 7:])
         R_WH1, p_WH2 = X_WH1[:, :3, :3], X_WH2[:, :3, 3]
-        X_H1W = np.linalg.inv(X_WH1)
-        X_H1H2 = X_H1W @ X_WH2
+        R_H1W = np.swapaxes(R_WH1, 1, 2)
+        X_H1H2 = np.zeros_like(X_WH2)
+        X_H1H2[:, :3, :3] = R_H1W @ X_WH2[:, :3, :3]
+        X_H1H2[:, :3, 3] = (R_H1W @ (p_WH2 - X_WH1[:, :3, 3])[..., None])[..., 0]
+        X_H1H2[:, 3, 3] = 1.0
         # The first arm moving H1 about axis a through o: H2 turns by -a and its origin
         # moves by -a x (p_H2 - o) as seen from H1; the second arm's joints move H2 directly.
         axes = np.concatenate([-a1[:, ::-1], a2], axis=1)  # chain order (N, 14, 3)
