@@ -39,13 +39,6 @@ class Boxes:
     rotations: np.ndarray
     half: np.ndarray
 
-    def transformed(self, X: np.ndarray) -> "Boxes":
-        """The boxes in another frame given X (..., 4, 4): centers (..., B, 3) and so on."""
-        R = X[..., None, :3, :3]
-        centers = np.einsum("...ij,...bj->...bi", X[..., :3, :3], self.centers)
-        centers = centers + X[..., None, :3, 3]
-        return Boxes(centers, R @ self.rotations, np.broadcast_to(self.half, centers.shape))
-
 
 def _rotate(axis: np.ndarray, angle: float, vector: np.ndarray) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
@@ -78,23 +71,6 @@ def hand_boxes(
 
 
 def boxes_overlap(a: Boxes, b: Boxes) -> np.ndarray:
-    """Whether box a overlaps box b, broadcast over leading dimensions: the separating-axis
-    test only for the pairs whose bounding spheres meet (within SPHERE_SLACK, m), since
-    most pairs of a screen are far apart and a sphere test costs one norm per pair."""
-    shape = np.broadcast_shapes(a.centers.shape[:-1], b.centers.shape[:-1])
-    reach = np.linalg.norm(a.half, axis=-1) + np.linalg.norm(b.half, axis=-1) + SPHERE_SLACK
-    near = np.broadcast_to(np.linalg.norm(a.centers - b.centers, axis=-1) <= reach, shape)
-    overlap = np.zeros(shape, bool)
-    if near.any():
-        def pick(boxes: Boxes) -> Boxes:
-            return Boxes(*(np.broadcast_to(v, shape + v.shape[len(v.shape) - tail:])[near]
-                           for v, tail in ((boxes.centers, 1), (boxes.rotations, 2),
-                                           (boxes.half, 1))))
-        overlap[near] = _separating_axes_overlap(pick(a), pick(b))
-    return overlap
-
-
-def _separating_axes_overlap(a: Boxes, b: Boxes) -> np.ndarray:
     """Whether box a overlaps box b, broadcast over leading dimensions (SAT, 15 axes)."""
     R = np.swapaxes(a.rotations, -1, -2) @ b.rotations  # b's axes in a's frame
     t = np.einsum("...ji,...j->...i", a.rotations, b.centers - a.centers)
@@ -131,13 +107,35 @@ def approach_path(X_H1H2_final: np.ndarray, X_H1H2_approach: np.ndarray, steps: 
 
 def hands_collide(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.ndarray:
     """For poses X_H1H2 (..., 4, 4): whether any box of hand 2 overlaps any box of hand 1."""
-    moved = boxes_H2.transformed(X_H1H2)  # (..., B2, 3)
-    a = Boxes(
-        boxes_H1.centers[:, None], boxes_H1.rotations[:, None], boxes_H1.half[:, None]
-    )  # (B1, 1, ...)
-    b = Boxes(moved.centers[..., None, :, :], moved.rotations[..., None, :, :, :],
-              moved.half[..., None, :, :])  # (..., 1, B2, ...)
-    return np.any(boxes_overlap(a, b), axis=(-2, -1))
+    return _hands_overlap(boxes_H1, boxes_H2, X_H1H2).any(axis=(-2, -1))
+
+
+def _hands_overlap(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.ndarray:
+    """Whether each box of hand 2, moved by X_H1H2 (..., 4, 4), overlaps each box of hand 1:
+    (..., B1, B2); hand 2's boxes are (B2, ...) or one set per pose (..., B2, ...).
+
+    The separating-axis test runs only on the pairs whose bounding spheres meet (within
+    SPHERE_SLACK): most pairs of a screen are far apart, and a sphere test costs a norm.
+    """
+    R, p = X_H1H2[..., :3, :3], X_H1H2[..., :3, 3]
+    lead, count = R.shape[:-2], boxes_H2.centers.shape[-2]
+    centers_H2 = np.broadcast_to(boxes_H2.centers, lead + (count, 3))
+    rotations_H2 = np.broadcast_to(boxes_H2.rotations, lead + (count, 3, 3))
+    half_H2 = np.broadcast_to(boxes_H2.half, lead + (count, 3))
+    centers = np.einsum("...ij,...bj->...bi", R, centers_H2) + p[..., None, :]
+    reach = (np.linalg.norm(boxes_H1.half, axis=-1)[:, None]
+             + np.linalg.norm(half_H2, axis=-1)[..., None, :] + SPHERE_SLACK)
+    gap = centers[..., None, :, :] - boxes_H1.centers[:, None]
+    near = np.einsum("...i,...i->...", gap, gap) <= reach ** 2
+    overlap = np.zeros(near.shape, bool)
+    if near.any():
+        *pose, a, b = np.nonzero(near)
+        pose = tuple(pose)
+        overlap[near] = boxes_overlap(
+            Boxes(boxes_H1.centers[a], boxes_H1.rotations[a], boxes_H1.half[a]),
+            Boxes(centers[pose + (b,)], R[pose] @ rotations_H2[pose + (b,)],
+                  half_H2[pose + (b,)]))
+    return overlap
 
 
 def object_box(extents_min: np.ndarray, extents_max: np.ndarray, X_AO: np.ndarray,
@@ -169,10 +167,4 @@ def stack_boxes(boxes: list[Boxes]) -> Boxes:
 
 def hands_collide_each(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.ndarray:
     """hands_collide for N poses (N, 4, 4), each with its own hand-2 boxes (N, B2, ...)."""
-    R = X_H1H2[:, None, :3, :3]
-    centers = np.einsum("nij,nbj->nbi", X_H1H2[:, :3, :3], boxes_H2.centers)
-    moved = Boxes(centers + X_H1H2[:, None, :3, 3], R @ boxes_H2.rotations, boxes_H2.half)
-    a = Boxes(boxes_H1.centers[:, None, None], boxes_H1.rotations[:, None, None],
-              boxes_H1.half[:, None, None])  # (B1, 1, 1, ...)
-    overlap = boxes_overlap(a, moved)  # (B1, N, B2)
-    return np.any(overlap, axis=(0, 2))
+    return _hands_overlap(boxes_H1, boxes_H2, X_H1H2).any(axis=(-2, -1))
