@@ -98,9 +98,7 @@ class TestWaypointScreen:
         best = selection.candidates[selection.selected]
         far = dataclasses.replace(  # the same candidate, its waypoint 1.5 m off
             best, X_H1Oj_approach=RigidTransform([1.5, 0.0, 0.0]) @ best.X_H1Oj_approach)
-        kept, rejected = engine._waypoint_screen([best, far])
-        assert rejected is None
-        assert kept is not None and len(kept) == engine.config.approach_path_steps
+        assert list(engine._waypoint_screen([best, far])) == [True, False]
         assert not engine._solve_approach(far)[0].converged  # Ipopt cannot solve it either
 
     def test_the_best_with_an_infeasible_waypoint_is_dropped_before_ipopt(
@@ -111,7 +109,7 @@ class TestWaypointScreen:
         waypoints = []
         solve_waypoint = engine.chain.solve_waypoint
         monkeypatch.setattr(engine.chain, "solve_waypoint",
-                            lambda X, q, *a: waypoints.append(X) or solve_waypoint(X, q, *a))
+                            lambda X, q: waypoints.append(X) or solve_waypoint(X, q))
         selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
         dropped = [c for c in selection.candidates if c.reason.startswith(SCREEN_REASON)]
         assert [c.name for c in dropped] == ["side+f/3"]
@@ -125,7 +123,8 @@ class TestWaypointScreen:
         """A screen that reaches no waypoint: every best is set aside, then Ipopt solves
         their waypoints as without the screen, and the winner is the same."""
         engine, X_H1O, before = sugar_paper
-        monkeypatch.setattr(engine, "_waypoint_screen", lambda bests: [None] * len(bests))
+        monkeypatch.setattr(engine, "_waypoint_screen",
+                            lambda bests: np.zeros(len(bests), bool))
         selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
         assert selection.selected == before.selected
         assert not any(c.reason.startswith(SCREEN_REASON) for c in selection.candidates)

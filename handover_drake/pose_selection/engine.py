@@ -7,8 +7,10 @@ current arm postures, these steps:
 2. :meth:`~PoseSelectionEngine._avoid`: finger avoidance on the final and approach poses
    (:mod:`.avoidance`);
 3. :meth:`~PoseSelectionEngine._evaluate`: Eq. 9 by Ipopt for every candidate that is not
-   rejected (:mod:`.ik`, half of them in a :class:`.worker.SolverWorker` with workers 2),
-   then the closed second hand at the IK pose and the weight's moment about its pinch;
+   rejected (:mod:`.ik`, their Newton pre-solves stepped together, half of them in a
+   :class:`.worker.SolverWorker` with workers 2), then the closed second hand at the IK
+   pose and the weight's moment about its pinch (a set above ipopt_every_up_to: the
+   screen and pre-solve of :class:`_LazyIk` instead, Ipopt on the best few);
 4. :meth:`~PoseSelectionEngine._choose`: the distance (Eq. 10) and manipulability (Eq. 11)
    ranking (:mod:`.ranking`), then for the best candidate the approach waypoint (Sec. 3.5:
    Eq. 9 for X_H1Oj_approach with the first arm held at q_first*, warm-started from q_j*,
@@ -18,10 +20,14 @@ current arm postures, these steps:
    carry the object into the chest or, for an IK pose off the candidate's orientation
    (Eq. 9 minimises that error, it does not bound it), strike the object with the open
    second hand's fingertips on the approach, becomes infeasible and the ranking is redone
-   without it.
+   without it. Before any Ipopt solve of a best, the waypoint screen
+   (:meth:`~PoseSelectionEngine._waypoint_screen`, the best and the next few together)
+   runs the Newton pre-solve on its approach poses: a best whose second hand cannot even
+   be placed at one of them is set aside, and Ipopt tries the set-aside ones only when no
+   other candidate is left.
 The first hand's retreat (ours) is the first arm's joints that back H1 off the object,
 straight back along its palm normal or back and sideways, the second arm held at q_j*, found
-by the pre-solve's Newton steps (:meth:`.ik.TwoArmChain.reach`), such that the open first
+by the pre-solve's Newton steps (:meth:`.ik.TwoArmChain.reach_many`), such that the open first
 hand's fingertips stay off the object on the way there and its boxes stay off the object's
 box while both arms then move home, the second carrying the object. After the release the
 open first hand leaves the object that way instead of sweeping its fingers through it. A
@@ -381,16 +387,16 @@ class PoseSelectionEngine:
         obstacles = join_boxes(boxes_H1, object_box(
             bounds[0], bounds[1], X_H1O.GetAsMatrix4(), self.config.avoidance.margin))
         no_retreat = None  # the best candidate that passed every check but the retreat
-        # The waypoint screen's approach paths by candidate (None: not reached), and the
-        # bests it set aside, whose waypoints Ipopt solves only when no other is left.
-        screened: dict[int, list[np.ndarray | None] | None] = {}
+        # The waypoint screen's verdicts by candidate, and the bests it set aside, whose
+        # waypoints Ipopt solves only when no other candidate is left.
+        screened: dict[int, bool] = {}
         set_aside: list[CandidateResult] = []
         while True:
             ranking = rank_candidates(distance, manipulability, self._rankable(results))
             if ranking.selected < 0 and set_aside:  # Ipopt solves each of their steps
                 for r in set_aside:
                     r.feasible, r.reason = True, ""
-                    screened[r.index] = [None] * self.config.approach_path_steps
+                    screened[r.index] = True
                 set_aside = []
                 continue
             if ranking.selected < 0 and lazy is not None and lazy.solve_deferred():
@@ -402,7 +408,7 @@ class PoseSelectionEngine:
                          if ranking.score[j] >= 0 and j not in screened][:WAYPOINT_SCREEN_BATCH]
                 screened.update(zip([b.index for b in bests], self._waypoint_screen(bests),
                                     strict=True))
-            if ranking.selected >= 0 and screened[ranking.selected] is None:
+            if ranking.selected >= 0 and not screened[ranking.selected]:
                 best = results[ranking.selected]
                 best.feasible, best.reason = False, (
                     "approach waypoint: not reached by the Newton pre-solve; Ipopt solves "
@@ -425,7 +431,7 @@ class PoseSelectionEngine:
                 return _Choice(ranking, best.index, best.q, waypoint.q, waypoint, approach,
                                best.q, 0.0)
             best = results[ranking.selected]
-            waypoint, approach = self._solve_approach(best, screened[best.index])
+            waypoint, approach = self._solve_approach(best)
             problem = self._approach_problem(X_H1O, obstacles, best, waypoint, approach, q_home)
             if problem:
                 best.reason = problem
@@ -500,46 +506,32 @@ class PoseSelectionEngine:
         return approach_path(best.X_H1Oj.GetAsMatrix4()[None],
                              best.X_H1Oj_approach.GetAsMatrix4()[None], steps + 1)[0, -2::-1]
 
-    def _waypoint_screen(
-        self, bests: list[CandidateResult]
-    ) -> list[list[np.ndarray | None] | None]:
-        """The waypoint screen of each candidate's approach poses (:meth:`_approach_poses`),
-        each from the last and from its q, the first arm held, by the Newton pre-solve
-        (stepped together for all `bests`): per pose its exact reach, or None where only
-        H2's position was reached (Eq. 9's constraint, its cost left to Ipopt); None when
-        not even that is reached at some pose. Ipopt could meet the constraint there only
-        where Newton's steps on the position alone cannot, so such a candidate is dropped
-        for a few Newton steps instead of up to waypoint_max_iter Ipopt iterations."""
+    def _waypoint_screen(self, bests: list[CandidateResult]) -> np.ndarray:
+        """The waypoint screen: whether the Newton pre-solve places each candidate's second
+        hand at every one of its approach poses (:meth:`_approach_poses`, H2's position
+        alone: Eq. 9's constraint, its cost left to Ipopt), each from the last and from its
+        q, the first arm held, all `bests` stepped together. Ipopt could meet the constraint
+        where Newton's steps on the position alone cannot only by chance, so a candidate
+        that fails here is dropped for a few Newton steps instead of up to
+        waypoint_max_iter Ipopt iterations."""
         free = np.arange(CHAIN_DOF) >= 7
         poses = np.array([self._approach_poses(b) for b in bests])  # (K, steps, 4, 4)
         q = np.array([b.q for b in bests])
-        alive = np.ones(len(bests), bool)
-        paths: list[list[np.ndarray | None]] = [[] for _ in bests]
+        placed = np.ones(len(bests), bool)
         for k in range(poses.shape[1]):
-            idx = np.flatnonzero(alive)
-            q_exact, exact = self.chain.reach_many(poses[idx, k], q[idx], free)
-            q[idx[exact]] = q_exact[exact]
-            miss = idx[~exact]
-            if len(miss):
-                q_position, placed = self.chain.reach_many(poses[miss, k], q[miss], free, "H2")
-                q[miss[placed]] = q_position[placed]
-                alive[miss[~placed]] = False
-            for i, j in enumerate(idx):
-                paths[j].append(q_exact[i] if exact[i] else None)
-        return [path if ok else None for path, ok in zip(paths, alive, strict=True)]
+            idx = np.flatnonzero(placed)
+            q_k, reached = self.chain.reach_many(poses[idx, k], q[idx], free, "H2")
+            q[idx] = q_k
+            placed[idx[~reached]] = False
+        return placed
 
-    def _solve_approach(
-        self, best: CandidateResult, reached: list[np.ndarray | None] | None = None,
-    ) -> tuple[IkSolution, np.ndarray]:
+    def _solve_approach(self, best: CandidateResult) -> tuple[IkSolution, np.ndarray]:
         """The waypoint of `best`, solved approach_path_steps steps back along the straight
         approach from best.q, each from the last (the arm's joints change continuously), and
-        the chain configurations between waypoint and final pose, from the waypoint on.
-        `reached`: the waypoint screen's exact reaches of those steps, which Ipopt then
-        confirms (None, or None for a step: pre-solved and solved here)."""
+        the chain configurations between waypoint and final pose, from the waypoint on."""
         q, path = best.q, []
-        for k, X in enumerate(self._approach_poses(best)):
-            solution = self.chain.solve_waypoint(
-                RigidTransform(X), q, None if reached is None else reached[k])
+        for X in self._approach_poses(best):
+            solution = self.chain.solve_waypoint(RigidTransform(X), q)
             if not solution.converged:
                 return solution, np.zeros((0, len(q)))
             q = solution.q
@@ -769,9 +761,10 @@ class _LazyIk:
     2. the Newton pre-solve of every candidate left, stepped together
        (:meth:`.ik.TwoArmChain.reach_many`): an exact reach is a global minimum of Eq. 9, so
        it is ranked with its manipulability at once;
-    3. Ipopt only for the best few: the ranking's best is confirmed (:meth:`confirm`) before
-       its waypoint is solved, and the candidates the pre-solve did not reach are solved
-       (:meth:`solve_deferred`) only when no pre-solved one is left.
+    3. Ipopt only for the best few: the ranking's best passes the waypoint screen
+       (:meth:`PoseSelectionEngine._waypoint_screen`) and is confirmed (:meth:`confirm`)
+       before its waypoint is solved, and the candidates the pre-solve did not reach are
+       solved (:meth:`solve_deferred`) only when no pre-solved one is left.
     """
 
     def __init__(self, engine: PoseSelectionEngine, X_H1O: RigidTransform, frames: _Frames,

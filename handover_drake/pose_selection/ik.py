@@ -49,6 +49,11 @@ confirming solve fails. The per-iteration cost of Ipopt here is its linear
 algebra (MUMPS on a 23 x 23 system), not the kinematics, so fewer
 iterations is what makes it faster.
 
+The pre-solve of many targets (:meth:`TwoArmChain.reach_many`) steps them together
+through the chain's kinematics in numpy (:mod:`.kinematics`, equal to Drake's to
+rounding), so that a candidate set of hundreds costs a few numpy calls per Newton step;
+a few targets step through Drake's kinematics, which is faster per call.
+
 Waypoint (Sec. 3.5): :meth:`TwoArmChain.solve_waypoint` solves Eq. 9 for
 the approach frame with the first arm's joints fixed (its bounds collapse
 to q_first*), from the pre-solve's exact reach or else warm-started from
@@ -452,14 +457,12 @@ class TwoArmChain:
         return ok
 
     def solve_waypoint(
-        self, X_H1Oj_approach: RigidTransform, q_final: np.ndarray,
-        q_reach: np.ndarray | None = None,
+        self, X_H1Oj_approach: RigidTransform, q_final: np.ndarray
     ) -> IkSolution:
         """Eq. 9 for the approach frame with the first arm held at q_final's first arm.
 
         Only the second arm moves: from the pre-solve's exact reach of the
-        approach frame when there is one (Ipopt confirms it; `q_reach`: that reach when
-        already found, with q_final's first arm), else Ipopt from
+        approach frame when there is one (Ipopt confirms it), else Ipopt from
         q_final (chain order), capped at waypoint_max_iter. The returned q has
         its first seven coordinates equal to q_final's.
         """
@@ -469,8 +472,7 @@ class TwoArmChain:
         if self._cables:  # constant once the first arm is fixed
             self._cables[0].evaluator().set_bounds(np.full(3, -np.inf), np.full(3, np.inf))
         try:
-            if q_reach is None:
-                q_reach = self.reach(X_H1Oj_approach, q_final, free=lower < upper)
+            q_reach = self.reach(X_H1Oj_approach, q_final, free=lower < upper)
             return self._confirm_or_solve(
                 X_H1Oj_approach, q_final, q_reach, lower, upper, self._waypoint_options)
         finally:
