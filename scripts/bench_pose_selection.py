@@ -15,22 +15,28 @@ avoidance rejects candidates before Eq. 9 is solved), then with solve_rejected=T
 solved for all N candidates, as the paper does), then all N solved with
 PoseSelectionConfig(workers=2) (every other candidate in a second process).
 
+With --screen-check, instead: for the synthesized set of each object, every candidate
+the Newton pre-solve reaches, the waypoint screen's verdict against Ipopt's own solve of
+its approach waypoint (the counts; a screen that drops a waypoint Ipopt solves would
+change the selection).
+
 The 1-minute load average is printed before and after: other processes on the machine
 slow the figures down.
 
 Usage: .venv/bin/python scripts/bench_pose_selection.py [--repeats 7] [--first-hand left]
-       [--objects sugar_box chips_can] [--goals-only]
+       [--objects sugar_box chips_can] [--goals-only] [--screen-check]
 """
 
 import argparse
 import os
 import time
+from collections import Counter
 
 import numpy as np
 
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.config import PoseSelectionConfig
-from handover_drake.pose_selection.engine import PoseSelectionEngine
+from handover_drake.pose_selection.engine import PoseSelectionEngine, _LazyIk
 from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import HandConfig
 from handover_drake.station.placement import object_pose_in_hand
@@ -80,6 +86,29 @@ def timed(engine: PoseSelectionEngine, X_H1O, repeats: int):
     return selection, float(np.median(walls)), min(walls), float(np.median(cpus))
 
 
+def screen_check(names: list[str], first_hand: str) -> None:
+    """The waypoint screen against Ipopt's waypoint solves (module docstring)."""
+    print("| object | pre-solved | screen keeps, Ipopt solves | keeps, Ipopt fails "
+          "| drops, Ipopt fails | drops, Ipopt solves |")
+    print("|---|---|---|---|---|---|")
+    for name in names:
+        model = load_object(name)
+        X_H1O = object_pose_in_hand(model, HandConfig(), first_hand, "lateral")
+        engine = PoseSelectionEngine(model, first_hand, PoseSelectionConfig(candidates="synth"),
+                                     first_grasp=X_H1O)
+        frames = engine._frames(X_H1O)
+        boxes_H1 = engine.first_hand_boxes(X_H1O)
+        collide, reaches = engine._avoid(frames, boxes_H1)
+        q_home = engine.chain.chain_from_arms(HOME_ARM["first"], HOME_ARM["second"])
+        lazy = _LazyIk(engine, X_H1O, frames, boxes_H1, collide, reaches, q_home)
+        kept = [r for r in lazy.results if r.feasible]
+        counts = Counter(
+            (bool(keep), engine._solve_approach(r)[0].converged)
+            for r, keep in zip(kept, engine._waypoint_screen(kept), strict=True))
+        print(f"| {name} | {len(kept)} | {counts[True, True]} | {counts[True, False]} "
+              f"| {counts[False, False]} | {counts[False, True]} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
@@ -87,8 +116,13 @@ def main() -> None:
     parser.add_argument("--objects", nargs="+", choices=list(TABLE_2), default=list(TABLE_2))
     parser.add_argument("--goals-only", action="store_true",
                         help="only the issue 20 table (paper and synthesized sets)")
+    parser.add_argument("--screen-check", action="store_true",
+                        help="only the waypoint screen against Ipopt (module docstring)")
     args = parser.parse_args()
     print(f"load average (1 min) before: {os.getloadavg()[0]:.2f}, cores: {os.cpu_count()}")
+    if args.screen_check:
+        screen_check(args.objects, args.first_hand)
+        return
     goals_table(args.objects, args.first_hand, args.repeats)
     print(f"load average (1 min) after the goals: {os.getloadavg()[0]:.2f}")
     if args.goals_only:
