@@ -15,6 +15,9 @@ avoidance rejects candidates before Eq. 9 is solved), then with solve_rejected=T
 solved for all N candidates, as the paper does), then all N solved with
 PoseSelectionConfig(workers=2) (every other candidate in a second process).
 
+With --noise-seeds N, instead: per object and set, the candidates selected for N in-hand
+poses perturbed as `handover select-pose --seed 0..N-1` perturbs them, and the mean time.
+
 With --screen-check, instead: for the synthesized set of each object, every candidate
 the Newton pre-solve reaches, the waypoint screen's verdict against Ipopt's own solve of
 its approach waypoint (the counts; a screen that drops a waypoint Ipopt solves would
@@ -24,7 +27,7 @@ The 1-minute load average is printed before and after: other processes on the ma
 slow the figures down.
 
 Usage: .venv/bin/python scripts/bench_pose_selection.py [--repeats 7] [--first-hand left]
-       [--objects sugar_box chips_can] [--goals-only] [--screen-check]
+       [--objects sugar_box chips_can] [--goals-only] [--noise-seeds N] [--screen-check]
 """
 
 import argparse
@@ -33,7 +36,9 @@ import time
 from collections import Counter
 
 import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
 
+from handover_drake.cli.select_pose import LOCALIZATION_NOISE
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.config import PoseSelectionConfig
 from handover_drake.pose_selection.engine import PoseSelectionEngine, _LazyIk
@@ -86,6 +91,29 @@ def timed(engine: PoseSelectionEngine, X_H1O, repeats: int):
     return selection, float(np.median(walls)), min(walls), float(np.median(cpus))
 
 
+def noisy_picks(names: list[str], first_hand: str, seeds: int) -> None:
+    """The selections under the select-pose --seed perturbations (module docstring)."""
+    sigma_p, sigma_r = LOCALIZATION_NOISE
+    print("| object | candidates | selected for seeds 0.. | mean (s) |")
+    print("|---|---|---|---|")
+    for name in names:
+        model = load_object(name)
+        X_grasp = object_pose_in_hand(model, HandConfig(), first_hand, "lateral")
+        for source in ("paper", "synth"):
+            engine = PoseSelectionEngine(model, first_hand, PoseSelectionConfig(
+                candidates=source), first_grasp=X_grasp)
+            picks, seconds = [], []
+            for seed in range(seeds):
+                rng = np.random.default_rng(seed)
+                X_H1O = RigidTransform(RollPitchYaw(rng.normal(0.0, sigma_r, 3)),
+                                       rng.normal(0.0, sigma_p, 3)) @ X_grasp
+                selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+                picks.append(selection.candidates[selection.selected].name
+                             if selection.selected >= 0 else "none")
+                seconds.append(selection.seconds)
+            print(f"| {name} | {source} | {' '.join(picks)} | {np.mean(seconds):.3f} |")
+
+
 def screen_check(names: list[str], first_hand: str) -> None:
     """The waypoint screen against Ipopt's waypoint solves (module docstring)."""
     print("| object | pre-solved | screen keeps, Ipopt solves | keeps, Ipopt fails "
@@ -116,12 +144,18 @@ def main() -> None:
     parser.add_argument("--objects", nargs="+", choices=list(TABLE_2), default=list(TABLE_2))
     parser.add_argument("--goals-only", action="store_true",
                         help="only the issue 20 table (paper and synthesized sets)")
+    parser.add_argument("--noise-seeds", type=int, default=0,
+                        help="only the selections under perturbed poses (module docstring)")
     parser.add_argument("--screen-check", action="store_true",
                         help="only the waypoint screen against Ipopt (module docstring)")
     args = parser.parse_args()
     print(f"load average (1 min) before: {os.getloadavg()[0]:.2f}, cores: {os.cpu_count()}")
     if args.screen_check:
         screen_check(args.objects, args.first_hand)
+        return
+    if args.noise_seeds:
+        noisy_picks(args.objects, args.first_hand, args.noise_seeds)
+        print(f"load average (1 min) after: {os.getloadavg()[0]:.2f}")
         return
     goals_table(args.objects, args.first_hand, args.repeats)
     print(f"load average (1 min) after the goals: {os.getloadavg()[0]:.2f}")
