@@ -38,13 +38,9 @@ class TestBatchedKinematics:
         chain = TwoArmChain(first_hand)
         q = np.random.default_rng(7).uniform(chain.lower, chain.upper, (20, 14))
         X_H1H2, J = chain.kinematics.relative(q)
-        X_WH1, X_WH2 = chain.kinematics.poses(q)
         for k in range(len(q)):
             np.testing.assert_allclose(X_H1H2[k], chain.X_H1H2(q[k]).GetAsMatrix4(), atol=1e-12)
             np.testing.assert_allclose(J[k], chain.jacobian(q[k]), atol=1e-12)
-            drake_W = chain.X_WH(q[k])
-            np.testing.assert_allclose(X_WH1[k], drake_W[0].GetAsMatrix4(), atol=1e-12)
-            np.testing.assert_allclose(X_WH2[k], drake_W[1].GetAsMatrix4(), atol=1e-12)
 
     def test_rotation_vectors_equal_drakes_angle_axis_up_to_pi(self):
         axis = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])

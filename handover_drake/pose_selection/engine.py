@@ -805,7 +805,7 @@ class _LazyIk:
                 orientation_error=float(rotation_error[j]),
                 distance=float(frames.distance[j]),
                 manipulability=float(manipulability[j]) if not reason else 0.0,
-                score=-1.0, q=q[j], X_H1Oj=RigidTransform(frames.X_H1Oj[j]),
+                score=-1.0, q=q[j].copy(), X_H1Oj=RigidTransform(frames.X_H1Oj[j]),
                 X_H1Oj_approach=RigidTransform(frames.X_H1Oj_approach[j]),
                 moment_arm=float(engine.moment_arm[j]),
                 finger_spread=float(engine.finger_spread[j]), fingertip=candidate.fingertip,

@@ -46,8 +46,8 @@ confirms the optimum, in a few iterations instead of about twenty. When they
 do not (the candidate's orientation is out of reach, or they stall), Ipopt
 solves from q_start as without the pre-solve; the same happens when the
 confirming solve fails. The per-iteration cost of Ipopt here is its linear
-algebra (MUMPS on a 23 x 23 system), not the kinematics, so fewer
-iterations is what makes it faster.
+algebra (SPRAL, the only linear solver of Drake's Ipopt, on a 23 x 23 system),
+not the kinematics, so fewer iterations is what makes it faster.
 
 The pre-solve of many targets (:meth:`TwoArmChain.reach_many`) steps them together
 through the chain's kinematics in numpy (:mod:`.kinematics`, equal to Drake's to
@@ -86,7 +86,7 @@ from handover_drake.station.icub import (
 )
 
 CHAIN_DOF = 14
-DRAKE_KINEMATICS_UP_TO = 4
+DRAKE_KINEMATICS_UP_TO = 4  # configurations: Drake's calls beat numpy's overhead up to here
 MAX_NEWTON_STEP = 0.3  # rad: the pre-solve's largest joint step, to stay in Newton's basin
 # The pre-solve gives up when its residual (rad + m / STALL_LENGTH) has not halved in
 # STALL_WINDOW steps: Newton's steps converge quadratically once near a reachable pose.

@@ -120,11 +120,6 @@ class ChainKinematics:
         X[:, :3, :3], X[:, :3, 3], X[:, 3, 3] = R, p, 1.0
         return X, axes_W, origins_W
 
-    def poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(X_WH1, X_WH2), each (N, 4, 4), at chain coordinates q (N, 14)."""
-        q = np.atleast_2d(q)
-        return self._arm(0, q[:, 6::-1])[0], self._arm(1, q[:, 7:])[0]
-
     def relative(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """X_H1H2 (N, 4, 4) and J (N, 6, 14): the spatial velocity of H2 (at its origin) in
         H1, expressed in H1, angular rows first, as Drake's CalcJacobianSpatialVelocity."""
