@@ -99,5 +99,7 @@ def saturation_hand_filter(
 
 
 def kinematic_hand_filter(points: np.ndarray, shapes: HandShapes, margin: float) -> np.ndarray:
-    """Keep the points farther than `margin` from the hand; `points` in the frame of `shapes`."""
-    return shapes.signed_distance(points) > margin
+    """Keep the points farther than `margin` from the hand; `points` in the frame of `shapes`.
+    The distances are capped just above the margin: a point beyond it is kept whatever its
+    exact distance, so the far points skip it."""
+    return shapes.signed_distance(points, cap=np.nextafter(margin, np.inf)) > margin

@@ -54,7 +54,8 @@ def register_hand(
     exceeds config.max_shift.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
-    points = points[np.abs(shapes.signed_distance(points)) < config.bands[0] + config.max_shift]
+    reach = config.bands[0] + config.max_shift
+    points = points[np.abs(shapes.signed_distance(points, cap=reach)) < reach]
     t, inliers = max(
         (_gauss_newton(points, shapes, config, t, config.bands[config.screen_bands - 1:],
                        config.max_points) for t in _screened(points, shapes, config)),
@@ -113,18 +114,19 @@ def _gauss_newton(
     """The damped Gauss-Newton fit from the shift t over `bands`, on every k-th of the points
     within bands[0] of the surfaces at t (at most max_points): the shift, and how many of
     all the points it puts within config.bands[-1]."""
-    fitted = points[np.abs(shapes.signed_distance(points + t)) < bands[0]]
+    fitted = points[np.abs(shapes.signed_distance(points + t, cap=bands[0])) < bands[0]]
     fitted = fitted[:: max(1, -(-len(fitted) // max_points))]
     for band in bands:
         for _ in range(config.iterations):
             moved = fitted + t
-            distance = shapes.signed_distance(moved)
+            distance = shapes.signed_distance(moved, cap=band)
             near = np.abs(distance) < band
             if near.sum() < 3:
                 break
             J = shapes.gradient(moved[near])
             t = t - huber_step(J, distance[near], config.huber, config.damping)
-    inliers = int((np.abs(shapes.signed_distance(points + t)) < config.bands[-1]).sum())
+    last = config.bands[-1]
+    inliers = int((np.abs(shapes.signed_distance(points + t, cap=last)) < last).sum())
     return t, inliers
 
 

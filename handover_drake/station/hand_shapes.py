@@ -8,6 +8,7 @@ and perturbs it to inject a kinematic error.
 """
 
 import dataclasses
+import functools
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -46,35 +47,79 @@ class HandShapes:
     def __len__(self) -> int:
         return len(self.box_poses) + len(self.capsule_radii) + len(self.sphere_radii)
 
-    def signed_distance(self, points_F: np.ndarray) -> np.ndarray:
-        """Signed distance (N,) from each point to the union of the shapes: negative inside,
-        +inf when there is no shape."""
+    def signed_distance(self, points_F: np.ndarray, cap: float = np.inf) -> np.ndarray:
+        """min(signed distance, `cap`) (N,) (m) from each point (N, 3) to the union of the
+        shapes: negative inside, `cap` (+inf by default) when there is no shape. A cap lets
+        the points and parts that cannot come within it skip their exact distances."""
         points_F = np.asarray(points_F, dtype=float).reshape(-1, 3)
-        distances = [np.full(len(points_F), np.inf)]
-        if len(self.box_poses):
-            distances.append(_box_distance(points_F, self.box_poses, self.box_half_extents))
-        if len(self.capsule_radii):
-            distances.append(
-                _capsule_distance(
-                    points_F, self.capsule_starts, self.capsule_ends, self.capsule_radii
-                )
-            )
-        if len(self.sphere_radii):
-            distances.append(_sphere_distance(points_F, self.sphere_centers, self.sphere_radii))
-        return np.min(distances, axis=0)
+        return self._least_distances(points_F, np.zeros((1, 3)), cap)[0]
 
     def penetration(self, points_F: np.ndarray) -> float:
         """How deep (m, >= 0) the deepest of `points_F` (N, 3) lies inside the shapes."""
-        return float(max(0.0, -self.signed_distance(points_F).min()))
+        return float(max(0.0, -self.signed_distance(points_F, cap=0.0).min(initial=0.0)))
 
     def gradient(self, points_F: np.ndarray, step: float = 1e-4) -> np.ndarray:
         """Central-difference gradients (N, 3) of :meth:`signed_distance` at `points_F` (N, 3):
         the outward normal of the nearest surface, for points off the shapes' medial axes."""
         points_F = np.asarray(points_F, dtype=float).reshape(-1, 3)
         steps = step * np.eye(3)
-        probes = np.concatenate([points_F[None] + steps[:, None], points_F[None] - steps[:, None]])
-        distances = self.signed_distance(probes.reshape(-1, 3)).reshape(2, 3, len(points_F))
+        distances = self._least_distances(points_F, np.concatenate([steps, -steps]), np.inf)
+        distances = distances.reshape(2, 3, len(points_F))
         return (distances[0] - distances[1]).T / (2.0 * step)
+
+    @functools.cached_property
+    def _parts(self) -> "_Parts":
+        return _Parts.of(self)
+
+    def _least_distances(self, points: np.ndarray, offsets: np.ndarray, cap: float) -> np.ndarray:
+        """min(signed distance, cap) (S, N) at every probe points[n] + offsets[s].
+
+        Each part (boxes, capsules, spheres in turn) lies within its bounding sphere and holds
+        its inscribed sphere, so |x - c| - outer <= sd_part(x) <= |x - c| - inner: a lower
+        and an upper bound from one matrix product per point and part. The part of least
+        lower bound gets its exact distance first; that and the parts' upper bounds bound
+        the union's distance from above, and only the parts whose lower bound reaches below
+        it (and below cap) get theirs, the others cannot be the nearest. A probe moves both
+        bounds by at most reach = max |offset|, so the choice made at points[n] holds for all
+        its probes; `error` covers the rounding of the bounds (see _ROUNDING)."""
+        parts = self._parts
+        result = np.full((len(offsets), len(points)), float(cap))
+        if not len(parts.outer):
+            return result
+        reach = float(np.sqrt(np.einsum("sj,sj->s", offsets, offsets).max()))
+        squares = np.einsum("nj,nj->n", points, points)
+        centre = points @ parts.centres.T
+        centre *= -2.0
+        centre += squares[:, None]
+        centre += parts.centre_squares
+        np.maximum(centre, 0.0, out=centre)
+        np.sqrt(centre, out=centre)  # |x - c| (N, P), within error
+        error = 2.0 * _ROUNDING * (np.sqrt(squares) + parts.centre_norm) + 1e-12
+        error += reach
+        lower = centre - parts.outer
+        centre -= parts.inner  # now the upper bounds
+        bound = centre.min(axis=1)
+        bound += error
+        bound += error
+        np.minimum(bound, cap + error, out=bound)
+        first = lower.argmin(axis=1)
+        least_lower = np.take_along_axis(lower, first[:, None], axis=1)[:, 0]
+        rows = np.flatnonzero((least_lower <= bound) | np.isnan(least_lower))
+        first = first[rows]
+        nearest = parts.distances(points[rows], offsets, first)
+        np.minimum(nearest, cap, out=nearest)
+        result[:, rows] = nearest
+        bound = np.minimum(bound[rows], nearest.max(axis=0) + error[rows])
+        others = lower[rows] <= bound[:, None]
+        others[np.arange(len(rows)), first] = False
+        pair_rows, pair_parts = np.nonzero(others)
+        if len(pair_rows):
+            starts = np.flatnonzero(np.diff(pair_rows, prepend=-1))
+            exact = parts.distances(points[rows[pair_rows]], offsets, pair_parts)
+            touched = rows[pair_rows[starts]]
+            result[:, touched] = np.minimum(result[:, touched],
+                                            np.minimum.reduceat(exact, starts, axis=1))
+        return result
 
     def transformed(self, X_AF: np.ndarray, frame: str | None = None) -> "HandShapes":
         """The same shapes expressed in frame A, given the 4x4 pose X_AF of F in A."""
@@ -116,30 +161,90 @@ _WIDTHS = {
 }
 
 
-def _box_distance(points: np.ndarray, poses: np.ndarray, half_extents: np.ndarray) -> np.ndarray:
-    R, p = poses[:, :3, :3], poses[:, :3, 3]
-    local = np.einsum("kji,nkj->nki", R, points[:, None, :] - p[None])  # R^T (x - p) per box
-    q = np.abs(local) - half_extents[None]
-    outside = np.linalg.norm(np.maximum(q, 0.0), axis=2)
-    inside = np.minimum(q.max(axis=2), 0.0)
-    return (outside + inside).min(axis=1)
+_ROUNDING = 4.7e-8
+"""sqrt(10 eps): the rounding of |x|^2 - 2 x.c + |c|^2 is at most 10 eps (|x|^2 + |c|^2), so
+the |x - c| taken from it is off by at most 4.7e-8 (|x| + |c|) (m per m); doubled in use for
+the other roundings, with 1e-12 m more for the exact distances' own."""
 
 
-def _capsule_distance(
-    points: np.ndarray, starts: np.ndarray, ends: np.ndarray, radii: np.ndarray
-) -> np.ndarray:
-    axis = ends - starts
-    length2 = np.einsum("kj,kj->k", axis, axis)
-    offset = points[:, None, :] - starts[None]
-    t = np.einsum("nkj,kj->nk", offset, axis) / np.where(length2 > 0, length2, 1.0)
-    t = np.clip(t, 0.0, 1.0)
-    closest = starts[None] + t[..., None] * axis[None]
-    return (np.linalg.norm(points[:, None, :] - closest, axis=2) - radii[None]).min(axis=1)
+@dataclasses.dataclass(frozen=True)
+class _Parts:
+    """The shapes' parts (boxes, capsules, spheres in turn) as :meth:`HandShapes.
+    _least_distances` reads them: bounding and inscribed spheres, and each kind's exact
+    distance data."""
 
+    centres: np.ndarray  # (P, 3) sphere centres: box centres, capsule midpoints, spheres'
+    centre_squares: np.ndarray  # (P,) |c|^2
+    centre_norm: float  # max |c|
+    outer: np.ndarray  # (P,) bounding sphere radii
+    inner: np.ndarray  # (P,) inscribed sphere radii
+    box_rotations: np.ndarray  # (K, 3, 3) R_FB
+    box_centres: np.ndarray
+    box_half_extents: np.ndarray
+    capsule_starts: np.ndarray
+    capsule_axes: np.ndarray  # ends - starts
+    capsule_lengths2: np.ndarray  # |axis|^2, 1 for a degenerate capsule (its t is 0 anyway)
+    capsule_radii: np.ndarray
+    sphere_centers: np.ndarray
+    sphere_radii: np.ndarray
 
-def _sphere_distance(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    gaps = np.linalg.norm(points[:, None, :] - centers[None], axis=2) - radii[None]
-    return gaps.min(axis=1)
+    @staticmethod
+    def of(shapes: HandShapes) -> "_Parts":
+        axes = shapes.capsule_ends - shapes.capsule_starts
+        lengths2 = np.einsum("kj,kj->k", axes, axes)
+        centres = np.concatenate([shapes.box_poses[:, :3, 3],
+                                  shapes.capsule_starts + 0.5 * axes, shapes.sphere_centers])
+        squares = np.einsum("kj,kj->k", centres, centres)
+        return _Parts(
+            centres=centres, centre_squares=squares,
+            centre_norm=float(np.sqrt(squares.max(initial=0.0))),
+            outer=np.concatenate([np.linalg.norm(shapes.box_half_extents, axis=1),
+                                  0.5 * np.sqrt(lengths2) + shapes.capsule_radii,
+                                  shapes.sphere_radii]),
+            inner=np.concatenate([shapes.box_half_extents.min(axis=1, initial=np.inf),
+                                  shapes.capsule_radii, shapes.sphere_radii]),
+            box_rotations=shapes.box_poses[:, :3, :3], box_centres=shapes.box_poses[:, :3, 3],
+            box_half_extents=shapes.box_half_extents, capsule_starts=shapes.capsule_starts,
+            capsule_axes=axes, capsule_lengths2=np.where(lengths2 > 0, lengths2, 1.0),
+            capsule_radii=shapes.capsule_radii, sphere_centers=shapes.sphere_centers,
+            sphere_radii=shapes.sphere_radii,
+        )
+
+    def distances(self, points: np.ndarray, offsets: np.ndarray, parts: np.ndarray) -> np.ndarray:
+        """The exact signed distance (S, M) from each probe points[m] + offsets[s] to the
+        part parts[m] alone; one vectorized pass per kind of part."""
+        result = np.empty((len(offsets), len(points)))
+        boxes, capsules = len(self.box_centres), len(self.box_centres) + len(self.capsule_radii)
+        for first, last, kernel in ((0, boxes, self._box), (boxes, capsules, self._capsule),
+                                    (capsules, len(self.outer), self._sphere)):
+            if first == last:
+                continue
+            chosen = np.flatnonzero((parts >= first) & (parts < last))
+            if len(chosen):
+                probes = points[chosen][None] + offsets[:, None]
+                result[:, chosen] = kernel(probes, parts[chosen] - first)
+        return result
+
+    def _box(self, probes: np.ndarray, k: np.ndarray) -> np.ndarray:
+        q = np.einsum("mji,smj->smi", self.box_rotations[k], probes - self.box_centres[k])
+        np.abs(q, out=q)
+        q -= self.box_half_extents[k]
+        inside = np.minimum(q.max(axis=2), 0.0)
+        np.maximum(q, 0.0, out=q)
+        return np.sqrt(np.einsum("smi,smi->sm", q, q)) + inside
+
+    def _capsule(self, probes: np.ndarray, k: np.ndarray) -> np.ndarray:
+        axes = self.capsule_axes[k]
+        offset = probes - self.capsule_starts[k]
+        t = np.einsum("smj,mj->sm", offset, axes)
+        t /= self.capsule_lengths2[k]
+        np.clip(t, 0.0, 1.0, out=t)
+        offset -= t[..., None] * axes
+        return np.sqrt(np.einsum("smj,smj->sm", offset, offset)) - self.capsule_radii[k]
+
+    def _sphere(self, probes: np.ndarray, k: np.ndarray) -> np.ndarray:
+        offset = probes - self.sphere_centers[k]
+        return np.sqrt(np.einsum("smj,smj->sm", offset, offset)) - self.sphere_radii[k]
 
 
 def random_rigid_error(translation: float, rotation: float, rng: np.random.Generator) -> np.ndarray:
