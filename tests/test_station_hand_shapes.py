@@ -6,7 +6,7 @@ from scipy.spatial.transform import Rotation
 
 from handover_drake.perception.config import HandRegistrationConfig
 from handover_drake.perception.filters import kinematic_hand_filter
-from handover_drake.perception.registration import register_hand
+from handover_drake.perception.registration import huber_step, register_hand
 from handover_drake.perception.synthetic import TOY_HAND_GRASP, hand_and_box_scene, toy_hand
 from handover_drake.station.hand_shapes import HandShapes
 
@@ -72,6 +72,41 @@ def points_about_every_part(shapes: HandShapes, rng: np.random.Generator) -> np.
     return np.concatenate([around, near])
 
 
+def plain_register(points: np.ndarray, shapes: HandShapes,
+                   config: HandRegistrationConfig) -> tuple[np.ndarray, int]:
+    """The registration's (shift, inliers) as first written: plain distances, and each fit
+    from each start on its own, one after the other."""
+    def fit(points, t, bands, max_points):
+        fitted = points[np.abs(plain_distance(shapes, points + t)) < bands[0]]
+        fitted = fitted[:: max(1, -(-len(fitted) // max_points))]
+        for band in bands:
+            for _ in range(config.iterations):
+                moved = fitted + t
+                distance = plain_distance(shapes, moved)
+                near = np.abs(distance) < band
+                if near.sum() < 3:
+                    break
+                t = t - huber_step(plain_gradient(shapes, moved[near]), distance[near],
+                                   config.huber, config.damping)
+        return t, int((np.abs(plain_distance(shapes, points + t)) < config.bands[-1]).sum())
+
+    def rank(fit):
+        return np.linalg.norm(fit[0]) <= config.max_shift, fit[1]
+
+    points = points[np.abs(plain_distance(shapes, points)) < config.bands[0] + config.max_shift]
+    axis = config.bands[0] * np.arange(-config.start_reach, config.start_reach + 1)
+    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+    sample = points[:: max(1, -(-len(points) // config.screen_sample))]
+    chosen: list[np.ndarray] = []
+    for t, _ in sorted((fit(sample, t, config.bands[: config.screen_bands],
+                            config.screen_points) for t in grid), key=rank, reverse=True):
+        if len(chosen) < config.refine and all(
+                np.linalg.norm(t - u) > config.bands[-1] for u in chosen):
+            chosen.append(t)
+    return max((fit(points, t, config.bands[config.screen_bands - 1:], config.max_points)
+                for t in chosen), key=rank)
+
+
 @pytest.fixture(scope="module")
 def case() -> tuple[HandShapes, np.ndarray]:
     rng = np.random.default_rng(seed=24)
@@ -126,27 +161,18 @@ class TestCulledSignedDistance:
 
 
 class TestSameFitAsThePlainFormula:
-    @staticmethod
-    def plain(monkeypatch):
-        monkeypatch.setattr(HandShapes, "signed_distance",
-                            lambda self, points, cap=np.inf: np.minimum(
-                                plain_distance(self, points), cap))
-        monkeypatch.setattr(HandShapes, "gradient",
-                            lambda self, points, step=1e-4: plain_gradient(self, points, step))
-
-    def test_the_registration_is_the_plain_formula_s(self, monkeypatch):
+    def test_the_registration_is_the_plain_formula_s(self):
         """The toy hand holding a box, 1.5 mm noise, moved 2 cm (beyond the first band, so
-        the screening's grid decides): the same shift and inliers either way."""
+        the screening's grid decides): the same shift and inliers as the plain fits."""
         rng = np.random.default_rng(seed=3)
         scene = hand_and_box_scene(rng=rng, gap=0.004)
         points = scene.points + rng.normal(0.0, 0.0015, scene.points.shape) \
             - np.array([0.012, -0.009, 0.013])
         shapes, config = toy_hand(TOY_HAND_GRASP), HandRegistrationConfig()
         fast = register_hand(points, shapes, config)
-        self.plain(monkeypatch)
-        plain = register_hand(points, shapes, config)
-        assert fast.inliers == plain.inliers and fast.ok == plain.ok
-        np.testing.assert_allclose(fast.shift, plain.shift, rtol=0.0, atol=TOLERANCE)
+        shift, inliers = plain_register(points, shapes, config)
+        assert fast.ok and fast.inliers == inliers
+        np.testing.assert_allclose(fast.shift, shift, rtol=0.0, atol=TOLERANCE)
 
     def test_the_kinematic_filter_is_the_plain_formula_s(self, case):
         shapes, points = case

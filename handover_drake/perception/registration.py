@@ -56,10 +56,10 @@ def register_hand(
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     reach = config.bands[0] + config.max_shift
     points = points[np.abs(shapes.signed_distance(points, cap=reach)) < reach]
-    t, inliers = max(
-        (_gauss_newton(points, shapes, config, t, config.bands[config.screen_bands - 1:],
-                       config.max_points) for t in _screened(points, shapes, config)),
-        key=lambda fit: _preference(fit, config))
+    shifts, counts = _gauss_newton(points, shapes, config, _screened(points, shapes, config),
+                                   config.bands[config.screen_bands - 1:], config.max_points)
+    t, inliers = max(zip(shifts, counts.tolist(), strict=True),
+                     key=lambda fit: _preference(fit, config))
     if inliers < config.min_points:
         return HandFit(np.zeros(3), inliers, False, (
             f"{inliers} points within {1000 * config.bands[-1]:.0f} mm of the hand, fewer "
@@ -78,55 +78,75 @@ def _preference(fit: tuple[np.ndarray, int], config: HandRegistrationConfig) -> 
 
 def _screened(
     points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig
-) -> list[np.ndarray]:
-    """The config.refine best (3,) shifts, more than bands[-1] apart, of the screening fits
+) -> np.ndarray:
+    """The config.refine best shifts (K, 3), more than bands[-1] apart, of the screening fits
     from every node of the start grid (see :class:`HandRegistrationConfig`)."""
     axis = config.bands[0] * np.arange(-config.start_reach, config.start_reach + 1)
     grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
     sample = points[:: max(1, -(-len(points) // config.screen_sample))]
-    fits = sorted(
-        (_gauss_newton(sample, shapes, config, t, config.bands[: config.screen_bands],
-                       config.screen_points) for t in grid),
-        key=lambda fit: _preference(fit, config), reverse=True)
+    shifts, counts = _gauss_newton(sample, shapes, config, grid,
+                                   config.bands[: config.screen_bands], config.screen_points)
+    fits = sorted(zip(shifts, counts.tolist(), strict=True),
+                  key=lambda fit: _preference(fit, config), reverse=True)
     chosen: list[np.ndarray] = []
     for t, _ in fits:
         if len(chosen) < config.refine and all(
                 np.linalg.norm(t - u) > config.bands[-1] for u in chosen):
             chosen.append(t)
-    return chosen
+    return np.array(chosen)
 
 
 def huber_step(J: np.ndarray, r: np.ndarray, huber: float, damping: float) -> np.ndarray:
-    """The damped Gauss-Newton step s that J s best matches the residuals r (the caller
-    subtracts it), on the Huber loss of threshold `huber` (m): each residual weighted
-    min(1, huber / |r|), and Levenberg-Marquardt damping `damping` relative to the largest
-    eigenvalue of the normal matrix."""
+    """The damped Gauss-Newton step s (..., k) that J (..., M, k) s best matches the residuals
+    r (..., M) (the caller subtracts it), one per leading index, on the Huber loss of
+    threshold `huber` (m): each residual weighted min(1, huber / |r|), and Levenberg-Marquardt
+    damping `damping` relative to the largest eigenvalue of the normal matrix. A row of J and
+    r of zeros is padding: it adds nothing."""
     w = np.minimum(1.0, huber / np.maximum(np.abs(r), 1e-12))
-    H = J.T @ (w[:, None] * J)
-    H += damping * max(np.linalg.eigvalsh(H).max(), 1e-12) * np.eye(J.shape[1])
-    return np.linalg.solve(H, J.T @ (w * r))
+    Jt = np.swapaxes(J, -1, -2)
+    H = Jt @ (w[..., None] * J)
+    largest = np.maximum(np.linalg.eigvalsh(H).max(axis=-1), 1e-12)
+    H += damping * largest[..., None, None] * np.eye(J.shape[-1])
+    return np.linalg.solve(H, (Jt @ (w * r)[..., None]))[..., 0]
 
 
 def _gauss_newton(
-    points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig, t: np.ndarray,
+    points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig, starts: np.ndarray,
     bands: list[float], max_points: int,
-) -> tuple[np.ndarray, int]:
-    """The damped Gauss-Newton fit from the shift t over `bands`, on every k-th of the points
-    within bands[0] of the surfaces at t (at most max_points): the shift, and how many of
-    all the points it puts within config.bands[-1]."""
-    fitted = points[np.abs(shapes.signed_distance(points + t, cap=bands[0])) < bands[0]]
-    fitted = fitted[:: max(1, -(-len(fitted) // max_points))]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The damped Gauss-Newton fits from each shift of `starts` (S, 3) over `bands`, each on
+    every k-th of the points within bands[0] of the surfaces at its start (at most
+    max_points): the shifts (S, 3), and how many of all the points each puts within
+    config.bands[-1] (S,). The fits are independent; they run side by side, padded to the
+    longest, so that each step is one distance query and one gradient query for all."""
+    t = np.array(starts, dtype=float).reshape(-1, 3)
+    first = bands[0]
+    chosen = np.abs(shapes.signed_distance(
+        (points[None] + t[:, None]).reshape(-1, 3), cap=first)).reshape(len(t), -1) < first
+    every = np.maximum(1, -(-chosen.sum(axis=1) // max_points))
+    chosen &= (np.cumsum(chosen, axis=1) - 1) % every[:, None] == 0
+    order = np.argsort(~chosen, axis=1, kind="stable")[:, : chosen.sum(axis=1).max(initial=0)]
+    fitted = points[order]  # (S, M, 3), padded
+    valid = np.take_along_axis(chosen, order, axis=1)
     for band in bands:
+        live = np.ones(len(t), dtype=bool)
         for _ in range(config.iterations):
-            moved = fitted + t
-            distance = shapes.signed_distance(moved, cap=band)
-            near = np.abs(distance) < band
-            if near.sum() < 3:
+            moved = fitted + t[:, None]
+            distance = np.zeros(valid.shape)
+            use = valid & live[:, None]
+            distance[use] = shapes.signed_distance(moved[use], cap=band)
+            near = use & (np.abs(distance) < band)
+            live &= near.sum(axis=1) >= 3
+            if not live.any():
                 break
-            J = shapes.gradient(moved[near])
-            t = t - huber_step(J, distance[near], config.huber, config.damping)
+            near &= live[:, None]
+            J = np.zeros(fitted[live].shape)
+            J[near[live]] = shapes.gradient(moved[near])
+            t[live] -= huber_step(J, np.where(near, distance, 0.0)[live], config.huber,
+                                  config.damping)
     last = config.bands[-1]
-    inliers = int((np.abs(shapes.signed_distance(points + t, cap=last)) < last).sum())
+    inliers = (np.abs(shapes.signed_distance((points[None] + t[:, None]).reshape(-1, 3),
+                                             cap=last)) < last).reshape(len(t), -1).sum(axis=1)
     return t, inliers
 
 
