@@ -171,21 +171,21 @@ the other roundings, with 1e-12 m more for the exact distances' own."""
 class _Parts:
     """The shapes' parts (boxes, capsules, spheres in turn) as :meth:`HandShapes.
     _least_distances` reads them: bounding and inscribed spheres, and each kind's exact
-    distance data."""
+    distance data, coordinates first (3, K) so that each coordinate is one contiguous row."""
 
     centres: np.ndarray  # (P, 3) sphere centres: box centres, capsule midpoints, spheres'
     centre_squares: np.ndarray  # (P,) |c|^2
     centre_norm: float  # max |c|
     outer: np.ndarray  # (P,) bounding sphere radii
     inner: np.ndarray  # (P,) inscribed sphere radii
-    box_rotations: np.ndarray  # (K, 3, 3) R_FB
-    box_centres: np.ndarray
-    box_half_extents: np.ndarray
-    capsule_starts: np.ndarray
-    capsule_axes: np.ndarray  # ends - starts
-    capsule_lengths2: np.ndarray  # |axis|^2, 1 for a degenerate capsule (its t is 0 anyway)
+    box_rotations: np.ndarray  # (3, 3, K): [j, i, k] = R_FB[j, i] of box k
+    box_centres: np.ndarray  # (3, K)
+    box_half_extents: np.ndarray  # (3, K)
+    capsule_starts: np.ndarray  # (3, K)
+    capsule_axes: np.ndarray  # (3, K) ends - starts
+    capsule_lengths2: np.ndarray  # (K,) |axis|^2, 1 for a degenerate capsule (t is 0 anyway)
     capsule_radii: np.ndarray
-    sphere_centers: np.ndarray
+    sphere_centers: np.ndarray  # (3, K)
     sphere_radii: np.ndarray
 
     @staticmethod
@@ -203,48 +203,73 @@ class _Parts:
                                   shapes.sphere_radii]),
             inner=np.concatenate([shapes.box_half_extents.min(axis=1, initial=np.inf),
                                   shapes.capsule_radii, shapes.sphere_radii]),
-            box_rotations=shapes.box_poses[:, :3, :3], box_centres=shapes.box_poses[:, :3, 3],
-            box_half_extents=shapes.box_half_extents, capsule_starts=shapes.capsule_starts,
-            capsule_axes=axes, capsule_lengths2=np.where(lengths2 > 0, lengths2, 1.0),
-            capsule_radii=shapes.capsule_radii, sphere_centers=shapes.sphere_centers,
+            box_rotations=np.ascontiguousarray(shapes.box_poses[:, :3, :3].transpose(1, 2, 0)),
+            box_centres=np.ascontiguousarray(shapes.box_poses[:, :3, 3].T),
+            box_half_extents=np.ascontiguousarray(shapes.box_half_extents.T),
+            capsule_starts=np.ascontiguousarray(shapes.capsule_starts.T),
+            capsule_axes=np.ascontiguousarray(axes.T),
+            capsule_lengths2=np.where(lengths2 > 0, lengths2, 1.0),
+            capsule_radii=shapes.capsule_radii,
+            sphere_centers=np.ascontiguousarray(shapes.sphere_centers.T),
             sphere_radii=shapes.sphere_radii,
         )
 
     def distances(self, points: np.ndarray, offsets: np.ndarray, parts: np.ndarray) -> np.ndarray:
         """The exact signed distance (S, M) from each probe points[m] + offsets[s] to the
-        part parts[m] alone; one vectorized pass per kind of part."""
+        part parts[m] alone; one vectorized pass per kind of part, on (3, S, M) probes."""
         result = np.empty((len(offsets), len(points)))
-        boxes, capsules = len(self.box_centres), len(self.box_centres) + len(self.capsule_radii)
+        boxes = self.box_centres.shape[1]
+        capsules = boxes + len(self.capsule_radii)
         for first, last, kernel in ((0, boxes, self._box), (boxes, capsules, self._capsule),
                                     (capsules, len(self.outer), self._sphere)):
             if first == last:
                 continue
             chosen = np.flatnonzero((parts >= first) & (parts < last))
             if len(chosen):
-                probes = points[chosen][None] + offsets[:, None]
+                probes = points[chosen].T[:, None, :] + offsets.T[:, :, None]
                 result[:, chosen] = kernel(probes, parts[chosen] - first)
         return result
 
     def _box(self, probes: np.ndarray, k: np.ndarray) -> np.ndarray:
-        q = np.einsum("mji,smj->smi", self.box_rotations[k], probes - self.box_centres[k])
+        d = probes - self.box_centres[:, None, k]
+        R = self.box_rotations[:, :, None, k]  # (3, 3, 1, M)
+        q = d[0] * R[0]  # q_i = sum_j R_ji d_j: the probe in the box's frame
+        q += d[1] * R[1]
+        q += d[2] * R[2]
         np.abs(q, out=q)
-        q -= self.box_half_extents[k]
-        inside = np.minimum(q.max(axis=2), 0.0)
+        q -= self.box_half_extents[:, None, k]
+        inside = np.maximum(q[0], q[1])
+        np.maximum(inside, q[2], out=inside)
+        np.minimum(inside, 0.0, out=inside)
         np.maximum(q, 0.0, out=q)
-        return np.sqrt(np.einsum("smi,smi->sm", q, q)) + inside
+        return _norm(q) + inside
 
     def _capsule(self, probes: np.ndarray, k: np.ndarray) -> np.ndarray:
-        axes = self.capsule_axes[k]
-        offset = probes - self.capsule_starts[k]
-        t = np.einsum("smj,mj->sm", offset, axes)
+        axes = self.capsule_axes[:, None, k]
+        d = probes - self.capsule_starts[:, None, k]
+        t = d[0] * axes[0]
+        t += d[1] * axes[1]
+        t += d[2] * axes[2]
         t /= self.capsule_lengths2[k]
         np.clip(t, 0.0, 1.0, out=t)
-        offset -= t[..., None] * axes
-        return np.sqrt(np.einsum("smj,smj->sm", offset, offset)) - self.capsule_radii[k]
+        d -= t * axes
+        distance = _norm(d)
+        distance -= self.capsule_radii[k]
+        return distance
 
     def _sphere(self, probes: np.ndarray, k: np.ndarray) -> np.ndarray:
-        offset = probes - self.sphere_centers[k]
-        return np.sqrt(np.einsum("smj,smj->sm", offset, offset)) - self.sphere_radii[k]
+        distance = _norm(probes - self.sphere_centers[:, None, k])
+        distance -= self.sphere_radii[k]
+        return distance
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """|v| (...) of coordinates-first vectors v (3, ...), squaring v in place: three
+    contiguous rows, several times faster than a reduction along a 3-wide last axis."""
+    v *= v
+    total = v[0] + v[1]
+    total += v[2]
+    return np.sqrt(total, out=total)
 
 
 def random_rigid_error(translation: float, rotation: float, rng: np.random.Generator) -> np.ndarray:
