@@ -154,6 +154,16 @@ class TestCulledSignedDistance:
                                        plain_distance(alone, points), rtol=0.0, atol=TOLERANCE)
         assert HandShapes().signed_distance(points[:2], cap=0.01).tolist() == [0.01, 0.01]
 
+    def test_a_single_part_is_measured_directly(self, case):
+        shapes, points = case
+        palm = HandShapes(box_poses=shapes.box_poses[:1],
+                          box_half_extents=shapes.box_half_extents[:1])
+        np.testing.assert_allclose(palm.signed_distance(points, cap=0.004),
+                                   np.minimum(plain_distance(palm, points), 0.004),
+                                   rtol=0.0, atol=TOLERANCE)
+        np.testing.assert_allclose(palm.gradient(points), plain_gradient(palm, points),
+                                   rtol=0.0, atol=TOLERANCE / 1e-4)
+
     def test_a_nan_point_stays_nan(self, case):
         shapes, _ = case
         distance = shapes.signed_distance(np.array([[np.nan, 1.0, 1.0], [1.0, 1.0, 1.0]]))

@@ -76,19 +76,27 @@ class HandShapes:
 
         Each part (boxes, capsules, spheres in turn) lies within its bounding sphere and holds
         its inscribed sphere, so |x - c| - outer <= sd_part(x) <= |x - c| - inner: a lower
-        and an upper bound from one matrix product per point and part. The part of least
+        and an upper bound from one dot product per point and part. The part of least
         lower bound gets its exact distance first; that and the parts' upper bounds bound
         the union's distance from above, and only the parts whose lower bound reaches below
         it (and below cap) get theirs, the others cannot be the nearest. A probe moves both
         bounds by at most reach = max |offset|, so the choice made at points[n] holds for all
-        its probes; `error` covers the rounding of the bounds (see _ROUNDING)."""
+        its probes; `error` covers the rounding of the bounds (see _ROUNDING). A single part
+        (the localizer's palm) is measured directly: its bounds would cost, not save."""
         parts = self._parts
+        if len(parts.outer) == 1:
+            only = parts.distances(points, offsets, np.zeros(len(points), dtype=np.intp))
+            return np.minimum(only, cap, out=only)
         result = np.full((len(offsets), len(points)), float(cap))
         if not len(parts.outer):
             return result
         reach = float(np.sqrt(np.einsum("sj,sj->s", offsets, offsets).max()))
         squares = np.einsum("nj,nj->n", points, points)
-        centre = points @ parts.centres.T
+        # x.c by coordinates, not points @ centres.T: a BLAS product this size starts threads
+        # whose spinning costs more CPU than the product
+        centre = points[:, 0, None] * parts.centres[:, 0]
+        centre += points[:, 1, None] * parts.centres[:, 1]
+        centre += points[:, 2, None] * parts.centres[:, 2]
         centre *= -2.0
         centre += squares[:, None]
         centre += parts.centre_squares
