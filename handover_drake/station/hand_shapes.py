@@ -27,7 +27,8 @@ class HandShapes:
     capsule_starts, capsule_ends (K, 3): segment end points in F;
     capsule_radii (K,). A cylinder is well approximated by its capsule.
     sphere_centers (K, 3) in F; sphere_radii (K,).
-    Any array-like is accepted and stored as float arrays of these shapes.
+    Any array-like is accepted and stored as float arrays of these shapes. Treat them as
+    read-only once measured: the parts' bounds are computed at the first query and kept.
     """
 
     frame: str = ""
