@@ -5,7 +5,8 @@ stabilization, on the campaign's trial seeds (TrialSpec.seed of object, grasp, p
 index and --base-seed), once per condition: the same seed draws the same noise in every
 condition, so the conditions are paired. Conditions: "none" (no correction) and "look"
 (supervisor.corrections.second_hand_look) and "look_translation" (the same with
-first_rotation off: translations only). The look's measured offset is compared with the
+first_rotation off: translations only), "tactile" (supervisor.corrections.tactile_second_grasp)
+and "look+tactile" (both). The look's measured offset is compared with the
 truth: where the encoders' kinematics put the second hand relative to the first at the look,
 minus where the true joint angles (reading minus the drawn offsets) put it, in H1, scored
 here only, never used by the run.
@@ -36,7 +37,9 @@ from handover_drake.station.noise import draw_noise
 
 SCENARIO = Path(__file__).resolve().parent.parent / "handover_drake/experiments/icub.scenario.yaml"
 CONDITIONS = {"none": {}, "look": {"second_hand_look": True},
-              "look_translation": {"second_hand_look": True, "first_rotation": False}}
+              "look_translation": {"second_hand_look": True, "first_rotation": False},
+              "tactile": {"tactile_second_grasp": True},
+              "look+tactile": {"second_hand_look": True, "tactile_second_grasp": True}}
 """Each condition's corrections (supervisor.corrections fields switched on)."""
 
 
@@ -76,6 +79,11 @@ def run(spec: TrialSpec, condition: str, gmm: GraspGMM | None, path: Path,
            "failure_reason": result.failure_reason,
            "localization_error": result.localization_error,
            "retries": len(result.retries), "wall_seconds": result.wall_seconds}
+    touch = result.tactile_second_grasp
+    if touch is not None:
+        row |= {"touch_contact": touch["contact"],
+                "touch_offset_mm": [round(1000 * x, 2) for x in touch.get("offset", ())],
+                "touch_outside_mm": touch.get("outside_mm"), "touched": touch.get("touched")}
     look = result.second_hand_look
     if look is not None:
         truth = true_offset(scenario, np.asarray(look["q_look"]))

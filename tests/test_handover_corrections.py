@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from handover_drake.grasp.stabilizer import GraspCommand
 from handover_drake.handover.config import CorrectionConfig, SupervisorConfig
-from handover_drake.handover.corrections import shift_hand, shifted_plan
+from handover_drake.handover.corrections import recentre_offset, shift_hand, shifted_plan
 from handover_drake.handover.supervisor import (
     PerceptionResult,
     Plan,
@@ -16,6 +16,7 @@ from handover_drake.handover.supervisor import (
     Supervisor,
     Touch,
 )
+from handover_drake.handover.trajectory import evaluate
 from handover_drake.perception.config import HandRegistrationConfig
 from handover_drake.perception.synthetic import HAND_RGB, TOY_HAND_GRASP, sample_surface, toy_hand
 from handover_drake.perception.two_hands import register_two_hands
@@ -232,3 +233,194 @@ class TestConfig:
             assert "registration.max_shift = 0.0" in str(error)
         else:
             raise AssertionError("validate accepted max_shift = 0")
+
+
+PINCH_AXIS = np.array([0.0, 1.0, 0.0])
+"""The toy pinch's axis in the hand frame: the thumb's contact normal; the index's is -y."""
+HALF_WIDTH = 0.025
+"""The toy object's half width along the pinch axis (m): a slab |y| <= 0.025 at the plan."""
+ALL_AXES = np.eye(3)
+
+
+def slab_contacts(offset: np.ndarray, thumb_depth: float = 0.0, index_depth: float | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Thumb (+y side) and index (-y side) contact points on the slab moved by `offset` (the
+    true object), the planned slab's closest points to them and its normals; the middle
+    finger's row is a contact point nowhere near (it must not count unless touching)."""
+    y = HALF_WIDTH + offset[1]
+    points = np.array([[0.01, y + thumb_depth, 0.03],
+                       [0.0, -HALF_WIDTH + offset[1] - (index_depth or 0.0), 0.03],
+                       [0.5, 0.5, 0.5]])
+    planned = points.copy()
+    planned[0, 1], planned[1, 1] = HALF_WIDTH, -HALF_WIDTH
+    planned[2] = (0.5, HALF_WIDTH, 0.5)
+    normals = np.array([PINCH_AXIS, -PINCH_AXIS, PINCH_AXIS])
+    return points, planned, normals
+
+
+class TestRecentreOffset:
+    """corrections.recentre_offset on a slab whose true offset is known."""
+
+    def test_the_thumb_alone_recovers_the_offset_along_the_pinch_axis(self):
+        points, planned, normals = slab_contacts(np.array([0.0, 0.008, 0.0]))
+        offset = recentre_offset(points, planned, normals, np.array([True, False, False]),
+                                 ALL_AXES, 0.02)
+        np.testing.assert_allclose(offset, [0.0, 0.008, 0.0], atol=1e-12)
+
+    def test_a_sensed_point_a_millimetre_off_gives_the_offset_within_that(self):
+        points, planned, normals = slab_contacts(np.array([0.0, -0.006, 0.0]),
+                                                 index_depth=0.001)
+        offset = recentre_offset(points, planned, normals, np.array([False, True, False]),
+                                 ALL_AXES, 0.02)
+        assert np.linalg.norm(offset - [0.0, -0.006, 0.0]) <= 0.001 + 1e-12
+
+    def test_symmetric_contacts_move_nothing(self):
+        """Thumb and index both 3 mm outside the plan: a wider object, not a moved one."""
+        points, planned, normals = slab_contacts(np.zeros(3), 0.003, 0.003)
+        offset = recentre_offset(points, planned, normals, np.array([True, True, False]),
+                                 ALL_AXES, 0.02)
+        np.testing.assert_allclose(offset, 0.0, atol=1e-12)
+
+    def test_contacts_at_their_planned_points_move_nothing(self):
+        points, planned, normals = slab_contacts(np.zeros(3))
+        offset = recentre_offset(points, planned, normals, np.array([True, True, False]),
+                                 ALL_AXES, 0.02)
+        np.testing.assert_allclose(offset, 0.0, atol=1e-12)
+
+    def test_only_the_given_axes_move(self):
+        """The contact's normal is tilted between y and z: restricted to z, only z moves."""
+        normal = np.array([0.0, 0.6, 0.8])
+        points, planned = np.array([[0.0, 0.0, 0.01]]), np.zeros((1, 3))
+        offset = recentre_offset(points, planned, normal[None], np.array([True]),
+                                 np.array([[0.0, 0.0, 1.0]]), 0.02)
+        np.testing.assert_allclose(offset, [0.0, 0.0, 0.008 / 0.8], atol=1e-12)
+
+    def test_the_max_correction_bounds_the_offset(self):
+        points, planned, normals = slab_contacts(np.array([0.0, 0.05, 0.0]))
+        offset = recentre_offset(points, planned, normals, np.array([True, False, False]),
+                                 ALL_AXES, 0.02)
+        np.testing.assert_allclose(offset, [0.0, 0.02, 0.0], atol=1e-12)
+
+    def test_no_touching_fingertip_or_a_nan_point_moves_nothing(self):
+        points, planned, normals = slab_contacts(np.array([0.0, 0.008, 0.0]))
+        np.testing.assert_array_equal(recentre_offset(
+            points, planned, normals, np.zeros(3, bool), ALL_AXES, 0.02), np.zeros(3))
+        points[0, 1] = np.nan
+        np.testing.assert_array_equal(recentre_offset(
+            points, planned, normals, np.array([True, False, False]), ALL_AXES, 0.02),
+            np.zeros(3))
+
+
+class TestTouchContacts:
+    """Touch.contacts: which fingertips the slow approach stops on."""
+
+    def test_a_force_above_the_threshold_touches(self):
+        touch = Touch(False, (True, False, False), (0.3, 0.04, 0.0))
+        assert touch.contacts(0.05).tolist() == [True, False, False]
+
+    def test_nan_and_invalid_readings_never_touch(self):
+        touch = Touch(False, (True, True, True), (float("nan"), 0.4, 0.4),
+                      valid=(True, False, True))
+        assert touch.contacts(0.05).tolist() == [False, False, True]
+
+
+TOUCH_AT = 0.185
+"""The fake object: the second hand's fingertips meet it once the second arm's commanded angle
+passes this (rad); PLAN's approach runs 0.15 -> 0.2 on its last segment."""
+
+
+class TouchServices(LookServices):
+    """hand_travel: 0.1 m per rad of the second arm's first joint; recentre moves the grasp
+    target by -0.01 rad, recording where it was called."""
+
+    def __init__(self):
+        super().__init__()
+        self.recentred = []
+
+    def hand_travel(self, q_start: np.ndarray, q_end: np.ndarray) -> float:
+        return 0.1 * abs(float(q_end[SECOND_ARM[0]] - q_start[SECOND_ARM[0]]))
+
+    def recentre(self, plan: Plan, q_now: np.ndarray, second: Touch) -> tuple[Plan, dict]:
+        self.recentred.append((q_now.copy(), second))
+        return shifted_plan(plan, SECOND_ARM, lambda q: q - 0.01), {"offset": [0.0, 0.0, 0.0]}
+
+
+class TestSupervisorTactileSecondGrasp:
+    def run(self, touches: bool, frozen: bool = False, look: bool = False):
+        """Step until SECOND_GRASP; the second hand's thumb reads 0.3 N (drifting like a live
+        sensor, or repeating to the bit: frozen) while the commanded arm is past TOUCH_AT."""
+        config = SupervisorConfig(corrections=CorrectionConfig(
+            tactile_second_grasp=True, second_hand_look=look))
+        sup = Supervisor(config, np.zeros(20), FIRST_ARM, SECOND_ARM)
+        services, state, step = TouchServices(), sup.initial(), 0
+        t, trace = 0.0, []
+        while state.stage not in (Stage.SECOND_GRASP, Stage.ABORTED) and t < 30.0:
+            q, _ = evaluate(state.segments, np.zeros(20), t)
+            reached = state.stage == Stage.APPROACH and (
+                frozen or (touches and q[SECOND_ARM[0]] >= TOUCH_AT))
+            thumb = 0.3 + (0.0 if frozen else 1e-9 * step)
+            second = (Touch(False, (True, False, False), (thumb, 0.0, 0.0)) if reached
+                      else Touch(False, (False, False, False), (0.0, 0.0, 0.0)))
+            state = sup.step(state, t, holding(step), second, services)
+            trace.append((t, q[SECOND_ARM[0]], state))
+            step += 1
+            t = round(step * 0.01, 10)
+        return state, services, trace
+
+    def test_the_last_segment_is_slow_and_stops_at_the_first_contact(self):
+        state, services, trace = self.run(touches=True)
+        speed = CorrectionConfig().touch_speed
+        assert state.stage == Stage.SECOND_GRASP
+        assert len(services.recentred) == 1
+        q_now, touch = services.recentred[0]
+        assert touch.forces[0] > 0.05
+        via, slow, rest = state.segments[-3:]
+        np.testing.assert_array_equal(via.q_end, PLAN.approach[-1])
+        np.testing.assert_array_equal(slow.q_start, PLAN.approach[-1])
+        np.testing.assert_array_equal(slow.q_end, PLAN.q_final)
+        assert slow.t_end - slow.t_start == pytest.approx(0.1 * 0.05 / speed)
+        # The stop: the rest starts at the step the commanded angle first passed TOUCH_AT,
+        # from where the arm was commanded then.
+        first = next(i for i, (_, q, _) in enumerate(trace) if q >= TOUCH_AT)
+        assert rest.t_start == trace[first][0] < slow.t_end
+        np.testing.assert_array_equal(rest.q_start, q_now)
+        assert q_now[SECOND_ARM[0]] == trace[first][1]
+        assert trace[first - 1][1] < TOUCH_AT
+        np.testing.assert_allclose(rest.q_end[SECOND_ARM], 0.19)
+        np.testing.assert_allclose(state.perception.plan.q_final[SECOND_ARM], 0.19)
+        assert rest.t_end - rest.t_start == pytest.approx(
+            0.1 * abs(0.19 - q_now[SECOND_ARM[0]]) / speed)
+        assert state.perception.record["tactile_second_grasp"]["contact"] is True
+        assert state.perception.record["tactile_second_grasp"]["touched"] == [
+            True, False, False]
+        assert not state.touching
+
+    def test_without_contact_it_reaches_the_planned_end_and_closes(self):
+        state, services, _ = self.run(touches=False)
+        assert state.stage == Stage.SECOND_GRASP
+        assert services.recentred == []
+        np.testing.assert_array_equal(state.segments[-1].q_end, PLAN.q_final)
+        assert state.perception.record["tactile_second_grasp"] == {"contact": False}
+
+    def test_a_reading_frozen_before_the_slow_segment_does_not_stop_it(self):
+        """The thumb repeats 0.3 N to the bit from the start of APPROACH: invalid by the time
+        the slow segment starts, so the approach runs to its planned end."""
+        state, services, _ = self.run(touches=False, frozen=True)
+        assert state.stage == Stage.SECOND_GRASP
+        assert services.recentred == []
+        np.testing.assert_array_equal(state.segments[-1].q_end, PLAN.q_final)
+        assert state.perception.record["tactile_second_grasp"] == {"contact": False}
+
+    def test_with_the_look_the_slow_segment_follows_it(self):
+        state, services, _ = self.run(touches=True, look=True)
+        assert state.stage == Stage.SECOND_GRASP
+        assert len(services.looks) == 1 and len(services.recentred) == 1
+        slow, rest = state.segments[-2:]
+        np.testing.assert_allclose(slow.q_end[SECOND_ARM], 0.25)
+        np.testing.assert_allclose(rest.q_end[SECOND_ARM], 0.24)
+
+    def test_the_longest_run_budgets_the_slow_moves(self):
+        on = SupervisorConfig(corrections=CorrectionConfig(tactile_second_grasp=True))
+        c = on.corrections
+        assert on.longest_run() - SupervisorConfig().longest_run() == pytest.approx(
+            on.max_attempts * 2.0 * c.touch_travel / c.touch_speed)

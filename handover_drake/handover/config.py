@@ -2,6 +2,7 @@
 
 import dataclasses
 
+from handover_drake.errors import UserInputError
 from handover_drake.perception.config import HandRegistrationConfig
 
 
@@ -23,6 +24,14 @@ class CorrectionConfig:
     second_registration: the two fits' knobs (the second's shift is the kinematic error
     between the hands, about 1.4 cm RMS on the icub profile). first_rotation: the first
     hand's fit goes on to a rigid motion, so that the calibration's rotation cancels too.
+
+    tactile_second_grasp: the second hand's last approach segment (from the approach's last
+    via point to the grasp pose) moves at `touch_speed` (m/s, the second hand's mean speed
+    along it by the encoders' kinematics) and stops at the first fingertip reading above
+    `contact_force` (N); the contacts then re-centre the rest of the approach and the grasp
+    pose (corrections.recentre_offset along `touch_axes`, unit rows in the second hand's
+    frame, bounded by `touch_max_correction`, m) before the hand closes. `touch_travel` (m)
+    is the longest slow move the timing budgets for: a longer one goes faster to keep it.
     """
 
     second_hand_look: bool = False
@@ -33,10 +42,28 @@ class CorrectionConfig:
     second_registration: HandRegistrationConfig = dataclasses.field(
         default_factory=lambda: HandRegistrationConfig(start_reach=2, max_shift=0.04))
     first_rotation: bool = True
+    tactile_second_grasp: bool = False
+    touch_speed: float = 0.02
+    contact_force: float = 0.05
+    """The tactile sensor's contact threshold (grasp.config TactileConfig.contact_threshold)."""
+    touch_axes: tuple[tuple[float, float, float], ...] = (
+        (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    """All three hand axes: only the contacts' normals are corrected along anyway."""
+    touch_max_correction: float = 0.02
+    touch_travel: float = 0.04
 
     def validate(self) -> None:
         self.first_registration.validate()
         self.second_registration.validate()
+        for name in ("touch_speed", "touch_travel", "touch_max_correction"):
+            if not getattr(self, name) > 0.0:
+                raise UserInputError(f"supervisor.corrections.{name} = {getattr(self, name)}: "
+                                     "must be > 0; give a positive number")
+
+    def touch_duration(self, distance: float) -> float:
+        """How long a slow move of `distance` m lasts (s): at touch_speed, at most
+        touch_travel / touch_speed, and never under a hundredth of a second."""
+        return max(0.01, min(distance, self.touch_travel) / self.touch_speed)
 
 
 @dataclasses.dataclass
@@ -94,6 +121,8 @@ class SupervisorConfig:
         arrive = self.approach_duration + self.final_duration + self.arrive_settle
         if self.corrections.second_hand_look:  # the final segment stops at the look point
             arrive += self.final_duration + self.corrections.look_settle
+        if self.corrections.tactile_second_grasp:  # the slow move, and the re-centring's
+            arrive += 2.0 * self.corrections.touch_duration(self.corrections.touch_travel)
         back_home = self.final_duration + self.approach_duration
         hand_over = self.release_duration + self.retreat_duration + self.check_duration
         attempt = look + arrive + self.second_grasp_timeout

@@ -4,6 +4,8 @@
 with its orientation kept: a few Gauss-Newton steps of the differential kinematics, the
 look's offsets being centimetres, where one linearization is off by a fraction of a
 millimetre. :func:`shifted_plan` applies it to the approach's via points and final target.
+:func:`recentre_offset` is the tactile-guided second grasp's measure: where the second hand's
+first contacts put the object relative to its planned pose.
 """
 
 import dataclasses
@@ -61,3 +63,30 @@ def shifted_plan(plan: Plan, second_arm: np.ndarray, shift: Callable[[np.ndarray
         q_retreat[second_arm] = q_final[second_arm]
     return dataclasses.replace(plan, q_final=q_final, q_retreat=q_retreat,
                                approach=tuple(moved(q) for q in plan.approach))
+
+
+def recentre_offset(points_H: np.ndarray, planned_H: np.ndarray, normals_H: np.ndarray,
+                    touching: np.ndarray, axes_H: np.ndarray, max_correction: float
+                    ) -> np.ndarray:
+    """The object's offset from its planned pose (m, (3,), hand frame H) that the touching
+    fingertips' contacts show, along the given hand axes only.
+
+    points_H: the sensed contact points (n, 3); planned_H and normals_H: the closest points
+    of the planned object's surface to them and its outward unit normals there (n, 3).
+    A contact at p on the true surface, s = n.(p - c) outside the planned one, says the
+    object moved by d with n.d = s; the minimum-norm least-squares d over the touching
+    fingertips, restricted to the span of axes_H (k, 3), leaves every direction no contact
+    measures unchanged, and opposite contacts that disagree (a symmetric pinch) cancel.
+    Clipped to `max_correction` in norm: a larger offset is a bad reading, not the object.
+    """
+    touching = np.asarray(touching, dtype=bool)
+    points_H = np.asarray(points_H, dtype=float)[touching]
+    if not len(points_H) or not np.all(np.isfinite(points_H)):
+        return np.zeros(3)
+    normals = np.asarray(normals_H, dtype=float)[touching]
+    outside = np.einsum("ij,ij->i", normals, points_H - np.asarray(planned_H, float)[touching])
+    axes = np.asarray(axes_H, dtype=float).reshape(-1, 3)
+    coefficients = np.linalg.lstsq(normals @ axes.T, outside, rcond=1e-6)[0]
+    offset = axes.T @ coefficients
+    norm = float(np.linalg.norm(offset))
+    return offset * (max_correction / norm) if norm > max_correction else offset

@@ -199,6 +199,8 @@ def build_handover(
     encoders.set_name("controlled_positions")
     builder.Connect(st.GetOutputPort("icub.state"), encoders.get_input_port())
     builder.Connect(encoders.get_output_port(), supervisor.GetInputPort("q_measured"))
+    builder.Connect(controllers[second].tactile.GetOutputPort("contact_points"),
+                    supervisor.GetInputPort("second_contact_points"))
     truth = builder.AddSystem(RelativePose())
     truth.set_name("X_H1O_true")
     builder.Connect(st.GetOutputPort(f"{model_name(first)}.X_WH"), truth.GetInputPort("X_WA"))
@@ -304,6 +306,9 @@ class HandoverResult:
     "second", or "" for neither."""
     second_hand_look: dict | None = None
     """What the look at both hands measured (HandoverSupervisor.correct), when it ran."""
+    tactile_second_grasp: dict | None = None
+    """What the second hand's first contact measured (HandoverSupervisor.recentre), or
+    {"contact": False} when the slow approach reached its end untouched."""
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -388,7 +393,7 @@ def run_handover(
         failure = f"not finished after {max_time:g} s (stage {state.stage.name})"
     if not failure and not held:
         failure = "object not in the second hand at the end"
-    localization_error, selected, second_grip, look = None, None, None, None
+    localization_error, selected, second_grip, look, touch = None, None, None, None, None
     if state.perception is not None:
         estimate = state.perception.record.get("estimate")
         selection = state.perception.record.get("selection")
@@ -403,6 +408,7 @@ def run_handover(
             selected = int(selection.selected)
         second_grip = state.perception.record.get("second_grip_strength")
         look = state.perception.record.get("second_hand_look")
+        touch = state.perception.record.get("tactile_second_grasp")
     return HandoverResult(
         object=setup.station.object_model.name,
         first_hand=scenario.first_hand,
@@ -421,4 +427,5 @@ def run_handover(
         alarms=[(float(a), b) for a, b in state.alarms],
         held_by=held_by,
         second_hand_look=look,
+        tactile_second_grasp=touch,
     )

@@ -86,6 +86,13 @@ class Touch:
         return (self.sensed and self.stabilized and all(self.in_contact)
                 and min(self.forces) >= min_force)
 
+    def contacts(self, threshold: float) -> np.ndarray:
+        """Which fingertips touch (bool (3,)): a valid sensor reading a finite force above
+        `threshold` (N); a dropped-out (NaN) or frozen reading never counts, since it says
+        nothing of where the object is."""
+        forces = np.asarray(self.forces, dtype=float)
+        return np.asarray(self.valid, dtype=bool) & (np.nan_to_num(forces, nan=0.0) > threshold)
+
     def grips(self, fraction: float) -> bool:
         """Whether the grip strength (Eq. 1) has reached `fraction` of its set-points'."""
         return grip_strength(self.forces) >= fraction * grip_strength(self.setpoints)
@@ -153,6 +160,16 @@ class Services(Protocol):
         measured (called at the look point, the approach's last via point, when
         config.corrections.second_hand_look is on)."""
 
+    def hand_travel(self, q_start: np.ndarray, q_end: np.ndarray) -> float:
+        """How far the second hand moves between two controlled-joint targets (m, by the
+        encoders' kinematics): the slow final approach's length
+        (config.corrections.tactile_second_grasp)."""
+
+    def recentre(self, plan: Plan, q_now: np.ndarray, second: Touch) -> tuple[Plan, dict]:
+        """The plan with its grasp pose moved by the second hand's first contacts, and what
+        they measured (called at the first contact of the slow final approach, the arms
+        commanded at q_now)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class SupervisorState:
@@ -180,6 +197,9 @@ class SupervisorState:
     looking: bool = False
     """APPROACH stops at its last via point for the look (corrections.second_hand_look): the
     rest of the approach is planned once the look has corrected it."""
+    touching: bool = False
+    """The last segment is the slow final approach, watched for the second hand's first
+    contact (corrections.tactile_second_grasp)."""
 
     @property
     def finished(self) -> bool:
@@ -321,10 +341,48 @@ class Supervisor:
         plan, look = services.correct(state.perception.plan)
         record = dict(state.perception.record, second_hand_look=look)
         perception = dataclasses.replace(state.perception, plan=plan, record=record)
-        final = Segment(t, t + self.config.final_duration, state.segments[-1].q_end,
-                        plan.q_final)
-        return dataclasses.replace(state, perception=perception, looking=False,
-                                   segments=state.segments + (final,))
+        state = dataclasses.replace(state, perception=perception, looking=False)
+        return self._final(state, t, plan, services)
+
+    def _final(self, state: SupervisorState, t: float, plan: Plan, services: Services,
+               via: tuple[np.ndarray, ...] = ()) -> SupervisorState:
+        """The last segment, from where the arms were last sent to the grasp pose: in
+        final_duration, or slowly and watched for the first contact with
+        corrections.tactile_second_grasp."""
+        q_start = self._reference(state)
+        corrections = self.config.corrections
+        if not corrections.tactile_second_grasp:
+            final = Segment(t, t + self.config.final_duration, q_start, plan.q_final, via)
+            return dataclasses.replace(state, segments=state.segments + (final,))
+        duration = corrections.touch_duration(services.hand_travel(q_start, plan.q_final))
+        final = Segment(t, t + duration, q_start, plan.q_final)
+        return dataclasses.replace(state, segments=state.segments + (final,), touching=True)
+
+    def _watch_touch(self, state: SupervisorState, t: float, second: Touch,
+                     services: Services) -> SupervisorState:
+        """During the slow final approach: at the second hand's first contact, the rest of
+        the approach goes from where the arms are commanded now to the grasp pose the
+        contacts re-centred, at the same speed; at the planned end without one, nothing."""
+        corrections = self.config.corrections
+        final = state.segments[-1]
+        if t < final.t_start:  # still on the way to the approach's last via point
+            return state
+        touched = second.contacts(corrections.contact_force)
+        if not touched.any():
+            if t < final.t_end:
+                return state
+            record = dict(state.perception.record, tactile_second_grasp={"contact": False})
+            return dataclasses.replace(state, touching=False, perception=dataclasses.replace(
+                state.perception, record=record))
+        q_now, _ = evaluate(state.segments, self.q_home, t)
+        plan, measured = services.recentre(state.perception.plan, q_now, second)
+        measured = dict(measured, contact=True, t=t, touched=touched.tolist())
+        record = dict(state.perception.record, tactile_second_grasp=measured)
+        perception = dataclasses.replace(state.perception, plan=plan, record=record)
+        duration = corrections.touch_duration(services.hand_travel(q_now, plan.q_final))
+        rest = Segment(t, t + duration, q_now, plan.q_final)
+        return dataclasses.replace(state, perception=perception, touching=False,
+                                   segments=state.segments + (rest,))
 
     def _held_long_enough(
         self, state: SupervisorState, t: float, touch: Touch, duration: float
@@ -389,16 +447,23 @@ class Supervisor:
                                look_point(plan), plan.approach[:-1])
                 return self._goto(state, Stage.APPROACH, t, segments=segments + (look,),
                                   looking=True)
-            final = Segment(
-                segments[-1].t_end, segments[-1].t_end + c.final_duration,
-                result.plan.q_waypoint, result.plan.q_final, result.plan.approach,
-            )
-            return self._goto(state, Stage.APPROACH, t, segments=segments + (final,))
+            plan = result.plan
+            start = segments[-1].t_end
+            via = plan.approach
+            if c.corrections.tactile_second_grasp and plan.approach:
+                # At the usual pace to the approach's last via point, slowly from there.
+                segments += (Segment(start, start + c.final_duration, plan.q_waypoint,
+                                     look_point(plan), plan.approach[:-1]),)
+                start, via = segments[-1].t_end, ()
+            state = self._goto(state, Stage.APPROACH, t, segments=segments)
+            return self._final(state, start, plan, services, via)
         if state.stage == Stage.APPROACH:
             if state.looking:
                 if t >= state.segments[-1].t_end + c.corrections.look_settle:
                     return self._after_look(state, t, services)
                 return state
+            if state.touching:
+                return self._watch_touch(state, t, second, services)
             if t >= state.segments[-1].t_end + c.arrive_settle:
                 return self._goto(state, Stage.SECOND_GRASP, t, second_command=GraspCommand.GRASP)
             return state

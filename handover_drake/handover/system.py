@@ -17,6 +17,9 @@ Input ports:
   hand, recorded with each perception for scoring, never used to decide
 - ``two_hand_fit`` (TwoHandFit): both hands registered in the camera cloud, pulled once at
   the approach waypoint when supervisor.corrections.second_hand_look is on
+- ``second_contact_points`` (9): the second hand's sensed contact points in its palm frame,
+  read at the first contact of the slow final approach when
+  supervisor.corrections.tactile_second_grasp is on
 - ``q_measured`` (20): the encoders' reading of the controlled joints, checked against the
   command before each perception
 
@@ -47,7 +50,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 
 from handover_drake.grasp.stabilizer import GraspMode
 from handover_drake.handover.config import PerceptionGate
-from handover_drake.handover.corrections import shift_hand, shifted_plan
+from handover_drake.handover.corrections import recentre_offset, shift_hand, shifted_plan
 from handover_drake.handover.supervisor import (
     PerceptionResult,
     Plan,
@@ -64,7 +67,7 @@ from handover_drake.perception.results import CloudResult
 from handover_drake.perception.two_hands import TwoHandFit
 from handover_drake.pose_selection.results import PoseSelection
 from handover_drake.station.camera import HeadCameraConfig, gaze_neck_angles
-from handover_drake.station.icub import arm_joints, controlled_joints, hand_frame
+from handover_drake.station.icub import arm_joints, controlled_joints, hand_frame, prefix
 
 ROLES = ("first", "second")
 STABILIZED = (int(GraspMode.STABILIZE), int(GraspMode.HOLD))
@@ -116,6 +119,12 @@ class _Services:
     def correct(self, plan: Plan) -> tuple[Plan, dict]:
         return self.system.correct(self.context, plan)
 
+    def hand_travel(self, q_start: np.ndarray, q_end: np.ndarray) -> float:
+        return self.system.hand_travel(q_start, q_end)
+
+    def recentre(self, plan: Plan, q_now: np.ndarray, second: Touch) -> tuple[Plan, dict]:
+        return self.system.recentre(self.context, plan, q_now, second)
+
 
 class HandoverSupervisor(LeafSystem):
     """The state machine on simulation time; see the module docstring for ports."""
@@ -147,6 +156,9 @@ class HandoverSupervisor(LeafSystem):
         self._gaze_offset = np.asarray(gaze_offset_H1, dtype=float)
         self._first_hand_frame = plant.GetFrameByName(hand_frame(first_hand))
         self._second_hand_frame = plant.GetFrameByName(hand_frame(second_hand))
+        palm = plant.GetBodyByName(f"{prefix(second_hand)}_palm").body_frame()
+        self._X_H2P = palm.CalcPose(self._plant_context, self._second_hand_frame).GetAsMatrix4()
+        """The second palm's frame (the tactile contact points') in the hand frame: rigid."""
         joints = [plant.GetJointByName(name) for name in arm_joints(second_hand)]
         self._second_arm_positions = np.array([joint.position_start() for joint in joints])
         self._second_arm_limits = (
@@ -158,6 +170,7 @@ class HandoverSupervisor(LeafSystem):
             self.DeclareVectorInputPort(f"{role}_forces", 3)
             self.DeclareVectorInputPort(f"{role}_force_setpoints", 3)
         self.DeclareAbstractInputPort("X_H1O_true", AbstractValue.Make(RigidTransform()))
+        self.DeclareVectorInputPort("second_contact_points", 9)
         self.DeclareVectorInputPort("q_measured", len(supervisor.q_home))
         self.DeclareAbstractInputPort("filtered_cloud", AbstractValue.Make(CloudResult()))
         self.DeclareAbstractInputPort("estimate", AbstractValue.Make(LocalizationEstimate()))
@@ -344,6 +357,57 @@ class HandoverSupervisor(LeafSystem):
                 lambda q: self._second_hand_jacobian(q_base, arm, q),
                 *self._second_arm_limits))
         record["seconds"] = time.perf_counter() - start
+        return applied, record
+
+    def hand_travel(self, q_start: np.ndarray, q_end: np.ndarray) -> float:
+        """The second hand's straight-line move between two controlled-joint targets (m, the
+        encoders' model)."""
+        self._set_posture(q_start)
+        p_start = self._second_hand_frame.CalcPoseInWorld(self._plant_context).translation()
+        self._set_posture(q_end)
+        p_end = self._second_hand_frame.CalcPoseInWorld(self._plant_context).translation()
+        return float(np.linalg.norm(p_end - p_start))
+
+    def recentre(self, context: Context, plan: Plan, q_now: np.ndarray, second: Touch
+                 ) -> tuple[Plan, dict]:
+        """The grasp pose moved by the second hand's first contacts: the planned object (the
+        estimate X_H1O carried by the model's hands at q_final, seen from the second hand
+        at q_now) against the sensed contact points (corrections.recentre_offset), never
+        the simulator's object. The record: the offset (m, second hand frame at the grasp
+        pose), the touching fingertips, each one's distance outside the planned surface."""
+        corrections = self._supervisor.config.corrections
+        if self._distances is None:
+            return plan, {"offset": [0.0, 0.0, 0.0], "reason": "no object distance model"}
+        start = time.perf_counter()
+        estimate = self.state(context).perception.record["estimate"]
+        self._set_posture(plan.q_final)
+        X_WH1 = self._first_hand_frame.CalcPoseInWorld(self._plant_context).GetAsMatrix4()
+        X_WH2_final = self._second_hand_frame.CalcPoseInWorld(
+            self._plant_context).GetAsMatrix4()
+        self._set_posture(q_now)
+        X_WH2_now = self._second_hand_frame.CalcPoseInWorld(self._plant_context).GetAsMatrix4()
+        X_H2O = np.linalg.inv(X_WH2_now) @ X_WH1 @ estimate.X_H1O.GetAsMatrix4()
+        points_P = self.GetInputPort("second_contact_points").Eval(context).reshape(3, 3)
+        points_H2 = points_P @ self._X_H2P[:3, :3].T + self._X_H2P[:3, 3]
+        p_O = (points_H2 - X_H2O[:3, 3]) @ X_H2O[:3, :3]
+        closest_O, normals_O = self._distances.closest_points_and_normals(p_O)
+        planned_H2 = closest_O @ X_H2O[:3, :3].T + X_H2O[:3, 3]
+        normals_H2 = normals_O @ X_H2O[:3, :3].T
+        touching = second.contacts(corrections.contact_force)
+        offset_H2 = recentre_offset(points_H2, planned_H2, normals_H2, touching,
+                                    np.asarray(corrections.touch_axes),
+                                    corrections.touch_max_correction)
+        delta_W = X_WH2_final[:3, :3] @ offset_H2
+        q_base = np.array(plan.q_final, dtype=float)
+        arm = self._supervisor.second_arm
+        applied = shifted_plan(plan, arm, lambda q_arm: shift_hand(
+            q_arm, delta_W, lambda q: self._second_hand_pose(q_base, arm, q),
+            lambda q: self._second_hand_jacobian(q_base, arm, q), *self._second_arm_limits))
+        outside = np.einsum("ij,ij->i", normals_H2, points_H2 - planned_H2)
+        record = {"offset": offset_H2.tolist(),
+                  "outside_mm": [round(1000 * float(d), 2) if hit else None
+                                 for d, hit in zip(outside, touching, strict=True)],
+                  "seconds": time.perf_counter() - start}
         return applied, record
 
     def _second_hand_pose(self, q_base: np.ndarray, arm: np.ndarray, q_arm: np.ndarray
