@@ -296,10 +296,21 @@ class TestRecentreOffset:
         np.testing.assert_allclose(offset, [0.0, 0.0, 0.008 / 0.8], atol=1e-12)
 
     def test_the_max_correction_bounds_the_offset(self):
-        points, planned, normals = slab_contacts(np.array([0.0, 0.05, 0.0]))
-        offset = recentre_offset(points, planned, normals, np.array([True, False, False]),
+        """Thumb 15 mm out along y, a contact 15 mm out along z: 21 mm, clipped to 20."""
+        points, planned, normals = slab_contacts(np.array([0.0, 0.015, 0.0]))
+        points[2], planned[2], normals[2] = (0.0, 0.0, 0.065), (0.0, 0.0, 0.05), (0, 0, 1)
+        offset = recentre_offset(points, planned, normals, np.array([True, False, True]),
                                  ALL_AXES, 0.02)
-        np.testing.assert_allclose(offset, [0.0, 0.02, 0.0], atol=1e-12)
+        np.testing.assert_allclose(offset, 0.02 * np.array([0.0, 1.0, 1.0]) / np.sqrt(2.0),
+                                   atol=1e-12)
+
+    def test_a_contact_beyond_the_max_correction_is_left_out(self):
+        """The middle finger reads a contact 0.475 m outside (as a noise reading's point at the
+        world origin does): only the thumb counts."""
+        points, planned, normals = slab_contacts(np.array([0.0, 0.008, 0.0]))
+        offset = recentre_offset(points, planned, normals, np.array([True, False, True]),
+                                 ALL_AXES, 0.02)
+        np.testing.assert_allclose(offset, [0.0, 0.008, 0.0], atol=1e-12)
 
     def test_no_touching_fingertip_or_a_nan_point_moves_nothing(self):
         points, planned, normals = slab_contacts(np.array([0.0, 0.008, 0.0]))
@@ -315,13 +326,13 @@ class TestTouchContacts:
     """Touch.contacts: which fingertips the slow approach stops on."""
 
     def test_a_force_above_the_threshold_touches(self):
-        touch = Touch(False, (True, False, False), (0.3, 0.04, 0.0))
-        assert touch.contacts(0.05).tolist() == [True, False, False]
+        touch = Touch(False, (True, True, False), (0.3, 0.06, 0.0))
+        assert touch.contacts(0.1).tolist() == [True, False, False]
 
     def test_nan_and_invalid_readings_never_touch(self):
         touch = Touch(False, (True, True, True), (float("nan"), 0.4, 0.4),
                       valid=(True, False, True))
-        assert touch.contacts(0.05).tolist() == [False, False, True]
+        assert touch.contacts(0.1).tolist() == [False, False, True]
 
 
 TOUCH_AT = 0.185
@@ -373,7 +384,7 @@ class TestSupervisorTactileSecondGrasp:
         assert state.stage == Stage.SECOND_GRASP
         assert len(services.recentred) == 1
         q_now, touch = services.recentred[0]
-        assert touch.forces[0] > 0.05
+        assert touch.forces[0] > CorrectionConfig().contact_force
         via, slow, rest = state.segments[-3:]
         np.testing.assert_array_equal(via.q_end, PLAN.approach[-1])
         np.testing.assert_array_equal(slow.q_start, PLAN.approach[-1])

@@ -44,8 +44,10 @@ class CorrectionConfig:
     first_rotation: bool = True
     tactile_second_grasp: bool = False
     touch_speed: float = 0.02
-    contact_force: float = 0.05
-    """The tactile sensor's contact threshold (grasp.config TactileConfig.contact_threshold)."""
+    contact_force: float = 0.1
+    """Twice the tactile sensor's contact threshold (0.05 N): five standard deviations of the
+    icub profile's 0.02 N tactile noise, which alone crosses 0.05 N within a slow approach's
+    few hundred readings (a fingertip reading contact with no contact point)."""
     touch_axes: tuple[tuple[float, float, float], ...] = (
         (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
     """All three hand axes: only the contacts' normals are corrected along anyway."""

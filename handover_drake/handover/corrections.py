@@ -77,14 +77,18 @@ def recentre_offset(points_H: np.ndarray, planned_H: np.ndarray, normals_H: np.n
     object moved by d with n.d = s; the minimum-norm least-squares d over the touching
     fingertips, restricted to the span of axes_H (k, 3), leaves every direction no contact
     measures unchanged, and opposite contacts that disagree (a symmetric pinch) cancel.
-    Clipped to `max_correction` in norm: a larger offset is a bad reading, not the object.
+    A contact farther than `max_correction` from the planned surface, or not finite, is a bad
+    reading, not the object, and is left out; the offset is clipped to `max_correction` in
+    norm.
     """
-    touching = np.asarray(touching, dtype=bool)
-    points_H = np.asarray(points_H, dtype=float)[touching]
-    if not len(points_H) or not np.all(np.isfinite(points_H)):
+    points_H = np.asarray(points_H, dtype=float)
+    normals = np.asarray(normals_H, dtype=float)
+    outside = np.einsum("ij,ij->i", normals, points_H - np.asarray(planned_H, dtype=float))
+    kept = (np.asarray(touching, dtype=bool) & np.all(np.isfinite(points_H), axis=1)
+            & (np.abs(np.nan_to_num(outside, nan=np.inf)) <= max_correction))
+    if not kept.any():
         return np.zeros(3)
-    normals = np.asarray(normals_H, dtype=float)[touching]
-    outside = np.einsum("ij,ij->i", normals, points_H - np.asarray(planned_H, float)[touching])
+    normals, outside = normals[kept], outside[kept]
     axes = np.asarray(axes_H, dtype=float).reshape(-1, 3)
     coefficients = np.linalg.lstsq(normals @ axes.T, outside, rcond=1e-6)[0]
     offset = axes.T @ coefficients
