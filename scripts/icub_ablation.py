@@ -70,6 +70,19 @@ def true_offset(scenario: Scenario, q_look: np.ndarray) -> np.ndarray:
     return p[0] - p[1]
 
 
+def grasp_row(closing: dict) -> dict:
+    """One second grasp as it started to close (HandoverResult.second_grasps), in mm."""
+    row = {"error_mm": round(1000 * closing["error"], 2),
+           "offset_mm": [round(1000 * (a - b), 2)
+                         for a, b in zip(closing["true"], closing["planned"], strict=True)]}
+    touch = closing["tactile_second_grasp"]
+    if touch is not None:
+        row |= {"contact": touch["contact"],
+                "touch_offset_mm": [round(1000 * x, 2) for x in touch.get("offset", ())],
+                "outside_mm": touch.get("outside_mm"), "touched": touch.get("touched")}
+    return row
+
+
 def run(spec: TrialSpec, condition: str, gmm: GraspGMM | None, path: Path,
         max_time: float | None) -> dict:
     scenario = scenario_for(spec, condition, path)
@@ -78,12 +91,9 @@ def run(spec: TrialSpec, condition: str, gmm: GraspGMM | None, path: Path,
            "seed": spec.seed, "condition": condition, "success": result.success,
            "failure_reason": result.failure_reason,
            "localization_error": result.localization_error,
-           "retries": len(result.retries), "wall_seconds": result.wall_seconds}
-    touch = result.tactile_second_grasp
-    if touch is not None:
-        row |= {"touch_contact": touch["contact"],
-                "touch_offset_mm": [round(1000 * x, 2) for x in touch.get("offset", ())],
-                "touch_outside_mm": touch.get("outside_mm"), "touched": touch.get("touched")}
+           "retries": len(result.retries), "retry_reasons": [r for _, r in result.retries],
+           "wall_seconds": result.wall_seconds}
+    row["second_grasps"] = [grasp_row(closing) for closing in result.second_grasps]
     look = result.second_hand_look
     if look is not None:
         truth = true_offset(scenario, np.asarray(look["q_look"]))

@@ -306,9 +306,10 @@ class HandoverResult:
     "second", or "" for neither."""
     second_hand_look: dict | None = None
     """What the look at both hands measured (HandoverSupervisor.correct), when it ran."""
-    tactile_second_grasp: dict | None = None
-    """What the second hand's first contact measured (HandoverSupervisor.recentre), or
-    {"contact": False} when the slow approach reached its end untouched."""
+    second_grasps: list[dict] = dataclasses.field(default_factory=list)
+    """Each second grasp's object position in the second hand as it started to close, true
+    and planned (m), their distance, and what the tactile approach measured: scoring only
+    (_second_grasp_error)."""
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -342,6 +343,21 @@ def show_perception(meshcat: Meshcat, model: ObjectModel, record: dict) -> None:
         publish_to_meshcat(meshcat, X_WH1, selection)
 
 
+def _second_grasp_error(setup: HandoverSetup, context: Context, second_hand: str) -> dict:
+    """Where the object truly is in the second hand as it starts to close (within the 0.1 s
+    the run advances by), against where the plan put it (HandoverSupervisor.planned_object
+    at q_final): for scoring only (m, second hand frame)."""
+    state = setup.supervisor_state(context)
+    plan, estimate = state.perception.plan, state.perception.record["estimate"]
+    supervisor = setup.supervisor
+    planned = supervisor.planned_object(plan, estimate.X_H1O, plan.q_final)[:3, 3]
+    true = setup._X_HO(context, second_hand).translation()
+    return {"stage_start": state.stage_start, "t": float(context.get_time()),
+            "planned": planned.tolist(), "true": true.tolist(),
+            "error": float(np.linalg.norm(true - planned)),
+            "tactile_second_grasp": state.perception.record.get("tactile_second_grasp")}
+
+
 def run_handover(
     scenario: Scenario,
     meshcat: Meshcat | None = None,
@@ -366,9 +382,13 @@ def run_handover(
         meshcat.StartRecording()
     start = time.perf_counter()
     error = ""
+    closings = []
     try:
         while True:
             state = setup.supervisor_state(context)
+            if state.stage == Stage.SECOND_GRASP and (
+                    not closings or closings[-1]["stage_start"] != state.stage_start):
+                closings.append(_second_grasp_error(setup, context, scenario.second_hand))
             if state.finished or context.get_time() >= max_time:
                 break
             simulator.AdvanceTo(context.get_time() + 0.1)
@@ -393,7 +413,7 @@ def run_handover(
         failure = f"not finished after {max_time:g} s (stage {state.stage.name})"
     if not failure and not held:
         failure = "object not in the second hand at the end"
-    localization_error, selected, second_grip, look, touch = None, None, None, None, None
+    localization_error, selected, second_grip, look = None, None, None, None
     if state.perception is not None:
         estimate = state.perception.record.get("estimate")
         selection = state.perception.record.get("selection")
@@ -408,7 +428,6 @@ def run_handover(
             selected = int(selection.selected)
         second_grip = state.perception.record.get("second_grip_strength")
         look = state.perception.record.get("second_hand_look")
-        touch = state.perception.record.get("tactile_second_grasp")
     return HandoverResult(
         object=setup.station.object_model.name,
         first_hand=scenario.first_hand,
@@ -427,5 +446,5 @@ def run_handover(
         alarms=[(float(a), b) for a, b in state.alarms],
         held_by=held_by,
         second_hand_look=look,
-        tactile_second_grasp=touch,
+        second_grasps=closings,
     )

@@ -368,6 +368,15 @@ class HandoverSupervisor(LeafSystem):
         p_end = self._second_hand_frame.CalcPoseInWorld(self._plant_context).translation()
         return float(np.linalg.norm(p_end - p_start))
 
+    def planned_object(self, plan: Plan, X_H1O: RigidTransform, q: np.ndarray) -> np.ndarray:
+        """The object where the plan puts it, seen from the second hand at q (4x4 X_H2O, the
+        encoders' model): the estimate X_H1O carried by the first hand at q_final."""
+        self._set_posture(plan.q_final)
+        X_WH1 = self._first_hand_frame.CalcPoseInWorld(self._plant_context).GetAsMatrix4()
+        self._set_posture(q)
+        X_WH2 = self._second_hand_frame.CalcPoseInWorld(self._plant_context).GetAsMatrix4()
+        return np.linalg.inv(X_WH2) @ X_WH1 @ X_H1O.GetAsMatrix4()
+
     def recentre(self, context: Context, plan: Plan, q_now: np.ndarray, second: Touch
                  ) -> tuple[Plan, dict]:
         """The grasp pose moved by the second hand's first contacts: the planned object (the
@@ -380,13 +389,10 @@ class HandoverSupervisor(LeafSystem):
             return plan, {"offset": [0.0, 0.0, 0.0], "reason": "no object distance model"}
         start = time.perf_counter()
         estimate = self.state(context).perception.record["estimate"]
+        X_H2O = self.planned_object(plan, estimate.X_H1O, q_now)
         self._set_posture(plan.q_final)
-        X_WH1 = self._first_hand_frame.CalcPoseInWorld(self._plant_context).GetAsMatrix4()
         X_WH2_final = self._second_hand_frame.CalcPoseInWorld(
             self._plant_context).GetAsMatrix4()
-        self._set_posture(q_now)
-        X_WH2_now = self._second_hand_frame.CalcPoseInWorld(self._plant_context).GetAsMatrix4()
-        X_H2O = np.linalg.inv(X_WH2_now) @ X_WH1 @ estimate.X_H1O.GetAsMatrix4()
         points_P = self.GetInputPort("second_contact_points").Eval(context).reshape(3, 3)
         points_H2 = points_P @ self._X_H2P[:3, :3].T + self._X_H2P[:3, 3]
         p_O = (points_H2 - X_H2O[:3, 3]) @ X_H2O[:3, :3]
