@@ -234,6 +234,17 @@ class TestConfig:
         else:
             raise AssertionError("validate accepted max_shift = 0")
 
+    def test_a_non_positive_touch_speed_names_the_field(self):
+        from handover_drake.errors import UserInputError
+        with pytest.raises(UserInputError, match=r"corrections.touch_speed = 0.0: must be > 0"):
+            CorrectionConfig(touch_speed=0.0).validate()
+
+    def test_a_slow_move_lasts_its_length_over_the_speed_up_to_the_budget(self):
+        config = CorrectionConfig(touch_speed=0.02, touch_travel=0.04)
+        assert config.touch_duration(0.01) == pytest.approx(0.5)
+        assert config.touch_duration(0.1) == pytest.approx(2.0)
+        assert config.touch_duration(0.0) == pytest.approx(0.01)
+
 
 PINCH_AXIS = np.array([0.0, 1.0, 0.0])
 """The toy pinch's axis in the hand frame: the thumb's contact normal; the index's is -y."""
