@@ -346,16 +346,19 @@ def show_perception(meshcat: Meshcat, model: ObjectModel, record: dict) -> None:
 def _second_grasp_error(setup: HandoverSetup, context: Context, second_hand: str) -> dict:
     """Where the object truly is in the second hand as it starts to close (within the 0.1 s
     the run advances by), against where the plan put it (HandoverSupervisor.planned_object
-    at q_final): for scoring only (m, second hand frame)."""
+    at q_final, before a tactile re-centring moved it): for scoring only (m, second hand
+    frame)."""
     state = setup.supervisor_state(context)
     plan, estimate = state.perception.plan, state.perception.record["estimate"]
     supervisor = setup.supervisor
-    planned = supervisor.planned_object(plan, estimate.X_H1O, plan.q_final)[:3, 3]
+    touch = state.perception.record.get("tactile_second_grasp") or {}
+    planned = (np.asarray(touch["intended"]) if "intended" in touch
+               else supervisor.planned_object(plan, estimate.X_H1O, plan.q_final)[:3, 3])
     true = setup._X_HO(context, second_hand).translation()
     return {"stage_start": state.stage_start, "t": float(context.get_time()),
             "planned": planned.tolist(), "true": true.tolist(),
             "error": float(np.linalg.norm(true - planned)),
-            "tactile_second_grasp": state.perception.record.get("tactile_second_grasp")}
+            "tactile_second_grasp": touch or None}
 
 
 def run_handover(

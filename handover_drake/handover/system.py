@@ -383,7 +383,8 @@ class HandoverSupervisor(LeafSystem):
         estimate X_H1O carried by the model's hands at q_final, seen from the second hand
         at q_now) against the sensed contact points (corrections.recentre_offset), never
         the simulator's object. The record: the offset (m, second hand frame at the grasp
-        pose), the touching fingertips, each one's distance outside the planned surface."""
+        pose), where the plan put the object in that frame before the move ("intended", m),
+        each touching fingertip's distance outside the planned surface."""
         corrections = self._supervisor.config.corrections
         if self._distances is None:
             return plan, {"offset": [0.0, 0.0, 0.0], "reason": "no object distance model"}
@@ -410,7 +411,8 @@ class HandoverSupervisor(LeafSystem):
             q_arm, delta_W, lambda q: self._second_hand_pose(q_base, arm, q),
             lambda q: self._second_hand_jacobian(q_base, arm, q), *self._second_arm_limits))
         outside = np.einsum("ij,ij->i", normals_H2, points_H2 - planned_H2)
-        record = {"offset": offset_H2.tolist(),
+        intended = self.planned_object(plan, estimate.X_H1O, plan.q_final)[:3, 3]
+        record = {"offset": offset_H2.tolist(), "intended": intended.tolist(),
                   "outside_mm": [round(1000 * float(d), 2) if hit else None
                                  for d, hit in zip(outside, touching, strict=True)],
                   "seconds": time.perf_counter() - start}
