@@ -446,3 +446,47 @@ class TestSupervisorTactileSecondGrasp:
         c = on.corrections
         assert on.longest_run() - SupervisorConfig().longest_run() == pytest.approx(
             on.max_attempts * 2.0 * c.touch_travel / c.touch_speed)
+
+
+class TestRecentreOnTheModel:
+    """HandoverSupervisor.recentre on the built pipeline's supervisor, its inputs fixed: a
+    thumb contact 6 mm outside the planned object along its normal moves the grasp pose
+    6 mm along that normal (the frames: palm to hand, estimate to second hand)."""
+
+    def test_a_contact_outside_the_plan_moves_the_second_hand_by_it(self):
+        from pydrake.math import RigidTransform
+
+        from handover_drake.handover.pipeline import build_handover
+        from handover_drake.localization.system import LocalizationEstimate
+        from handover_drake.scenario import load_scenario
+
+        setup = build_handover(load_scenario())
+        system = setup.supervisor
+        core = system._supervisor
+        context = system.CreateDefaultContext()
+        q = core.q_home.copy()
+        plan = Plan(q_waypoint=q, q_final=q)
+        X_H1O = RigidTransform(setup.station.X_H1O_start)
+        estimate = dataclasses.replace(LocalizationEstimate(), X_H1O=X_H1O)
+        perception = PerceptionResult(ok=True, plan=plan, record={"estimate": estimate})
+        context.get_mutable_abstract_state(0).set_value(
+            dataclasses.replace(core.initial(), perception=perception))
+        X_H2O = system.planned_object(plan, X_H1O, q)
+        # A point on the planned surface nearest the second hand's origin, then 6 mm out.
+        p_O = np.linalg.inv(X_H2O)[:3, 3]
+        closest_O, normal_O = system._distances.closest_points_and_normals(p_O[None])
+        normal_H2 = X_H2O[:3, :3] @ normal_O[0]
+        touch_H2 = X_H2O[:3, :3] @ closest_O[0] + X_H2O[:3, 3] + 0.006 * normal_H2
+        points = np.zeros(9)
+        points[:3] = touch_H2  # the palm frame is welded to H2 with no offset
+        system.GetInputPort("second_contact_points").FixValue(context, points)
+        thumb = Touch(False, (True, False, False), (0.5, 0.0, 0.0))
+        moved, record = system.recentre(context, plan, q, thumb)
+        np.testing.assert_allclose(record["offset"], 0.006 * normal_H2, atol=1e-6)
+        assert record["outside_mm"][0] == pytest.approx(6.0, abs=1e-3)
+        np.testing.assert_allclose(record["intended"], X_H2O[:3, 3], atol=1e-12)
+        X_WH2 = system._second_hand_pose(q, core.second_arm, q[core.second_arm])
+        X_WH2_moved = system._second_hand_pose(moved.q_final, core.second_arm,
+                                                moved.q_final[core.second_arm])
+        np.testing.assert_allclose(X_WH2_moved[:3, 3] - X_WH2[:3, 3],
+                                   X_WH2[:3, :3] @ (0.006 * normal_H2), atol=2e-4)
