@@ -6,9 +6,7 @@ import numpy as np
 import pytest
 
 from handover_drake.errors import UserInputError
-from handover_drake.grasp.gmm import DEFAULT_GMM, SUPPORT_SIGMAS, GraspGMM, GraspGMMParameters
-
-DEMONSTRATIONS = DEFAULT_GMM.with_name("grasp_gmm.demonstrations.csv")
+from handover_drake.grasp.gmm import GraspGMM, GraspGMMParameters
 
 NOISE = 0.005
 
@@ -86,22 +84,6 @@ class TestGraspGMMRegression:
         a = GraspGMM.fit(demonstrations=data, seed=5).parameters()
         b = GraspGMM.fit(demonstrations=data, seed=5).parameters()
         assert a == b
-
-
-class TestGraspGMMSupport:
-    def test_every_demonstration_is_supported(self):
-        model = GraspGMM.load(DEFAULT_GMM)
-        rows = np.loadtxt(DEMONSTRATIONS, delimiter=",")
-        distances = [model.support_distance(row[:3]) for row in rows]
-        assert max(distances) <= SUPPORT_SIGMAS
-        assert all(model.supports(row[:3]) for row in rows)
-
-    def test_between_the_two_object_sizes_is_not(self, two_sizes):
-        """Edges of 5 cm, between the 3 and 7 cm demonstrations (each +-6 mm)."""
-        assert two_sizes.supports(np.full(3, 0.03))
-        assert two_sizes.supports(np.full(3, 0.07))
-        assert not two_sizes.supports(np.full(3, 0.05))
-        assert two_sizes.support_distance(np.full(3, 0.05)) > SUPPORT_SIGMAS
 
 
 class TestGraspGMMFile:

@@ -228,39 +228,23 @@ class TestGraspStabilizer:
         np.testing.assert_array_equal(f_ref, 0.0)
         assert np.all(forces > 0.0)
 
-    @staticmethod
-    def alpha_and_target(gmm: GraspGMM, points: np.ndarray, hold: float) -> tuple[float, float]:
-        """alpha_o and its target after 0.1 s of a stabilizer fed a fixed touching triangle."""
-        stabilizer = GraspStabilizer(config=GraspStabilizerConfig(), gmm=gmm)
-        context = stabilizer.CreateDefaultContext()
-        for name, value in (("command", [1.0]), ("force_magnitudes", np.ones(3)),
-                            ("contact_points", points.ravel()), ("in_contact", np.ones(3)),
-                            ("proximal_positions", np.zeros(3)), ("hold_alpha", [hold])):
-            stabilizer.GetInputPort(name).FixValue(context, value)
-        Simulator(stabilizer, context).AdvanceTo(0.1)
-        assert stabilizer.GetOutputPort("mode").Eval(context)[0] == GraspMode.STABILIZE
-        alpha, target = stabilizer.GetOutputPort("object_position").Eval(context)
-        return alpha, target
-
     def test_hold_alpha_input_keeps_the_first_alpha_instead_of_the_gmms(self):
         gmm = GraspGMM.load(DEFAULT_GMM)
-        # Fingers 30.4 mm apart, as in every demonstration: a triangle the GMM has seen.
-        points = np.array([[0.0, 0.0, 0.0], [0.035, 0.0152, 0.0], [0.035, -0.0152, 0.0]])
-        assert gmm.supports(triangle_edges(points))
-        alpha, held = self.alpha_and_target(gmm, points, hold=1.0)
-        alpha, steered = self.alpha_and_target(gmm, points, hold=0.0)
-        assert held == alpha
-        assert steered == pytest.approx(gmm.predict(triangle_edges(points))[0], abs=1e-12)
-        assert abs(steered - alpha) > 0.01
-
-    def test_a_triangle_the_gmm_never_saw_keeps_the_first_alpha(self):
-        gmm = GraspGMM.load(DEFAULT_GMM)
-        # Fingers 20 mm apart: no demonstration is within 3.5 sigma of it.
         points = np.array([[0.03, -0.005, 0.0], [0.06, 0.01, 0.0], [0.06, -0.01, 0.0]])
-        assert gmm.support_distance(triangle_edges(points)) > 10.0
-        alpha, target = self.alpha_and_target(gmm, points, hold=0.0)
-        assert target == alpha
-        assert abs(gmm.predict(triangle_edges(points))[0] - alpha) > 0.01
+        targets = {}
+        for hold in (0.0, 1.0):
+            stabilizer = GraspStabilizer(config=GraspStabilizerConfig(), gmm=gmm)
+            context = stabilizer.CreateDefaultContext()
+            for name, value in (("command", [1.0]), ("force_magnitudes", np.ones(3)),
+                                ("contact_points", points.ravel()), ("in_contact", np.ones(3)),
+                                ("proximal_positions", np.zeros(3)), ("hold_alpha", [hold])):
+                stabilizer.GetInputPort(name).FixValue(context, value)
+            Simulator(stabilizer, context).AdvanceTo(0.1)
+            assert stabilizer.GetOutputPort("mode").Eval(context)[0] == GraspMode.STABILIZE
+            alpha, targets[hold] = stabilizer.GetOutputPort("object_position").Eval(context)
+        assert targets[1.0] == alpha
+        assert targets[0.0] == pytest.approx(gmm.predict(triangle_edges(points))[0], abs=1e-12)
+        assert abs(targets[0.0] - alpha) > 0.01
 
     def test_contexts_are_independent(self):
         config, _ = finger_configs()

@@ -12,11 +12,7 @@ grasp of another shape, or one that is slipping), and can then ask for
 distal angles far outside anything demonstrated (-1 rad, fingers flung
 open: docs/decisions.md, "The GMM's predictions are clamped"). Each prediction is therefore
 clamped to the mixture's envelope: per output, the range of the component
-means +- ENVELOPE_SIGMAS standard deviations. And a grasp whose first triangle lies outside
-the demonstrations' support (:meth:`GraspGMM.supports`), the grasp of an object or a pinch
-the demonstrations never saw, is not steered by the mixture at all: its stabilizer holds
-alpha_o where the grasp put it, as without a GMM (docs/decisions.md, "The GMM steers only
-the grasps it has seen").
+means +- ENVELOPE_SIGMAS standard deviations.
 
 Models are saved as plain YAML (models/grasp/*.yaml) in SI units.
 """
@@ -35,14 +31,6 @@ DEFAULT_GMM = MODELS_DIR / "grasp" / "grasp_gmm.yaml"
 
 INPUTS = 3
 ENVELOPE_SIGMAS = 2.0
-SUPPORT_SIGMAS = 3.5
-"""Edge lengths L are within the demonstrations' support when their Mahalanobis distance to
-some component's marginal over L is at most this: 3.58 holds 99.5 % of a 3-dof Gaussian,
-and the demonstrations themselves lie within 3.1 even without the widening below."""
-EDGE_RESOLUTION = 0.001
-"""m, added in quadrature to each edge's spread in the support test: the demonstrations'
-index-middle edge varies by only 0.04-0.07 mm (the fingers' fixed spacing), and a fingertip
-contact point is not known that finely."""
 
 
 @dataclasses.dataclass
@@ -75,8 +63,6 @@ class GraspGMM:
         x, y = slice(0, INPUTS), slice(INPUTS, None)
         self._inv_xx = np.linalg.inv(self.covariances[:, x, x])
         self._gain = self.covariances[:, y, x] @ self._inv_xx
-        self._inv_support = np.linalg.inv(
-            self.covariances[:, x, x] + EDGE_RESOLUTION**2 * np.eye(INPUTS))
         self._log_norm = np.log(self.weights) - 0.5 * (
             np.linalg.slogdet(self.covariances[:, x, x])[1] + INPUTS * np.log(2.0 * np.pi))
         spread = ENVELOPE_SIGMAS * np.sqrt(np.diagonal(self.covariances[:, y, y], axis1=1,
@@ -124,16 +110,6 @@ class GraspGMM:
         log_p = self._log_norm - 0.5 * np.einsum("ki,kij,kj->k", d, self._inv_xx, d)
         h = np.exp(log_p - log_p.max())
         return h / h.sum()
-
-    def support_distance(self, edges: np.ndarray) -> float:
-        """The Mahalanobis distance of edge lengths L [m] to the nearest component's marginal
-        over L, each edge's variance widened by EDGE_RESOLUTION^2 (dimensionless)."""
-        d = self._check(edges) - self.means[:, :INPUTS]
-        return float(np.sqrt(np.einsum("ki,kij,kj->k", d, self._inv_support, d).min()))
-
-    def supports(self, edges: np.ndarray) -> bool:
-        """True when L [m] lies within the demonstrations' support (SUPPORT_SIGMAS)."""
-        return self.support_distance(edges) <= SUPPORT_SIGMAS
 
     def predict(self, edges: np.ndarray) -> tuple[float, np.ndarray]:
         """Gaussian mixture regression: (alpha_o target [rad], non-proximal targets [rad]).

@@ -70,9 +70,6 @@ class StabilizerState:
     non_proximal: np.ndarray
     stiffness: float = 0.0
     q_sample: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
-    gmm_supported: bool = True
-    """Whether the GMM (if any) steers this grasp: decided once, at the first sample with all
-    three fingertips in contact, by GraspGMM.supports on its triangle."""
 
     def __deepcopy__(self, memo: dict) -> "StabilizerState":
         return self
@@ -171,11 +168,8 @@ class GraspStateMachine:
         if np.all(in_contact):
             alpha = object_position_alpha(*points, c.thumb_base, c.middle_base)
             alpha_target, non_proximal = s.alpha_target, s.non_proximal
-            edges = triangle_edges(points)
-            if self.gmm is not None and math.isnan(alpha_target):
-                s = dataclasses.replace(s, gmm_supported=self.gmm.supports(edges))
-            if self.gmm is not None and s.gmm_supported and not hold_alpha:
-                alpha_target, non_proximal = self.gmm.predict(edges)
+            if self.gmm is not None and not hold_alpha:
+                alpha_target, non_proximal = self.gmm.predict(triangle_edges(points))
             elif math.isnan(alpha_target):
                 alpha_target = alpha
             position, f_ref, _ = self.position.update(s.position, alpha_target, alpha, dt, g)
