@@ -16,7 +16,6 @@ from handover_drake.pose_selection.avoidance import (
     boxes_overlap,
     hand_boxes,
     hands_collide,
-    hands_collide_each,
     stack_boxes,
 )
 from handover_drake.pose_selection.candidates import candidate_path, load_candidates
@@ -275,7 +274,7 @@ class TestAvoidance:
         stacked = stack_boxes(engine._boxes_H2_closed)
         expected = [bool(hands_collide(boxes_H1, b, X[j][None])[0])
                     for j, b in enumerate(engine._boxes_H2_closed)]
-        assert hands_collide_each(boxes_H1, stacked, X).tolist() == expected
+        assert hands_collide(boxes_H1, stacked, X).tolist() == expected
         assert any(expected) and not all(expected)
 
     def test_second_hand_on_the_first_hand_is_rejected(self, sugar):

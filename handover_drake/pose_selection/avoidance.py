@@ -106,13 +106,8 @@ def approach_path(X_H1H2_final: np.ndarray, X_H1H2_approach: np.ndarray, steps: 
 
 
 def hands_collide(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.ndarray:
-    """For poses X_H1H2 (..., 4, 4): whether any box of hand 2 overlaps any box of hand 1."""
-    return _hands_overlap(boxes_H1, boxes_H2, X_H1H2).any(axis=(-2, -1))
-
-
-def _hands_overlap(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.ndarray:
-    """Whether each box of hand 2, moved by X_H1H2 (..., 4, 4), overlaps each box of hand 1:
-    (..., B1, B2); hand 2's boxes are (B2, ...) or one set per pose (..., B2, ...).
+    """For poses X_H1H2 (..., 4, 4): whether any box of hand 2 overlaps any box of hand 1;
+    hand 2's boxes are one set (B2, ...) or one set per pose (..., B2, ...).
 
     The separating-axis test runs only on the pairs whose bounding spheres meet (within
     SPHERE_SLACK): most pairs of a screen are far apart, and a sphere test costs a norm.
@@ -135,7 +130,7 @@ def _hands_overlap(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.n
             Boxes(boxes_H1.centers[a], boxes_H1.rotations[a], boxes_H1.half[a]),
             Boxes(centers[pose + (b,)], R[pose] @ rotations_H2[pose + (b,)],
                   half_H2[pose + (b,)]))
-    return overlap
+    return overlap.any(axis=(-2, -1))
 
 
 def object_box(extents_min: np.ndarray, extents_max: np.ndarray, X_AO: np.ndarray,
@@ -163,8 +158,3 @@ def stack_boxes(boxes: list[Boxes]) -> Boxes:
         np.stack([b.centers for b in boxes]), np.stack([b.rotations for b in boxes]),
         np.stack([b.half for b in boxes]),
     )
-
-
-def hands_collide_each(boxes_H1: Boxes, boxes_H2: Boxes, X_H1H2: np.ndarray) -> np.ndarray:
-    """hands_collide for N poses (N, 4, 4), each with its own hand-2 boxes (N, B2, ...)."""
-    return _hands_overlap(boxes_H1, boxes_H2, X_H1H2).any(axis=(-2, -1))

@@ -55,7 +55,6 @@ from handover_drake.pose_selection.avoidance import (
     approach_path,
     hand_boxes,
     hands_collide,
-    hands_collide_each,
     join_boxes,
     object_box,
     stack_boxes,
@@ -283,7 +282,7 @@ class PoseSelectionEngine:
         check = np.flatnonzero(reaches & ~collide)
         if len(check):
             closed = stack_boxes([self._boxes_H2_closed[j] for j in check])
-            collide[check] = hands_collide_each(boxes_H1, closed, frames.X_H1Oj[check])
+            collide[check] = hands_collide(boxes_H1, closed, frames.X_H1Oj[check])
         return collide, reaches
 
     def _solve_from_home(
