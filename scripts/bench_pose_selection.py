@@ -57,28 +57,34 @@ GOAL = {8: 0.1, 24: 0.3}
 SYNTH_GOAL = {"sugar_box": 0.3, "chips_can": 0.3}  # s, issue 20
 
 
+def engines(names: list[str], first_hand: str, sources: tuple[str, ...] = ("paper", "synth")):
+    """(name, source, X_H1O, engine) per object and candidate source: an engine for the
+    object held laterally in `first_hand`, its candidates from `source`."""
+    for name in names:
+        model = load_object(name)
+        X_H1O = object_pose_in_hand(model, HandConfig(), first_hand, "lateral")
+        for source in sources:
+            yield name, source, X_H1O, PoseSelectionEngine(
+                model, first_hand, PoseSelectionConfig(candidates=source), first_grasp=X_H1O)
+
+
 def goals_table(names: list[str], first_hand: str, repeats: int) -> None:
     """The issue 20 table (module docstring): paper and synthesized sets per object."""
     print("| object | candidates | N | Ipopt solves | selected | Eq. 9 cost at the pose "
           "| at the waypoint | median (s) | best (s) | CPU (s) | goal (s) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for name in names:
-        model = load_object(name)
-        X_H1O = object_pose_in_hand(model, HandConfig(), first_hand, "lateral")
-        for source in ("paper", "synth"):
-            engine = PoseSelectionEngine(model, first_hand, PoseSelectionConfig(
-                candidates=source), first_grasp=X_H1O)
-            engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])  # warm
-            selection, median, best, cpu = timed(engine, X_H1O, repeats)
-            n = len(selection.candidates)
-            goal = SYNTH_GOAL.get(name) if source == "synth" else GOAL.get(n)
-            chosen = selection.candidates[selection.selected] if selection.selected >= 0 else None
-            print(f"| {name} | {source} | {n} | {sum(c.solved for c in selection.candidates)} "
-                  f"| {chosen.name if chosen else 'none'} "
-                  f"| {chosen.orientation_error if chosen else float('nan'):.2e} "
-                  f"| {selection.waypoint_orientation_error:.2e} "
-                  f"| {median:.3f} | {best:.3f} | {cpu:.3f} "
-                  f"| {'-' if goal is None else f'{goal:.1f}'} |")
+    for name, source, X_H1O, engine in engines(names, first_hand):
+        engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])  # warm
+        selection, median, best, cpu = timed(engine, X_H1O, repeats)
+        n = len(selection.candidates)
+        goal = SYNTH_GOAL.get(name) if source == "synth" else GOAL.get(n)
+        chosen = selection.candidates[selection.selected] if selection.selected >= 0 else None
+        print(f"| {name} | {source} | {n} | {sum(c.solved for c in selection.candidates)} "
+              f"| {chosen.name if chosen else 'none'} "
+              f"| {chosen.orientation_error if chosen else float('nan'):.2e} "
+              f"| {selection.waypoint_orientation_error:.2e} "
+              f"| {median:.3f} | {best:.3f} | {cpu:.3f} "
+              f"| {'-' if goal is None else f'{goal:.1f}'} |")
 
 
 def timed(engine: PoseSelectionEngine, X_H1O, repeats: int):
@@ -96,22 +102,17 @@ def noisy_picks(names: list[str], first_hand: str, seeds: int) -> None:
     sigma_p, sigma_r = LOCALIZATION_NOISE
     print("| object | candidates | selected for seeds 0.. | mean (s) |")
     print("|---|---|---|---|")
-    for name in names:
-        model = load_object(name)
-        X_grasp = object_pose_in_hand(model, HandConfig(), first_hand, "lateral")
-        for source in ("paper", "synth"):
-            engine = PoseSelectionEngine(model, first_hand, PoseSelectionConfig(
-                candidates=source), first_grasp=X_grasp)
-            picks, seconds = [], []
-            for seed in range(seeds):
-                rng = np.random.default_rng(seed)
-                X_H1O = RigidTransform(RollPitchYaw(rng.normal(0.0, sigma_r, 3)),
-                                       rng.normal(0.0, sigma_p, 3)) @ X_grasp
-                selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
-                picks.append(selection.candidates[selection.selected].name
-                             if selection.selected >= 0 else "none")
-                seconds.append(selection.seconds)
-            print(f"| {name} | {source} | {' '.join(picks)} | {np.mean(seconds):.3f} |")
+    for name, source, X_grasp, engine in engines(names, first_hand):
+        picks, seconds = [], []
+        for seed in range(seeds):
+            rng = np.random.default_rng(seed)
+            X_H1O = RigidTransform(RollPitchYaw(rng.normal(0.0, sigma_r, 3)),
+                                   rng.normal(0.0, sigma_p, 3)) @ X_grasp
+            selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+            picks.append(selection.candidates[selection.selected].name
+                         if selection.selected >= 0 else "none")
+            seconds.append(selection.seconds)
+        print(f"| {name} | {source} | {' '.join(picks)} | {np.mean(seconds):.3f} |")
 
 
 def screen_check(names: list[str], first_hand: str) -> None:
@@ -119,11 +120,7 @@ def screen_check(names: list[str], first_hand: str) -> None:
     print("| object | pre-solved | screen keeps, Ipopt solves | keeps, Ipopt fails "
           "| drops, Ipopt fails | drops, Ipopt solves |")
     print("|---|---|---|---|---|---|")
-    for name in names:
-        model = load_object(name)
-        X_H1O = object_pose_in_hand(model, HandConfig(), first_hand, "lateral")
-        engine = PoseSelectionEngine(model, first_hand, PoseSelectionConfig(candidates="synth"),
-                                     first_grasp=X_H1O)
+    for name, _, X_H1O, engine in engines(names, first_hand, ("synth",)):
         frames = engine._frames(X_H1O)
         boxes_H1 = engine.first_hand_boxes(X_H1O)
         collide, reaches = engine._avoid(frames, boxes_H1)
