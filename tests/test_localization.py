@@ -20,16 +20,13 @@ from handover_drake.localization.mupf import (
     _cross,
     _gauss_newton_step,
     downsample,
-    hand_depths,
     isolated,
     log_proximity,
-    shape_bounds,
     split_finite,
     state_to_transform,
 )
 from handover_drake.localization.views import add_s, far_side_contacts, random_pose, render_view
 from handover_drake.objects import load_object, registered_objects
-from handover_drake.station.hand_shapes import HandShapes
 from handover_drake.station.hands import HandConfig, behind_palm
 
 DATA = Path(__file__).parent / "data"
@@ -367,23 +364,6 @@ class TestLookFastPaths:
         states = np.random.default_rng(6).normal(size=(5, 6))
         np.testing.assert_array_equal(
             state_to_transform(states), np.stack([state_to_transform(s) for s in states]))
-
-    def test_hand_depths_outside_the_bounds_are_zero_as_computed(self):
-        shapes = HandShapes.union([
-            behind_palm(HandConfig(), "left", 0.2),
-            HandShapes(frame="H", capsule_starts=[[0.05, 0.0, 0.0]],
-                       capsule_ends=[[0.08, 0.02, 0.01]], capsule_radii=[0.006],
-                       sphere_centers=[[-0.06, 0.01, 0.03]], sphere_radii=[0.007]),
-        ])
-        points = np.random.default_rng(7).uniform(-0.12, 0.22, size=(20000, 3))
-        bounds = shape_bounds(shapes)
-        expected = np.minimum(shapes.signed_distance(points), 0.0)
-        assert (expected < 0).sum() > 300
-        outside = ~((points >= bounds[0]) & (points <= bounds[1])).all(axis=1)
-        assert outside.sum() > 1000 and not (expected[outside] < 0).any()
-        np.testing.assert_array_equal(hand_depths(points, shapes), expected)
-        lower, upper = shape_bounds(HandShapes())
-        assert (lower == np.inf).all() and (upper == -np.inf).all()
 
     def test_free_space_rows_step_as_all_samples_do(self, mupf, held_bottle):
         """Only the samples inside the hand go into the Gauss-Newton step: the same step (and

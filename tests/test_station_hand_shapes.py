@@ -9,6 +9,7 @@ from handover_drake.perception.filters import kinematic_hand_filter
 from handover_drake.perception.registration import huber_step, register_hand
 from handover_drake.perception.synthetic import TOY_HAND_GRASP, hand_and_box_scene, toy_hand
 from handover_drake.station.hand_shapes import HandShapes
+from handover_drake.station.hands import HandConfig, behind_palm
 
 TOLERANCE = 1e-12
 """How far (m) the culled distances may be from the plain formula's."""
@@ -115,6 +116,23 @@ def case() -> tuple[HandShapes, np.ndarray]:
 
 
 class TestCulledSignedDistance:
+    def test_a_cap_at_zero_leaves_out_the_points_outside_the_bounds(self):
+        shapes = HandShapes.union([
+            behind_palm(HandConfig(), "left", 0.2),
+            HandShapes(frame="H", capsule_starts=[[0.05, 0.0, 0.0]],
+                       capsule_ends=[[0.08, 0.02, 0.01]], capsule_radii=[0.006],
+                       sphere_centers=[[-0.06, 0.01, 0.03]], sphere_radii=[0.007]),
+        ])
+        points = np.random.default_rng(7).uniform(-0.12, 0.22, size=(20000, 3))
+        bounds = shapes.bounds
+        expected = np.minimum(shapes.signed_distance(points), 0.0)
+        assert (expected < 0).sum() > 300
+        outside = ~((points >= bounds[0]) & (points <= bounds[1])).all(axis=1)
+        assert outside.sum() > 1000 and not (expected[outside] < 0).any()
+        np.testing.assert_array_equal(shapes.signed_distance(points, cap=0.0), expected)
+        lower, upper = HandShapes().bounds
+        assert (lower == np.inf).all() and (upper == -np.inf).all()
+
     def test_the_points_span_inside_near_and_far(self, case):
         shapes, points = case
         distance = plain_distance(shapes, points)

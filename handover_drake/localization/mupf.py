@@ -195,46 +195,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
-def shape_bounds(shapes: HandShapes, margin: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) corners (3,) of an axis-aligned box holding all of `shapes`, `margin`
-    (m) wider; both +inf and -inf (an empty box) when there is no shape. A point outside it
-    is outside every shape, so its signed distance need not be computed."""
-    lower, upper = [np.full((1, 3), np.inf)], [np.full((1, 3), -np.inf)]
-    if len(shapes.box_poses):
-        centres = shapes.box_poses[:, :3, 3]
-        reach = np.einsum("kij,kj->ki", np.abs(shapes.box_poses[:, :3, :3]),
-                          shapes.box_half_extents)
-        lower.append(centres - reach)
-        upper.append(centres + reach)
-    if len(shapes.capsule_radii):
-        radii = shapes.capsule_radii[:, None]
-        ends = np.stack([shapes.capsule_starts, shapes.capsule_ends])
-        lower.append(ends.min(axis=0) - radii)
-        upper.append(ends.max(axis=0) + radii)
-    if len(shapes.sphere_radii):
-        radii = shapes.sphere_radii[:, None]
-        lower.append(shapes.sphere_centers - radii)
-        upper.append(shapes.sphere_centers + radii)
-    return np.vstack(lower).min(axis=0) - margin, np.vstack(upper).max(axis=0) + margin
-
-
-def hand_depths(points: np.ndarray, shapes: HandShapes) -> np.ndarray:
-    """min(signed distance, 0) (N,) of points (N, 3) to `shapes`: the signed distances of the
-    points inside the shapes' :func:`shape_bounds` only (the free-space term's samples mostly
-    lie outside the palm's space), tested one axis at a time (a reduction along a 3-wide axis
-    costs about ten times more)."""
-    lower, upper = shape_bounds(shapes)
-    depth = np.zeros(len(points))
-    within = np.ones(len(points), dtype=bool)
-    for axis in range(3):
-        within &= points[:, axis] >= lower[axis]
-        within &= points[:, axis] <= upper[axis]
-    near = np.flatnonzero(within)
-    if len(near):
-        depth[near] = np.minimum(shapes.signed_distance(points[near]), 0.0)
-    return depth
-
-
 def _gauss_newton_step(
     transforms: np.ndarray,
     closest_C: np.ndarray,
@@ -457,7 +417,7 @@ class MemoryUnscentedParticleFilter:
         out, so that the step's sums run over the measurements that count."""
         samples_C = self._samples_O @ np.swapaxes(transforms[:, :3, :3], 1, 2)
         samples_C += transforms[:, None, :3, 3]
-        depth = hand_depths(samples_C.reshape(-1, 3), hand_C)
+        depth = hand_C.signed_distance(samples_C.reshape(-1, 3), cap=0.0)
         inside = depth.reshape(samples_C.shape[:2]) < 0.0
         order = np.argsort(~inside, axis=1, kind="stable")[:, : inside.sum(axis=1).max(initial=0)]
         samples = np.take_along_axis(samples_C, order[..., None], axis=1)

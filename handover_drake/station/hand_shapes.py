@@ -51,9 +51,45 @@ class HandShapes:
     def signed_distance(self, points_F: np.ndarray, cap: float = np.inf) -> np.ndarray:
         """min(signed distance, `cap`) (N,) (m) from each point (N, 3) to the union of the
         shapes: negative inside, `cap` (+inf by default) when there is no shape. A cap lets
-        the points and parts that cannot come within it skip their exact distances."""
+        the points and parts that cannot come within it skip their exact distances; a cap
+        <= 0 first leaves out every point outside :attr:`bounds`, tested one axis at a time
+        (a reduction along a 3-wide axis costs about ten times more)."""
         points_F = np.asarray(points_F, dtype=float).reshape(-1, 3)
-        return self._least_distances(points_F, np.zeros((1, 3)), cap)[0]
+        if cap > 0.0:
+            return self._least_distances(points_F, np.zeros((1, 3)), cap)[0]
+        lower, upper = self.bounds
+        within = np.ones(len(points_F), dtype=bool)
+        for axis in range(3):
+            within &= points_F[:, axis] >= lower[axis]
+            within &= points_F[:, axis] <= upper[axis]
+        distances = np.full(len(points_F), float(cap))
+        near = np.flatnonzero(within)
+        if len(near):
+            distances[near] = self._least_distances(points_F[near], np.zeros((1, 3)), cap)[0]
+        return distances
+
+    @functools.cached_property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) corners (3,) of an axis-aligned box holding every shape, 1e-6 m
+        wider; +inf and -inf (an empty box) when there is no shape. A point outside it is
+        outside every shape."""
+        lower, upper = [np.full((1, 3), np.inf)], [np.full((1, 3), -np.inf)]
+        if len(self.box_poses):
+            centres = self.box_poses[:, :3, 3]
+            reach = np.einsum("kij,kj->ki", np.abs(self.box_poses[:, :3, :3]),
+                              self.box_half_extents)
+            lower.append(centres - reach)
+            upper.append(centres + reach)
+        if len(self.capsule_radii):
+            radii = self.capsule_radii[:, None]
+            ends = np.stack([self.capsule_starts, self.capsule_ends])
+            lower.append(ends.min(axis=0) - radii)
+            upper.append(ends.max(axis=0) + radii)
+        if len(self.sphere_radii):
+            radii = self.sphere_radii[:, None]
+            lower.append(self.sphere_centers - radii)
+            upper.append(self.sphere_centers + radii)
+        return np.vstack(lower).min(axis=0) - 1e-6, np.vstack(upper).max(axis=0) + 1e-6
 
     def penetration(self, points_F: np.ndarray) -> float:
         """How deep (m, >= 0) the deepest of `points_F` (N, 3) lies inside the shapes."""
