@@ -13,7 +13,12 @@ from handover_drake.localization.euler import (
     matrix_to_euler_zyz,
     random_rotations,
 )
-from handover_drake.localization.model import MeshDistanceModel, surface_samples
+from handover_drake.localization.model import (
+    CORNERS,
+    DistanceGrid,
+    MeshDistanceModel,
+    surface_samples,
+)
 from handover_drake.localization.mupf import (
     AXIS_PERMUTATIONS,
     MemoryUnscentedParticleFilter,
@@ -111,6 +116,119 @@ class TestDistanceModel:
         model = MeshDistanceModel(trimesh.creation.icosphere(subdivisions=4), max_faces=300)
         assert len(model.faces) <= 300
         assert model.distances(np.array([[0.0, 0.0, 2.0]]))[0] == pytest.approx(1.0, abs=0.02)
+
+
+class TestDistanceGrid:
+    """The grid's distances and closest points (localization.model.DistanceGrid) against the
+    exact query, on a 0.2 x 0.1 x 0.05 m box centred at the origin, a 5 mm grid and a 22.5 mm
+    margin: the faces lie between nodes, and so do the box's planes of symmetry."""
+
+    HALF = np.array([0.1, 0.05, 0.025])
+    SPACING = 0.005
+    MARGIN = 0.0225
+    BOUND = np.sqrt(3) / 2 * SPACING + 1e-6
+    """The trilinear interpolant of a 1-Lipschitz function is within sqrt(3)/2 spacing of it;
+    1e-6 m for the float32 values and queries."""
+
+    @pytest.fixture
+    def grid(self, tmp_path, monkeypatch):
+        monkeypatch.setenv("HANDOVER_DRAKE_CACHE", str(tmp_path))
+        model = MeshDistanceModel(trimesh.creation.box(extents=2 * self.HALF))
+        return DistanceGrid(model, self.SPACING, self.MARGIN)
+
+    def face(self, points: np.ndarray) -> np.ndarray:
+        """The box's face (0-5) whose plane gives the signed distance at each point, -1 where
+        no face alone does (beyond an edge or a corner, or two faces equally near)."""
+        q = np.abs(points) - self.HALF
+        axis = np.argmax(q, axis=-1)
+        label = 2 * axis + (np.take_along_axis(points, axis[..., None], -1)[..., 0] > 0)
+        top = np.sort(q, axis=-1)
+        alone = np.where(top[..., 2] > 0, top[..., 1] < 0, top[..., 2] > top[..., 1])
+        return np.where(alone, label, -1)
+
+    def in_grid(self, count: int, seed: int) -> np.ndarray:
+        """Points uniform over the box grown by 22 mm: inside and outside it, in the grid."""
+        reach = self.HALF + 0.022
+        return np.random.default_rng(seed).uniform(-reach, reach, size=(count, 3))
+
+    def test_within_the_bound_everywhere(self, grid):
+        points = self.in_grid(20000, 0)
+        error = np.abs(grid.distances(points) - grid.model.distances(points))
+        assert error.max() <= self.BOUND
+        assert error.max() > 0.1 * self.SPACING  # edges and corners: not affine there
+        signed, exact = grid.signed_distances(points), grid.model.signed_distances(points)
+        assert np.all(np.abs(signed - exact) <= self.BOUND)
+        clear = np.abs(exact) > self.BOUND
+        inside = np.all(np.abs(points) < self.HALF, axis=1)
+        np.testing.assert_array_equal(signed[clear] < 0, inside[clear])
+
+    def test_exact_where_one_face_is_closest(self, grid):
+        points = self.in_grid(20000, 1)
+        cell = np.floor((points - grid.origin) / self.SPACING)
+        corners = grid.origin + self.SPACING * (cell[:, None] + CORNERS)
+        labels = self.face(corners)
+        affine = (labels[:, 0] >= 0) & np.all(labels == labels[:, :1], axis=1)
+        inside = np.all(np.abs(points) < self.HALF, axis=1)
+        assert (affine & inside).sum() > 2000 and (affine & ~inside).sum() > 2000
+        points, label = points[affine], labels[affine, 0]
+        np.testing.assert_allclose(
+            grid.distances(points), grid.model.distances(points), rtol=0, atol=1e-6)
+        closest = points.copy()
+        rows = np.arange(len(points))
+        closest[rows, label // 2] = np.where(label % 2, 1, -1) * self.HALF[label // 2]
+        np.testing.assert_allclose(grid.closest_points(points), closest, rtol=0, atol=1e-6)
+        # Open3D's float32 closest points are themselves up to 6e-6 m off on this box.
+        np.testing.assert_allclose(
+            grid.closest_points(points), grid.model.closest_points(points), rtol=0, atol=1e-5)
+
+    def test_the_exact_query_outside_the_grid(self, grid):
+        direction = np.random.default_rng(2).normal(size=(500, 3))
+        points = 0.3 * direction / np.linalg.norm(direction, axis=1, keepdims=True)
+        np.testing.assert_array_equal(grid.distances(points), grid.model.distances(points))
+        np.testing.assert_array_equal(
+            grid.closest_points(points), grid.model.closest_points(points))
+        assert np.isnan(grid.signed_distances(points)).all()
+
+    def test_the_exact_query_near_the_medial_axis(self, grid):
+        """Half-way between the two largest faces the gradient cancels: the closest point
+        there is the exact query's, not the interpolant's (the mid-plane z = 0)."""
+        points = np.array([[0.0013, 0.0007, 0.0], [-0.0421, 0.0, 0.0002]])
+        np.testing.assert_allclose(
+            grid.closest_points(points), grid.model.closest_points(points), rtol=0, atol=1e-6)
+
+    def test_a_wider_spacing_above_the_node_budget(self, grid):
+        coarse = DistanceGrid(grid.model, self.SPACING, self.MARGIN, max_nodes=4000)
+        assert coarse.spacing > self.SPACING
+        assert coarse.values.size == np.prod(coarse.shape) <= 4000
+        points = self.in_grid(5000, 3)
+        error = np.abs(coarse.distances(points) - grid.model.distances(points))
+        assert error.max() <= np.sqrt(3) / 2 * coarse.spacing + 1e-6
+
+    def test_built_once_per_mesh(self, grid, tmp_path, monkeypatch):
+        def unexpected(points):
+            raise AssertionError("the cached grid was computed again")
+
+        monkeypatch.setattr(grid.model, "signed_distances", unexpected)
+        again = DistanceGrid(grid.model, self.SPACING, self.MARGIN)
+        np.testing.assert_array_equal(again.values, grid.values)
+        assert len(list((tmp_path / "distance_grids").iterdir())) == 1
+
+    def test_the_filter_uses_it_for_watertight_meshes(self, grid, tmp_path, monkeypatch):
+        box = trimesh.creation.box(extents=2 * self.HALF)
+        assert isinstance(MemoryUnscentedParticleFilter(
+            MeshDistanceModel(box), MupfConfig(grid_spacing=self.SPACING))._steps, DistanceGrid)
+        assert isinstance(MemoryUnscentedParticleFilter(
+            MeshDistanceModel(box), MupfConfig(grid_spacing=None))._steps, MeshDistanceModel)
+        open_box = trimesh.Trimesh(box.vertices, box.faces[2:])
+        assert isinstance(MemoryUnscentedParticleFilter(
+            MeshDistanceModel(open_box), MupfConfig(grid_spacing=self.SPACING))._steps,
+            MeshDistanceModel)
+
+    @pytest.mark.parametrize("setting", [{"grid_spacing": 0.0}, {"grid_margin": -0.01}],
+                             ids=["spacing", "margin"])
+    def test_bad_settings(self, setting):
+        with pytest.raises(UserInputError, match="localization.grid_spacing"):
+            MupfConfig(**setting).validate()
 
 
 @pytest.fixture(scope="module")

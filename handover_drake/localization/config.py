@@ -100,13 +100,32 @@ class MupfConfig:
     hand_samples: int = 1500
     """Ours: object surface samples of the free-space term (evenly spread; about 6 mm apart on
     a 19 cm object)."""
+    grid_spacing: float | None = 0.001
+    """Ours: the filter's steps (unscented corrections, memory windows) read the distances
+    and closest points from the mesh's signed distance on a grid this far apart (m;
+    localization.model.DistanceGrid, within sqrt(3)/2 of it of the exact distance, far
+    below sigma_p), about ten times cheaper than the exact query; None, or a mesh that is
+    not watertight: the exact query. The refinement and the choice of the result always
+    use the exact query."""
+    grid_margin: float = 0.02
+    """Ours: how far (m) the grid reaches beyond the mesh's bounding box; points farther out
+    get the exact query (a few per cent of the filter's, in the pipeline's looks)."""
 
     def validate(self) -> None:
-        """Raise UserInputError unless the free-space term has a positive variance and samples."""
+        """Raise UserInputError unless the free-space term has a positive variance and samples
+        and the distance grid a positive spacing and a margin of at least 0."""
         if self.hand_noise <= 0.0 or self.hand_samples < 1:
             raise UserInputError(
                 f"localization.hand_noise = {self.hand_noise}, hand_samples = "
                 f"{self.hand_samples}: give a positive variance and at least one sample"
+            )
+        if (self.grid_spacing is not None and not self.grid_spacing > 0.0) or not (
+            self.grid_margin >= 0.0
+        ):
+            raise UserInputError(
+                f"localization.grid_spacing = {self.grid_spacing}, grid_margin = "
+                f"{self.grid_margin}: give a positive spacing (or null for the exact query) "
+                "and a margin of at least 0"
             )
 
     @classmethod

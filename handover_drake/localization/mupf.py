@@ -38,6 +38,11 @@ refined by damped Gauss-Newton on the exact distances (the same measurements and
 likelihood), keeping the most likely result. Without it (refine_candidates = 0) the output
 is the MAP particle of Eq. 8.
 
+Ours, speed: the filter's steps (unscented corrections, memory windows) read the distances
+and closest points from the mesh's signed distance on a grid (MupfConfig.grid_spacing,
+localization.model.DistanceGrid); the refinement and the choice of the result use the
+exact query.
+
 Ours, outliers (residual hand points, mixed pixels): points that lie off every densely
 sampled surface are dropped before the down-sampling (the isolation gate; farthest-point
 sampling would pick them first); each measurement's proximity likelihood is a mixture of
@@ -69,7 +74,7 @@ from handover_drake.localization.euler import (
     random_rotations,
     wrap_angle,
 )
-from handover_drake.localization.model import MeshDistanceModel, surface_samples
+from handover_drake.localization.model import DistanceGrid, MeshDistanceModel, surface_samples
 from handover_drake.station.hand_shapes import HandShapes
 
 STATE_DIM = 6
@@ -255,6 +260,11 @@ class MemoryUnscentedParticleFilter:
         self._wc = self._wm.copy()
         self._wc[0] += 1.0 - c.alpha**2 + c.beta
         self._samples_O = surface_samples(model.mesh, c.hand_samples)
+        self._steps: MeshDistanceModel | DistanceGrid = model
+        """What the filter's steps query: the grid when configured and the mesh is watertight
+        (its sign needs an inside), else the exact model."""
+        if c.grid_spacing is not None and model.mesh.is_watertight:
+            self._steps = DistanceGrid(model, c.grid_spacing, c.grid_margin)
 
     def _to_object(self, states: np.ndarray, points: np.ndarray) -> np.ndarray:
         """p_O = R_CO^T (y - p_CO) for states (..., 6) and points (..., M, 3) -> (..., M, 3)."""
@@ -265,18 +275,28 @@ class MemoryUnscentedParticleFilter:
         self, states: np.ndarray, points: np.ndarray, variances: np.ndarray
     ) -> np.ndarray:
         """Sum of log proximity likelihoods (Eqs. 6-7, with the outlier mixture of
-        `outlier_share`) of points (M, 3) for states (..., 6)."""
+        `outlier_share`) of points (M, 3) for states (..., 6), on the exact distances."""
+        return self._log_likelihood(self.model, states, points, variances)
+
+    def _log_likelihood(
+        self,
+        model: MeshDistanceModel | DistanceGrid,
+        states: np.ndarray,
+        points: np.ndarray,
+        variances: np.ndarray,
+    ) -> np.ndarray:
+        """:meth:`log_likelihood` on the distances of `model`."""
         if len(points) == 0:
             return np.zeros(states.shape[:-1])
         c = self.config
-        distance = self.model.distances(self._to_object(states, points))
+        distance = model.distances(self._to_object(states, points))
         return log_proximity(distance, variances, c.outlier_share, c.outlier_range)[0].sum(-1)
 
     def _predicted_measurements(self, sigma: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Closest points of the mesh posed at each sigma point (N, S, 6) to y, in C."""
         rotation = euler_zyz_to_matrix(sigma[..., 3:])
         p_O = ((y - sigma[..., :3])[..., None, :] @ rotation)[..., 0, :]
-        closest_O = self.model.closest_points(p_O)
+        closest_O = self._steps.closest_points(p_O)
         return (rotation @ closest_O[..., None])[..., 0] + sigma[..., :3]
 
     def _initial_particles(
@@ -329,7 +349,9 @@ class MemoryUnscentedParticleFilter:
             proposed[:, 3:] = wrap_angle(proposed[:, 3:])
             recent = 0 if c.memory is None else max(0, t + 1 - c.memory)
             window = np.r_[0 : min(recent, len(contacts)), recent : t + 1]
-            new_memory = self.log_likelihood(proposed, measurements[window], variances[window])
+            new_memory = self._log_likelihood(
+                self._steps, proposed, measurements[window], variances[window]
+            )
             log_prior = _log_gaussian(_state_delta(proposed, states), prior_root)
             log_proposal = _log_gaussian(_state_delta(proposed, corrected), corrected_root)
             previous = (states, log_weights, prior_root)
