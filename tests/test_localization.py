@@ -224,8 +224,10 @@ class TestDistanceGrid:
             MeshDistanceModel(open_box), MupfConfig(grid_spacing=self.SPACING))._steps,
             MeshDistanceModel)
 
-    @pytest.mark.parametrize("setting", [{"grid_spacing": 0.0}, {"grid_margin": -0.01}],
-                             ids=["spacing", "margin"])
+    @pytest.mark.parametrize(
+        "setting",
+        [{"grid_spacing": 0.0}, {"grid_margin": -0.01}, {"refine_exact_iterations": -1}],
+        ids=["spacing", "margin", "exact iterations"])
     def test_bad_settings(self, setting):
         with pytest.raises(UserInputError, match="localization.grid_spacing"):
             MupfConfig(**setting).validate()

@@ -52,6 +52,12 @@ class MupfConfig:
     docs/decisions.md, "Two refinement starts in the localizer")."""
     refine_iterations: int = 10
     """Ours: Gauss-Newton iterations per refined start."""
+    refine_exact_iterations: int = 3
+    """Ours: the refinement's last iterations that take the exact closest points; the ones
+    before take the distance grid's (grid_spacing), which are within a fraction of a
+    millimetre of them; all of them are exact without a grid, or when this is at least
+    refine_iterations. Three exact ones moved the five captured pipeline looks' estimates by
+    at most 0.05 mm ADD-S against ten (scripts/profile_look.py)."""
     refine_prune_after: int = 3
     """Ours: after this many Gauss-Newton iterations only the refine_keep most likely starts
     (Eqs. 6-7 with the free-space term) go on; the remaining iterations cost in proportion
@@ -105,27 +111,31 @@ class MupfConfig:
     and closest points from the mesh's signed distance on a grid this far apart (m;
     localization.model.DistanceGrid, within sqrt(3)/2 of it of the exact distance, far
     below sigma_p), about ten times cheaper than the exact query; None, or a mesh that is
-    not watertight: the exact query. The refinement and the choice of the result always
-    use the exact query."""
+    not watertight: the exact query. So do the refinement's first iterations (see
+    refine_exact_iterations); the choice of the result always uses the exact query."""
     grid_margin: float = 0.02
     """Ours: how far (m) the grid reaches beyond the mesh's bounding box; points farther out
     get the exact query (a few per cent of the filter's, in the pipeline's looks)."""
 
     def validate(self) -> None:
-        """Raise UserInputError unless the free-space term has a positive variance and samples
-        and the distance grid a positive spacing and a margin of at least 0."""
+        """Raise UserInputError unless the free-space term has a positive variance and samples,
+        the distance grid a positive spacing and a margin of at least 0, and the refinement
+        no negative number of exact iterations."""
         if self.hand_noise <= 0.0 or self.hand_samples < 1:
             raise UserInputError(
                 f"localization.hand_noise = {self.hand_noise}, hand_samples = "
                 f"{self.hand_samples}: give a positive variance and at least one sample"
             )
-        if (self.grid_spacing is not None and not self.grid_spacing > 0.0) or not (
-            self.grid_margin >= 0.0
+        if (
+            (self.grid_spacing is not None and not self.grid_spacing > 0.0)
+            or not self.grid_margin >= 0.0
+            or self.refine_exact_iterations < 0
         ):
             raise UserInputError(
                 f"localization.grid_spacing = {self.grid_spacing}, grid_margin = "
-                f"{self.grid_margin}: give a positive spacing (or null for the exact query) "
-                "and a margin of at least 0"
+                f"{self.grid_margin}, refine_exact_iterations = {self.refine_exact_iterations}:"
+                " give a positive spacing (or null for the exact query), a margin and a"
+                " number of exact iterations of at least 0"
             )
 
     @classmethod

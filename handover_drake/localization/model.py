@@ -185,6 +185,12 @@ class DistanceGrid:
 
     def closest_points(self, p_O: np.ndarray) -> np.ndarray:
         """Closest surface points (..., 3) to p_O (..., 3) (MeshDistanceModel's)."""
+        return self.closest_points_and_normals(p_O)[0]
+
+    def closest_points_and_normals(self, p_O: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Closest surface points (..., 3) to p_O (..., 3) and the unit outward normals there:
+        the interpolant's gradient direction, or the exact query's face normals where it
+        answers (MeshDistanceModel's)."""
         p = p_O.reshape(-1, 3)
         v, t, outside = self._cells(p)
         along_x = v[4:8] - v[0:4]
@@ -200,7 +206,8 @@ class DistanceGrid:
         gradient[2] = along_z
         length = np.sqrt(gradient[0] ** 2 + gradient[1] ** 2 + gradient[2] ** 2)
         exact = outside | (length < 0.5 * self.spacing)
-        closest = p - (gradient * (signed / np.maximum(length, 1e-30))).T
+        normals = (gradient / np.maximum(length, 1e-30)).T
+        closest = p - signed[:, None] * normals
         if exact.any():
-            closest[exact] = self.model.closest_points(p[exact])
-        return closest.reshape(p_O.shape)
+            closest[exact], normals[exact] = self.model.closest_points_and_normals(p[exact])
+        return closest.reshape(p_O.shape), normals.reshape(p_O.shape)

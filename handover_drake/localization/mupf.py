@@ -34,14 +34,14 @@ with their own noise; they are processed first and stay in every memory window.
 Ours, beyond the paper (see :class:`MupfConfig`): the search region is centred
 on the centroid of the cloud (not the hand); and the two most likely distinct
 particles, each turned by the 24 rotations that permute the object's axes, are
-refined by damped Gauss-Newton on the exact distances (the same measurements and
+refined by damped Gauss-Newton on the distances (the same measurements and
 likelihood), keeping the most likely result. Without it (refine_candidates = 0) the output
 is the MAP particle of Eq. 8.
 
 Ours, speed: the filter's steps (unscented corrections, memory windows) read the distances
 and closest points from the mesh's signed distance on a grid (MupfConfig.grid_spacing,
-localization.model.DistanceGrid); the refinement and the choice of the result use the
-exact query.
+localization.model.DistanceGrid), and so do the refinement's first iterations; its last
+iterations and the choice of the result use the exact query.
 
 Ours, outliers (residual hand points, mixed pixels): points that lie off every densely
 sampled surface are dropped before the down-sampling (the isolation gate; farthest-point
@@ -119,19 +119,25 @@ def split_finite(points: np.ndarray) -> tuple[np.ndarray, int]:
 def downsample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
     """`count` points by farthest-point sampling from a random start; all of them, in
     farthest-point order, when there are fewer. The order spreads the first measurements
-    over the whole visible surface. Squared distances, in place: the same choice as
-    distances (the order is kept) without a square root and new arrays per point."""
+    over the whole visible surface. Squared distances, in place and coordinates first: the
+    same choice as distances (the order is kept) without a square root, new arrays per point
+    or a reduction along a 3-wide axis."""
     count = min(count, len(points))
     chosen = np.empty(count, dtype=np.int64)
     chosen[0] = rng.integers(len(points))
+    columns = np.ascontiguousarray(points.T)
     nearest = np.full(len(points), np.inf)
-    offset = np.empty_like(points)
     squared = np.empty(len(points))
+    term = np.empty(len(points))
     for k in range(count):
         if k:
             chosen[k] = int(np.argmax(nearest))
-        np.subtract(points, points[chosen[k]], out=offset)
-        np.einsum("ij,ij->i", offset, offset, out=squared)
+        np.subtract(columns[0], columns[0, chosen[k]], out=squared)
+        np.multiply(squared, squared, out=squared)
+        for axis in (1, 2):
+            np.subtract(columns[axis], columns[axis, chosen[k]], out=term)
+            np.multiply(term, term, out=term)
+            np.add(squared, term, out=squared)
         np.minimum(nearest, squared, out=nearest)
     return points[chosen]
 
@@ -260,6 +266,10 @@ class MemoryUnscentedParticleFilter:
         self._wc = self._wm.copy()
         self._wc[0] += 1.0 - c.alpha**2 + c.beta
         self._samples_O = surface_samples(model.mesh, c.hand_samples)
+        self._samples_columns_O = np.ascontiguousarray(self._samples_O.T)
+        """The samples coordinates first (3, S): R @ them is one product per pose, about ten
+        times cheaper than the samples' rows times R^T, and the posed samples stay
+        coordinates first, whose columns the hand's bounds test reads."""
         self._steps: MeshDistanceModel | DistanceGrid = model
         """What the filter's steps query: the grid when configured and the mesh is watertight
         (its sign needs an inside), else the exact model."""
@@ -295,9 +305,9 @@ class MemoryUnscentedParticleFilter:
     def _predicted_measurements(self, sigma: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Closest points of the mesh posed at each sigma point (N, S, 6) to y, in C."""
         rotation = euler_zyz_to_matrix(sigma[..., 3:])
-        p_O = ((y - sigma[..., :3])[..., None, :] @ rotation)[..., 0, :]
+        p_O = np.einsum("...j,...jk->...k", y - sigma[..., :3], rotation)
         closest_O = self._steps.closest_points(p_O)
-        return (rotation @ closest_O[..., None])[..., 0] + sigma[..., :3]
+        return np.einsum("...kj,...j->...k", rotation, closest_O) + sigma[..., :3]
 
     def _initial_particles(
         self, centre: np.ndarray, rng: np.random.Generator
@@ -437,9 +447,11 @@ class MemoryUnscentedParticleFilter:
         for the padding; as closest points, normals, measurements and weights of a
         Gauss-Newton step. The samples outside the hand, most of them, weigh 0 and are left
         out, so that the step's sums run over the measurements that count."""
-        samples_C = self._samples_O @ np.swapaxes(transforms[:, :3, :3], 1, 2)
-        samples_C += transforms[:, None, :3, 3]
-        depth = hand_C.signed_distance(samples_C.reshape(-1, 3), cap=0.0)
+        columns = np.empty((3, len(transforms), len(self._samples_O)))
+        np.matmul(transforms[:, :3, :3], self._samples_columns_O, out=columns.transpose(1, 0, 2))
+        columns += transforms[:, :3, 3].T[..., None]
+        samples_C = columns.transpose(1, 2, 0)
+        depth = hand_C.signed_distance(columns.reshape(3, -1).T, cap=0.0)
         inside = depth.reshape(samples_C.shape[:2]) < 0.0
         order = np.argsort(~inside, axis=1, kind="stable")[:, : inside.sum(axis=1).max(initial=0)]
         samples = np.take_along_axis(samples_C, order[..., None], axis=1)
@@ -467,10 +479,11 @@ class MemoryUnscentedParticleFilter:
         variances: np.ndarray,
         hand_C: HandShapes | None = None,
     ) -> np.ndarray:
-        """Ours: Gauss-Newton ICP on the exact distances (Eq. 7) from the best
-        distinct particles, each also turned by the 24 rotations that permute the object's axes (the
-        discrete modes a partial view leaves open: a bottle upside down, a box with two
-        similar sides swapped); the most likely state (Eqs. 6-7, with the free-space term
+        """Ours: Gauss-Newton ICP on the distances (Eq. 7; the grid's, then the exact ones
+        for the last refine_exact_iterations) from the best distinct particles, each also
+        turned by the 24 rotations that permute the object's axes (the discrete modes a
+        partial view leaves open: a bottle upside down, a box with two similar sides
+        swapped); the most likely state (Eqs. 6-7, with the free-space term
         when `hand_C` is given) afterwards. Without refinement, the MAP particle (Eq. 8)."""
         c = self.config
         if c.refine_candidates == 0:
@@ -484,7 +497,9 @@ class MemoryUnscentedParticleFilter:
         for iteration in range(c.refine_iterations):
             rotation, position = transforms[:, :3, :3], transforms[:, :3, 3]
             p_O = (points[None] - position[:, None]) @ rotation
-            closest_O, normals_O = self.model.closest_points_and_normals(p_O)
+            exact = iteration >= c.refine_iterations - c.refine_exact_iterations
+            source = self.model if exact else self._steps
+            closest_O, normals_O = source.closest_points_and_normals(p_O)
             closest_C = closest_O @ np.swapaxes(rotation, 1, 2) + position[:, None]
             offset = points[None] - closest_C
             distance = np.linalg.norm(offset, axis=-1, keepdims=True)
