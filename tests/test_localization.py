@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from scipy.stats import multivariate_normal
 
 from handover_drake.errors import UserInputError
 from handover_drake.localization.config import MupfConfig
@@ -24,6 +25,7 @@ from handover_drake.localization.mupf import (
     MemoryUnscentedParticleFilter,
     _cross,
     _gauss_newton_step,
+    _log_gaussian,
     downsample,
     isolated,
     log_proximity,
@@ -477,6 +479,16 @@ class TestLookFastPaths:
             downsample(points, 100, np.random.default_rng(4)),
             self.slow_downsample(points, 100, np.random.default_rng(4)),
         )
+
+    def test_log_gaussian_by_forward_substitution(self):
+        rng = np.random.default_rng(9)
+        factors = rng.normal(size=(4, 6, 6))
+        covariances = factors @ np.swapaxes(factors, 1, 2) + 0.1 * np.eye(6)
+        deltas = rng.normal(size=(3, 4, 6))
+        expected = [[multivariate_normal(np.zeros(6), c).logpdf(d)
+                     for d, c in zip(row, covariances, strict=True)] for row in deltas]
+        np.testing.assert_allclose(
+            _log_gaussian(deltas, np.linalg.cholesky(covariances)), expected, rtol=1e-12)
 
     def test_cross_and_batched_transforms(self):
         a, b = np.random.default_rng(5).normal(size=(2, 7, 11, 3))

@@ -186,8 +186,15 @@ def _sqrt_psd(covariance: np.ndarray) -> np.ndarray:
 
 
 def _log_gaussian(delta: np.ndarray, chol: np.ndarray) -> np.ndarray:
-    """log N(delta; 0, L L^T) for a batch of deviations (..., 6) and factors (..., 6, 6)."""
-    z = np.linalg.solve(chol, delta[..., None])[..., 0]
+    """log N(delta; 0, L L^T) for a batch of deviations (..., 6) and lower factors (..., 6,
+    6). L z = delta by forward substitution over the 6 rows: a general solve's pivoted LU
+    costs ten times more on the posterior's 80 x 80 pairs."""
+    z = np.empty(np.broadcast_shapes(delta.shape, chol.shape[:-1]))
+    for i in range(STATE_DIM):
+        remainder = delta[..., i].copy()
+        for j in range(i):
+            remainder -= chol[..., i, j] * z[..., j]
+        z[..., i] = remainder / chol[..., i, i]
     log_det = np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(-1)
     return -0.5 * (z * z).sum(-1) - log_det - 0.5 * STATE_DIM * math.log(2 * math.pi)
 
