@@ -289,7 +289,7 @@ def time_look(args: argparse.Namespace) -> None:
             for part in (STAGES[:3], STAGES[3:]):
                 row += [f"{sum(c['median'][s]['cpu'] for s in part):.3f}"
                         for c in columns.values()]
-            row += [f"{c['add_s_mm']:.2f}" for c in columns.values()]
+            row += [f"{c['add_s_mm']:.3f}" for c in columns.values()]
             row.append(f"{1000 * between:.4f}" if args.baseline else "")
             summary.append("| " + " | ".join(row) + " |")
     names = list(columns)

@@ -56,8 +56,8 @@ class MupfConfig:
     """Ours: the refinement's last iterations that take the exact closest points; the ones
     before take the distance grid's (grid_spacing), which are within a fraction of a
     millimetre of them; all of them are exact without a grid, or when this is at least
-    refine_iterations. Three exact ones moved the five captured pipeline looks' estimates by
-    at most 0.05 mm ADD-S against ten (scripts/profile_look.py)."""
+    refine_iterations. With three, the five captured pipeline looks' estimates stay within
+    0.05 mm ADD-S of the exact query's (docs/results.md, "Time per look within 0.5 s")."""
     refine_prune_after: int = 3
     """Ours: after this many Gauss-Newton iterations only the refine_keep most likely starts
     (Eqs. 6-7 with the free-space term) go on; the remaining iterations cost in proportion
@@ -106,11 +106,11 @@ class MupfConfig:
     hand_samples: int = 1500
     """Ours: object surface samples of the free-space term (evenly spread; about 6 mm apart on
     a 19 cm object)."""
-    grid_spacing: float | None = 0.001
+    grid_spacing: float | None = 0.0015
     """Ours: the filter's steps (unscented corrections, memory windows) read the distances
     and closest points from the mesh's signed distance on a grid this far apart (m;
     localization.model.DistanceGrid, within sqrt(3)/2 of it of the exact distance, far
-    below sigma_p), about ten times cheaper than the exact query; None, or a mesh that is
+    below sigma_p), five to ten times cheaper than the exact query; None, or a mesh that is
     not watertight: the exact query. So do the refinement's first iterations (see
     refine_exact_iterations); the choice of the result always uses the exact query."""
     grid_margin: float = 0.02

@@ -83,8 +83,8 @@ class MeshDistanceModel:
 GRID_FORMAT = 1
 """The version of :class:`DistanceGrid`'s cached file; a file of another version is rebuilt."""
 MAX_GRID_NODES = 5_000_000
-"""The most nodes of a grid (20 MB of float32, a 17 cm cube at 1 mm; the chips can's grid at
-1 mm has 3.9 million); a larger object's grid gets a wider spacing."""
+"""The most nodes of a grid (20 MB of float32; the chips can's grid at 1.5 mm has 1.2
+million); a larger object's grid gets a wider spacing."""
 CORNERS = np.array(list(itertools.product((0, 1), repeat=3)))
 """A grid cell's 8 corners (x the slowest), as offsets in cells."""
 
@@ -92,8 +92,8 @@ CORNERS = np.array(list(itertools.product((0, 1), repeat=3)))
 class DistanceGrid:
     """The signed distance to a watertight mesh, sampled on a grid `spacing` apart over the
     mesh's bounding box grown by `margin` (m), read by trilinear interpolation: the exact
-    query's distances and closest points (MeshDistanceModel's methods) at about a tenth of
-    its cost.
+    query's distances and closest points (MeshDistanceModel's methods) at a fifth to a tenth
+    of its cost.
 
     The signed distance is 1-Lipschitz, so the interpolated one is within sqrt(3)/2 spacing
     of the exact one (the trilinear weights' mean distance to a cell's corners is at most
