@@ -14,10 +14,11 @@ middle (z_O = 0), pinched along x_O, so the second hand goes elsewhere:
 - mustard bottle (half turn about z only): the side shifted by 50 mm and by
   20 mm (nearer the centre of mass), two orientations (4 + 4), and the bottom
   (2): 10, with no back-off (offset_z 0), because the 0.6 kg bottle needs
-  the palm behind it; max_weight_moment 0.22 N m, so that held from below
-  it is taken by the 20 mm side, and no cap candidate, where the palm finds
-  no face (docs/decisions.md, "The weight-moment limit and the mustard
-  bottle's candidates");
+  the palm behind it, and no cap candidate, where the palm finds no face
+  (docs/decisions.md, "The weight-moment limit and the mustard bottle's
+  candidates"); held from below, the pose selection's weight-moment limit
+  (pose_selection.holding) leaves it the 20 mm side, whose face spans the
+  palm;
 - little cup (8 samples about z): a fingertip grasp of the side, pinched
   across the height z_O (62 mm), two orientations, at the far end along the
   first hand's n so the fingertips land on the flat ends beside the first
@@ -97,7 +98,7 @@ POSITIONS = {
                                turns=(0.0, 10.0, -10.0)),
     "chips_can": [side(0.07, 1)],
 }
-CONFIGS = {"mustard_bottle": CandidateConfig(offset_z=0.0, max_weight_moment=0.22)}
+CONFIGS = {"mustard_bottle": CandidateConfig(offset_z=0.0)}
 """Objects whose candidates differ from the default CandidateConfig."""
 EXPECTED = {
     "sugar_box": 8,

@@ -18,7 +18,7 @@ from handover_drake.pose_selection.avoidance import (
     hands_collide,
     stack_boxes,
 )
-from handover_drake.pose_selection.candidates import candidate_path, load_candidates
+from handover_drake.pose_selection.candidates import load_candidates
 from handover_drake.pose_selection.config import PoseSelectionConfig
 from handover_drake.pose_selection.engine import PoseSelectionEngine
 from handover_drake.pose_selection.ik import IkConfig, TwoArmChain, orientation_error
@@ -592,39 +592,6 @@ class TestTurnedInHand:
         assert fallback[unrestricted]
         assert not fallback[selection.selected]
         assert selection.candidates[selection.selected].feasible
-
-
-class TestWeightMoment:
-    def test_the_bottle_held_from_below_is_taken_near_its_centre_of_mass(self):
-        """Held from below, the mustard bottle's side candidates 50 mm up put more than its
-        candidates' max_weight_moment (0.22 N m) of its weight on the second hand's pinch;
-        the 20 mm ones win."""
-        engine = engine_for("mustard_bottle", "left")
-        assert engine.candidates.config.max_weight_moment == 0.22
-        X_H1O = object_pose_in_hand(engine.model, HandConfig(), "left", "bottom")
-        selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
-        heavy = [c for c in selection.candidates if "max_weight_moment" in c.reason]
-        assert sorted(c.name for c in heavy) == ["side+f/0", "side+f/1", "side-f/0", "side-f/1"]
-        assert all(c.solved and not c.feasible for c in heavy)
-        assert selection.candidates[selection.selected].name.startswith("near")
-
-    def test_a_larger_limit_admits_them(self):
-        model = load_object("mustard_bottle")
-        candidates = load_candidates(model, "right")
-        candidates.config.max_weight_moment = 1.0
-        engine = PoseSelectionEngine(model, first_hand="left", candidates=candidates)
-        X_H1O = object_pose_in_hand(model, HandConfig(), "left", "bottom")
-        selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
-        assert not any("max_weight_moment" in c.reason for c in selection.candidates)
-        assert selection.candidates[selection.selected].name.startswith("side")
-
-    def test_a_limit_that_is_not_positive_is_refused(self, tmp_path):
-        model = load_object("mustard_bottle")
-        text = candidate_path("mustard_bottle", "right").read_text()
-        path = tmp_path / "mustard_bottle.right.yaml"
-        path.write_text(text.replace("max_weight_moment: 0.22", "max_weight_moment: 0.0"))
-        with pytest.raises(UserInputError, match="max_weight_moment 0.0 is not positive"):
-            load_candidates(model, "right", path)
 
 
 class TestOpenFingertips:

@@ -71,6 +71,8 @@ class CandidateConfig:
     docs/decisions.md, "Candidates approach along the palm normal, no x shift").
     max_pinch: the widest object dimension our fingertips span (thumb and fingers 8 cm
     apart).
+    The weight-moment limit is no setting here: the pose selection derives it per candidate
+    from the second hand's grip (:mod:`.holding`).
     """
 
     wrist_turn: float = 0.0
@@ -79,12 +81,6 @@ class CandidateConfig:
     approach_x: float = 0.0
     approach_z: float = 0.08
     max_pinch: float = 0.08
-    max_weight_moment: float = 0.27
-    """The largest moment of the object's weight about the second hand's pinch axis (N m),
-    at the handover pose and with the second arm home, that the pose selection lets a
-    candidate ask of the hand: above it the object turns out of the pinch at release
-    (flat-faced palm grasps hold up to the default; a candidate file may set less, see
-    docs/decisions.md, "The weight-moment limit and the mustard bottle's candidates")."""
 
 
 @dataclasses.dataclass
@@ -344,9 +340,6 @@ def check_candidates(candidates: CandidateSet, model: ObjectModel, source: Path)
         raise bad(f"second_hand {candidates.second_hand!r} is not one of {SIDES}")
     if not candidates.candidates:
         raise bad("no candidates")
-    if not candidates.config.max_weight_moment > 0.0:
-        raise bad(f"config max_weight_moment {candidates.config.max_weight_moment} is not "
-                  "positive (N m)")
     rotations = symmetry_rotations(model.spec.symmetry)
     for j, c in enumerate(candidates.candidates):
         if len(c.xyz) != 3 or len(c.rpy) != 3 or not np.all(np.isfinite([*c.xyz, *c.rpy])):

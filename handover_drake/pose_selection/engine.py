@@ -49,6 +49,7 @@ import time
 import numpy as np
 from pydrake.math import RigidTransform
 
+from handover_drake.grasp.wiring import automatic_grip_strength
 from handover_drake.objects import ObjectModel
 from handover_drake.pose_selection.avoidance import (
     Boxes,
@@ -66,6 +67,12 @@ from handover_drake.pose_selection.candidates import (
     is_registered,
 )
 from handover_drake.pose_selection.config import PoseSelectionConfig
+from handover_drake.pose_selection.holding import (
+    contact_friction,
+    holdable_moment,
+    palm_levers,
+    strongest_grip,
+)
 from handover_drake.pose_selection.ik import (
     CHAIN_DOF,
     IkSolution,
@@ -210,6 +217,28 @@ class PoseSelectionEngine:
                 self.config.hand, self.second_hand, self.second_proximal[j],
                 np.full(3, avoid.second_distal), avoid.margin,
             ))
+        self.moment_limit = self._holdable_moments()
+
+    def _holdable_moments(self) -> np.ndarray:
+        """Each candidate's weight-moment limit [N m]: :func:`.holding.holdable_moment` at the
+        grip the handover asks of the second hand for it (automatic_grip_strength, at most
+        :func:`.holding.strongest_grip`), with the palm's lever for a palm grasp
+        (:func:`.holding.palm_levers`); nan where no finger reaches. (N,)."""
+        spec, hand = self.model.spec, self.config.hand
+        hull = self.model.mesh.convex_hull
+        palm = ~np.array([c.fingertip for c in self.candidates.candidates], bool)
+        levers = np.zeros(len(palm))
+        if palm.any():
+            levers[palm] = palm_levers(hull.vertices, hull.faces, self._X_OOj[palm], hand,
+                                       self.second_hand)
+        friction, most = contact_friction(spec.friction), strongest_grip(hand)
+        limits = np.full(len(palm), np.nan)
+        for j in np.flatnonzero(np.isfinite(self.finger_spread)):
+            grip = min(automatic_grip_strength(
+                self.model, "second", self.moment_arm[j], self.finger_spread[j]), most)
+            limits[j] = holdable_moment(spec.mass, friction, grip, self.finger_spread[j],
+                                        levers[j], hand)
+        return limits
 
     def first_hand_boxes(self, X_H1O: RigidTransform, proximal: np.ndarray | None = None):
         """Boxes of the first hand, its fingers at `proximal` or touching the object at X_H1O."""
@@ -348,7 +377,7 @@ class PoseSelectionEngine:
                 reason = "; ".join(r for r in (why, reason) if r)
             if feasible:
                 weight_arm[j] = self.gravity_moment_arm(j, [q, q_home])
-                too_heavy = self._moment_reason(weight_arm[j])
+                too_heavy = self._moment_reason(j, weight_arm[j])
                 if too_heavy:
                     feasible, reason = False, too_heavy
             results.append(CandidateResult(
@@ -363,15 +392,15 @@ class PoseSelectionEngine:
             ))
         return results, weight_arm
 
-    def _moment_reason(self, weight_arm: float) -> str:
-        """Why the weight's moment (N m) at this arm (m) about the second hand's pinch axis is
-        too large for the candidates' max_weight_moment; '' when it is not."""
+    def _moment_reason(self, j: int, weight_arm: float) -> str:
+        """Why the weight's moment (N m) at this arm (m) about candidate j's pinch axis is more
+        than its grip holds (:attr:`moment_limit`); '' when it is not."""
         moment = self.model.spec.mass * GRAVITY * weight_arm
-        limit = self.candidates.config.max_weight_moment
+        limit = self.moment_limit[j]
         if moment <= limit:
             return ""
         return (f"the weight's moment about the second hand's pinch axis, {moment:.3f} N m, "
-                f"exceeds the candidates' max_weight_moment {limit:.3f} N m")
+                f"exceeds the {limit:.3f} N m its grip holds")
 
     def _choose(
         self, X_H1O: RigidTransform, boxes_H1: Boxes, results: list[CandidateResult],
@@ -774,7 +803,7 @@ class _LazyIk:
         n = len(engine.candidates.candidates)
         self.weight_arm = np.full(n, np.nan)
         moment = engine.model.spec.mass * GRAVITY * engine.home_moment_arms(q_home)
-        heavy = reaches & (moment > engine.candidates.config.max_weight_moment)
+        heavy = reaches & (moment > engine.moment_limit)
         self.confirmed = np.zeros(n, bool)
         # The Newton pre-solve of every candidate the screen keeps, stepped together.
         kept = np.flatnonzero(~collide & reaches & ~heavy)
@@ -794,7 +823,7 @@ class _LazyIk:
             elif not reaches[j]:
                 reason = "a finger of the second hand cannot reach the object"
             elif heavy[j]:
-                reason = engine._moment_reason(moment[j] / (engine.model.spec.mass * GRAVITY))
+                reason = engine._moment_reason(j, moment[j] / (engine.model.spec.mass * GRAVITY))
             elif deferred[j]:
                 reason = ("not reached by the Newton pre-solve; Ipopt solves it only when "
                           "no pre-solved candidate is left")
@@ -824,7 +853,7 @@ class _LazyIk:
             r.feasible = not r.reason
         if r.feasible:
             self.weight_arm[j] = engine.gravity_moment_arm(j, [ik.q, self.q_home])
-            r.reason = engine._moment_reason(self.weight_arm[j])
+            r.reason = engine._moment_reason(j, self.weight_arm[j])
             r.feasible = not r.reason
         self.confirmed[j] = True
 

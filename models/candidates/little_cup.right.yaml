@@ -9,7 +9,6 @@ config:
   approach_x: 0.0
   approach_z: 0.08
   max_pinch: 0.08
-  max_weight_moment: 0.27
 positions:
 - name: side
   n_O: [0.0, 0.998831395162741, 0.04833057042134162]

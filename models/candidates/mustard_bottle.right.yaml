@@ -9,7 +9,6 @@ config:
   approach_x: 0.0
   approach_z: 0.08
   max_pinch: 0.08
-  max_weight_moment: 0.22
 positions:
 - name: side
   n_O: [0.0, 1.0, 0.0]
