@@ -18,6 +18,14 @@ PoseSelectionConfig(workers=2) (every other candidate in a second process).
 With --noise-seeds N, instead: per object and set, the candidates selected for N in-hand
 poses perturbed as `handover select-pose --seed 0..N-1` perturbs them, and the mean time.
 
+With --moments, instead: per object, first hand and in-hand grasp (the paper's grasps of
+Table 3 with the paper's set; --object-files FILE.yaml ... adds user objects, grasp auto
+with the synthesized set), the weight's moment each candidate asks of the second hand's
+pinch (N m, the larger of the IK pose and the second arm home for a candidate Ipopt solved,
+home alone for the others; the selection run with no limit), the range of the rule's limits
+(PoseSelectionEngine.moment_limit, pose_selection.holding), how many candidates ask more
+than the former fixed limit (FORMER_LIMIT) and than the rule's, and the pick under each.
+
 With --screen-check, instead: for the synthesized set of each object, every candidate
 the Newton pre-solve reaches, the waypoint screen's verdict against Ipopt's own solve of
 its approach waypoint (the counts; a screen that drops a waypoint Ipopt solves would
@@ -28,6 +36,7 @@ slow the figures down.
 
 Usage: .venv/bin/python scripts/bench_pose_selection.py [--repeats 7] [--first-hand left]
        [--objects sugar_box chips_can] [--goals-only] [--noise-seeds N] [--screen-check]
+       [--moments [--object-files FILE.yaml ...]]
 """
 
 import argparse
@@ -39,9 +48,12 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from handover_drake.cli.select_pose import LOCALIZATION_NOISE
+from handover_drake.experiments.campaign import PAPER_GRASPS
+from handover_drake.grasp.controllers import GRAVITY
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.config import PoseSelectionConfig
 from handover_drake.pose_selection.engine import PoseSelectionEngine, _LazyIk
+from handover_drake.pose_selection.synthesis import first_hand_grasp
 from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import HandConfig
 from handover_drake.station.placement import object_pose_in_hand
@@ -55,6 +67,9 @@ TABLE_2 = {  # seconds, Vezzani et al. 2017
 }
 GOAL = {8: 0.1, 24: 0.3}
 SYNTH_GOAL = {"sugar_box": 0.3, "chips_can": 0.3}  # s, issue 20
+FORMER_LIMIT = {"mustard_bottle": 0.22}
+"""N m: the fixed weight-moment limits before pose_selection.holding, per object (its
+candidate file's); 0.27 for every other object."""
 
 
 def engines(names: list[str], first_hand: str, sources: tuple[str, ...] = ("paper", "synth")):
@@ -115,6 +130,45 @@ def noisy_picks(names: list[str], first_hand: str, seeds: int) -> None:
         print(f"| {name} | {source} | {' '.join(picks)} | {np.mean(seconds):.3f} |")
 
 
+def moments_table(names: list[str], files: list[str]) -> None:
+    """The weight's moments against the former and the rule's limits (module docstring)."""
+    print("| object | first hand | grasp | set | N | moments asked (N m) | rule's limits (N m) "
+          "| over the former limit | over the rule's | pick, former limit | pick, rule |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    rows = [(load_object(name), grasp) for name in names for grasp in PAPER_GRASPS[name]]
+    rows += [(load_object(path), "auto") for path in files]
+    for model, grasp in rows:
+        for hand in ("left", "right"):
+            X_H1O = (first_hand_grasp(model, hand)[0] if grasp == "auto"
+                     else object_pose_in_hand(model, HandConfig(), hand, grasp))
+            engine = PoseSelectionEngine(model, hand, PoseSelectionConfig(
+                candidates="synth" if grasp == "auto" else "paper"), first_grasp=X_H1O)
+            rule = engine.moment_limit.copy()
+            former = np.full_like(rule, FORMER_LIMIT.get(model.name, 0.27))
+            picks = {}
+            for label, limit in (("none", np.inf), ("former", former), ("rule", rule)):
+                engine.moment_limit = np.broadcast_to(limit, rule.shape).copy()
+                selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
+                picks[label] = (selection.candidates[selection.selected].name
+                                if selection.selected >= 0 else "none")
+                if label == "none":
+                    unlimited = selection
+            engine.moment_limit = rule
+            q_home = engine.chain.chain_from_arms(HOME_ARM["first"], HOME_ARM["second"])
+            weight = model.spec.mass * GRAVITY
+            asked = weight * np.abs(engine.home_moment_arms(q_home))
+            for r in unlimited.candidates:
+                if r.solved and np.isfinite(asked[r.index]):
+                    asked[r.index] = weight * engine.gravity_moment_arm(r.index, [r.q, q_home])
+            seen = np.isfinite(asked)
+            print(f"| {model.name} | {hand} | {grasp} | {'synth' if grasp == 'auto' else 'paper'} "
+                  f"| {len(rule)} | {np.min(asked[seen]):.3f}-{np.max(asked[seen]):.3f} "
+                  f"| {np.nanmin(rule):.3f}-{np.nanmax(rule):.3f} "
+                  f"| {int(np.sum(asked[seen] > former[seen]))} "
+                  f"| {int(np.sum(asked[seen] > rule[seen]))} | {picks['former']} "
+                  f"| {picks['rule']} |", flush=True)
+
+
 def screen_check(names: list[str], first_hand: str) -> None:
     """The waypoint screen against Ipopt's waypoint solves (module docstring)."""
     print("| object | pre-solved | screen keeps, Ipopt solves | keeps, Ipopt fails "
@@ -145,8 +199,16 @@ def main() -> None:
                         help="only the selections under perturbed poses (module docstring)")
     parser.add_argument("--screen-check", action="store_true",
                         help="only the waypoint screen against Ipopt (module docstring)")
+    parser.add_argument("--moments", action="store_true",
+                        help="only the weight's moments against the limits (module docstring)")
+    parser.add_argument("--object-files", nargs="+", default=[],
+                        help="with --moments, object YAML files too (grasp auto, synth set)")
     args = parser.parse_args()
     print(f"load average (1 min) before: {os.getloadavg()[0]:.2f}, cores: {os.cpu_count()}")
+    if args.moments:
+        moments_table(args.objects, args.object_files)
+        print(f"load average (1 min) after: {os.getloadavg()[0]:.2f}")
+        return
     if args.screen_check:
         screen_check(args.objects, args.first_hand)
         return
