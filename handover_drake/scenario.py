@@ -40,11 +40,15 @@ PLANT_FIELDS = tuple(field.name for field in MultibodyPlantConfig.__fields__)
 
 def _plant_config() -> MultibodyPlantConfig:
     """A 2 ms discrete plant with SAP on hydroelastic-with-fallback contact: the step that
-    holds fingertip grasps (docs/references.md#time-step-and-contact-solver)."""
+    holds fingertip grasps (docs/references.md#time-step-and-contact-solver). Its contact
+    results are computed when read, not sampled at every step: sampling computed the reaction
+    forces of every joint at each step although nothing reads them (docs/decisions.md, "The
+    station's real-time factor with an object held")."""
     return MultibodyPlantConfig(
         time_step=0.002,
         contact_model="hydroelastic_with_fallback",
         discrete_contact_approximation="sap",
+        use_sampled_output_ports=False,
     )
 
 

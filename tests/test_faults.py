@@ -54,9 +54,9 @@ Q_HOME = np.zeros(20)
 FIRST_ARM, SECOND_ARM = np.arange(6, 13), np.arange(13, 20)
 PLAN = Plan(q_waypoint=np.full(20, 0.1), q_final=np.full(20, 0.2))
 DT = 0.02
-ATTEMPTS = (2.2, 3.22, 4.25, 5.28)
+ATTEMPTS = (2.14, 3.16, 4.18, 5.2)
 """When the default sugar box handover perceives, attempt by attempt (s): the first grasp
-settles at 1.18 s, each look takes 1 s and a step or two of the 50 Hz supervisor."""
+settles at 1.12 s, each look takes 1 s and a step of the 50 Hz supervisor."""
 
 
 def at(attempt: int):

@@ -70,6 +70,18 @@ class TestDiagram:
         ):
             assert name in names
 
+    def test_the_supervisor_reads_its_inputs_only_on_its_updates(self) -> None:
+        """No output of the supervisor is direct feedthrough of an input: the plant's contact
+        results, computed from the current state and inputs, reach its desired state only
+        through its periodic update, which keeps the diagram free of algebraic loops."""
+        diagram = build_handover(load_scenario()).diagram
+        supervisor = next(s for s in diagram.GetSystems() if s.get_name() == "supervisor")
+        assert supervisor.num_input_ports() > 0 and supervisor.num_output_ports() > 0
+        assert not any(
+            supervisor.HasDirectFeedthrough(i, o)
+            for i in range(supervisor.num_input_ports())
+            for o in range(supervisor.num_output_ports()))
+
     def test_the_second_hand_holds_alpha_on_fingertip_pinches_only(self) -> None:
         """The supervisor's plan says whether the selected candidate is a fingertip pinch,
         and its port tells the second hand's stabilizer."""

@@ -163,6 +163,35 @@ class TestHeldObject:
         assert all(force > 0.5 for force in result.fingertip_forces.values()), result
 
 
+class TestContactResults:
+    def test_read_from_the_current_state(self) -> None:
+        """The plant computes its contact results when read, from the state it is in: before
+        any step the three fingertips already press the object (sampled results would be
+        empty until the first step)."""
+        scenario = load_scenario()
+        station = build_station(scenario)
+        assert not station.plant.has_sampled_output_ports()
+        diagram, context = station.diagram, station.diagram.CreateDefaultContext()
+        diagram.GetInputPort("icub.desired_state").FixValue(context, station.home_desired_state)
+        for side in station.hands:
+            diagram.GetInputPort(f"{side}_hand.finger_effort").FixValue(context, np.zeros(3))
+            diagram.GetInputPort(f"{side}_hand.distal_targets").FixValue(
+                context, np.full(3, scenario.distal_angle))
+        contacts = diagram.GetOutputPort("contact_results").Eval(context)
+        plant, inspector = station.plant, station.scene_graph.model_inspector()
+        tips = {int(plant.GetBodyByName(f"l_{finger}_distal").index()) for finger in FINGERS}
+        touching = set()
+        for i in range(contacts.num_hydroelastic_contacts()):
+            surface = contacts.hydroelastic_contact_info(i).contact_surface()
+            bodies = {int(plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index())
+                      for g in (surface.id_M(), surface.id_N())}
+            assert station.object_body_index in bodies
+            touching |= bodies & tips
+        assert contacts.num_hydroelastic_contacts() == 3
+        assert contacts.num_point_pair_contacts() == 0
+        assert touching == tips
+
+
 class TestScenarioErrors:
     def test_unknown_object_lists_choices(self) -> None:
         with pytest.raises(UserInputError, match="unknown object 'teapot'; choose one of chips"):

@@ -185,22 +185,28 @@ class HandoverSupervisor(LeafSystem):
         self.DeclarePeriodicUnrestrictedUpdateEvent(supervisor.config.period, 0.0,
                                                    self._update)
         n = len(supervisor.q_home)
-        self.DeclareVectorOutputPort("icub.desired_state", 2 * n, self._calc_desired)
+        # Every output is the state's (and the clock's): no direct feedthrough from the
+        # sensors, whose readings reach it only through the periodic update.
+        held = {self.all_state_ticket(), self.time_ticket()}
+        self.DeclareVectorOutputPort("icub.desired_state", 2 * n, self._calc_desired,
+                                     prerequisites_of_calc=held)
         self.DeclareVectorOutputPort(
-            "first_command", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).first_command))
-        )
+            "first_command", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).first_command)),
+            prerequisites_of_calc=held)
         self.DeclareVectorOutputPort(
-            "second_command", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).second_command))
-        )
-        self.DeclareVectorOutputPort("second_grip_strength", 1, self._calc_second_grip)
-        self.DeclareVectorOutputPort("second_hold_alpha", 1, self._calc_second_hold_alpha)
+            "second_command", 1,
+            lambda c, o: o.SetAtIndex(0, float(self.state(c).second_command)),
+            prerequisites_of_calc=held)
+        self.DeclareVectorOutputPort("second_grip_strength", 1, self._calc_second_grip,
+                                     prerequisites_of_calc=held)
+        self.DeclareVectorOutputPort("second_hold_alpha", 1, self._calc_second_hold_alpha,
+                                     prerequisites_of_calc=held)
         self.DeclareVectorOutputPort(
-            "stage", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).stage))
-        )
+            "stage", 1, lambda c, o: o.SetAtIndex(0, float(self.state(c).stage)),
+            prerequisites_of_calc=held)
         self.DeclareAbstractOutputPort(
             "state", lambda: AbstractValue.Make(supervisor.initial()),
-            lambda c, o: o.set_value(self.state(c)),
-        )
+            lambda c, o: o.set_value(self.state(c)), prerequisites_of_calc=held)
 
     def state(self, context: Context) -> SupervisorState:
         return context.get_abstract_state(self._state).get_value()
