@@ -168,8 +168,9 @@ class TestChainModel:
                 )
                 assert np.abs(X_full.GetAsMatrix4() - X.GetAsMatrix4()).max() < 1e-12
         assert chain.plant.num_positions() == 14
-        # Pruned to the root, the torso and the arms: no head, neck or legs.
-        for body in ("head", "neck_1", "l_upper_leg", "r_foot"):
+        # Pruned to the root, the torso and the arms: no head or neck (the legs are part of
+        # the station's root link).
+        for body in ("head", "neck_1", "neck_2"):
             assert plant.HasBodyNamed(body) and not chain.plant.HasBodyNamed(body)
         assert chain.plant.num_bodies() < plant.num_bodies()
 

@@ -8,13 +8,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pydrake.geometry import Role
+from pydrake.math import RigidTransform
 
 from handover_drake.errors import UserInputError
 from handover_drake.objects import registered_objects
 from handover_drake.scenario import load_scenario
 from handover_drake.station.builder import build_station
 from handover_drake.station.hands import FINGERS, HandConfig, HandDirections, behind_palm
-from handover_drake.station.icub import SIDES, controlled_joints, hand_frame, icub_urdf
+from handover_drake.station.icub import (
+    ICUB_MODEL,
+    SIDES,
+    controlled_joints,
+    hand_frame,
+    icub_urdf,
+    urdf_pose,
+)
 from handover_drake.station.sim import simulate_station
 
 REPO = Path(__file__).resolve().parent.parent
@@ -66,8 +74,40 @@ class TestIcubModel:
 
     def test_plant_size(self) -> None:
         station = build_station(load_scenario())
-        assert len(station.plant.GetBodyIndices(station.icub)) == 41
+        assert len(station.plant.GetBodyIndices(station.icub)) == 25
         assert station.plant.num_positions() == 39
+
+    def test_the_legs_are_part_of_the_welded_root(self) -> None:
+        """The leg links are gone and their visuals hang from the root link at the poses the
+        original model's chains of (fixed) leg joints gave them."""
+        import icub_models
+
+        original = ET.parse(icub_models.get_model_file(ICUB_MODEL)).getroot()
+        parent_joint = {j.find("child").get("link"): j for j in original.findall("joint")}
+
+        def X_root(link: str) -> RigidTransform:
+            X = RigidTransform()
+            while link != "root_link":
+                joint = parent_joint[link]
+                X = urdf_pose(joint) @ X
+                link = joint.find("parent").get("link")
+            return X
+
+        legs = {link.get("name"): link for link in original.findall("link")
+                if any(word in link.get("name") for word in ("hip", "leg", "ankle", "foot"))
+                and link.find("visual") is not None}
+        expected = {
+            Path(v.find("geometry/mesh").get("filename")).stem:
+                (X_root(name) @ urdf_pose(v)).GetAsMatrix4()
+            for name, link in legs.items() for v in link.findall("visual")}
+        robot = ET.parse(icub_urdf()).getroot()
+        assert not {link.get("name") for link in robot.findall("link")} & set(legs)
+        root = robot.find("link[@name='root_link']")
+        merged = {Path(v.find("geometry/mesh").get("filename")).stem: urdf_pose(v).GetAsMatrix4()
+                  for v in root.findall("visual")}
+        assert len(expected) == 16 and set(expected) <= set(merged)
+        for stem, X in expected.items():
+            np.testing.assert_allclose(merged[stem], X, atol=1e-8)
 
 
 class TestBehindPalm:

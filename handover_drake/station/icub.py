@@ -19,7 +19,11 @@ Its URDF is rewritten once into the cache (keyed on the icub-models version):
 - the bare frame links (no mass, no geometry, no child, on a fixed joint: the skin
   patches, IMUs and force-torque frames, 173 of the 214 links) are dropped, except the
   hand frames: each was a welded body that every dynamics pass of the plant walked
-  (docs/decisions.md, "The station's cost").
+  (docs/decisions.md, "The station's cost");
+- the links fixed to the root through fixed joints only (the 14 leg links) become part of
+  the root: their visuals move to the root link, posed by their chain of joints, and their
+  inertia goes, since the root is welded to the world (docs/decisions.md, "The station's
+  real-time factor with an object held").
 
 :func:`arms_chain_urdf` prunes that URDF to the links between the root and
 the two hand frames, without geometry: the kinematic model of the paper's
@@ -33,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
@@ -56,7 +61,7 @@ ARM_JOINT_SUFFIXES = (
 BOX_COLLISION_SUFFIXES = ("upper_arm", "forearm")
 GREY_SUFFIXES = ("forearm", "wrist_1")
 GREY = "0.6 0.6 0.62 1"
-REWRITE_VERSION = 3
+REWRITE_VERSION = 4
 """Bump when the rewrite below changes, so that cached URDFs are rebuilt."""
 
 
@@ -141,6 +146,52 @@ def _drop_bare_frames(robot: ET.Element, keep: set[str]) -> None:
             robot.remove(link)
 
 
+def urdf_pose(element: ET.Element) -> RigidTransform:
+    """X_PE: the pose (m, rad) that the URDF `origin` child of `element` (a joint, visual or
+    collision) gives it in its parent or link frame; identity when absent."""
+    origin = element.find("origin")
+    if origin is None:
+        return RigidTransform()
+    xyz = [float(v) for v in origin.get("xyz", "0 0 0").split()]
+    rpy = [float(v) for v in origin.get("rpy", "0 0 0").split()]
+    return RigidTransform(RollPitchYaw(rpy), xyz)
+
+
+def _set_urdf_pose(element: ET.Element, X: RigidTransform) -> None:
+    origin = element.find("origin")
+    if origin is None:
+        origin = ET.SubElement(element, "origin")
+    origin.set("xyz", " ".join(f"{v:.9g}" for v in X.translation()))
+    origin.set("rpy", " ".join(f"{v:.9g}" for v in RollPitchYaw(X.rotation()).vector()))
+
+
+def _merge_fixed_into_root(robot: ET.Element, root: str) -> None:
+    """Make the links that hang from `root` on fixed joints only part of `root`: their visuals
+    move to it (posed by the joints' chain) and their inertia is dropped, which leaves the
+    dynamics as they were only because the root is welded to the world (see add_icub)."""
+    links = {link.get("name"): link for link in robot.findall("link")}
+    children: dict[str, list[ET.Element]] = {}
+    for joint in robot.findall("joint"):
+        children.setdefault(joint.find("parent").get("link"), []).append(joint)
+
+    def fixed(joint: ET.Element) -> bool:
+        """The joint and every joint below it are fixed."""
+        below = children.get(joint.find("child").get("link"), [])
+        return joint.get("type") == "fixed" and all(fixed(child) for child in below)
+
+    stack = [(joint, RigidTransform()) for joint in children.get(root, []) if fixed(joint)]
+    while stack:
+        joint, X_RP = stack.pop()
+        name = joint.find("child").get("link")
+        X_RC = X_RP @ urdf_pose(joint)
+        for visual in links[name].findall("visual"):
+            _set_urdf_pose(visual, X_RC @ urdf_pose(visual))
+            links[root].append(visual)
+        stack += [(child, X_RC) for child in children.get(name, [])]
+        robot.remove(joint)
+        robot.remove(links[name])
+
+
 def icub_urdf() -> Path:
     """The rewritten URDF in the cache (built on first use)."""
     out_dir = cache_dir(
@@ -177,6 +228,7 @@ def icub_urdf() -> Path:
             if name == "chest" or name.endswith(BOX_COLLISION_SUFFIXES):
                 _box_collision(link, visual, obj)
     _drop_bare_frames(robot, {hand_frame(side) for side in SIDES})
+    _merge_fixed_into_root(robot, "root_link")
     with written_as(urdf) as path:
         tree.write(path)
     return urdf
