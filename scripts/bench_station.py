@@ -10,6 +10,14 @@ tree's and this tree's runs alternate, so both see the same machine load. Prints
 table per run, a summary of the medians, and writes both to --out.
 
     PYTHONPATH=$PWD .venv/bin/python scripts/bench_station.py --old /tmp/rtf_old --reps 3
+
+--callgrind OBJECT runs one hold of OBJECT in this process for a count of instructions,
+which the machine's load does not change: under callgrind with the instrumentation off, it
+switches it on for the last --window seconds of AdvanceTo only and dumps them ("totals:"):
+
+    PYTHONPATH=$PWD valgrind --tool=callgrind --instr-atstart=no --callgrind-out-file=cg.%p \
+        .venv/bin/python scripts/bench_station.py --callgrind little_cup --duration 0.6
+    grep totals: cg.*.1
 """
 
 import argparse
@@ -24,9 +32,16 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parents[1]
 
 
-def hold(name: str, duration: float) -> dict:
+def _callgrind(*args: str) -> None:
+    """Send a command to the callgrind that runs this process."""
+    subprocess.run(["callgrind_control", *args, str(os.getpid())], check=True,
+                   capture_output=True)
+
+
+def hold(name: str, duration: float, window: float = 0.0) -> dict:
     """Simulate the station holding `name` for `duration` s with whatever handover_drake is on
-    the path; the wall and process CPU seconds of its AdvanceTo and the in-hand motion."""
+    the path; the wall and process CPU seconds of its AdvanceTo and the in-hand motion. With
+    `window` > 0 (s), callgrind instruments only the last `window` seconds of AdvanceTo."""
     from pydrake.systems.analysis import Simulator
 
     from handover_drake.scenario import load_scenario
@@ -39,7 +54,14 @@ def hold(name: str, duration: float) -> dict:
 
         def AdvanceTo(self, boundary_time: float):  # noqa: N802 (Drake's name)
             start = time.process_time()
+            if window > 0:
+                super().AdvanceTo(boundary_time - window)
+                _callgrind("--zero")
+                _callgrind("--instr=on")
             status = super().AdvanceTo(boundary_time)
+            if window > 0:
+                _callgrind("--instr=off")
+                _callgrind(f"--dump={name}")
             cpu.append(time.process_time() - start)
             return status
 
@@ -69,10 +91,14 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=1, help="runs per tree and object")
     parser.add_argument("--objects", nargs="+", help="objects (default: every registered one)")
     parser.add_argument("--out", type=Path, default=Path("out/bench_station.md"))
+    parser.add_argument("--callgrind", metavar="OBJECT",
+                        help="one hold under callgrind, instrumenting its last --window s")
+    parser.add_argument("--window", type=float, default=0.1)
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.worker:
-        print(json.dumps(hold(args.worker, args.duration)))
+    if args.worker or args.callgrind:
+        window = args.window if args.callgrind else 0.0
+        print(json.dumps(hold(args.worker or args.callgrind, args.duration, window)))
         return
     if args.objects is None:
         from handover_drake.objects import registered_objects
