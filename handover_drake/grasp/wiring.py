@@ -20,7 +20,7 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem, State
-from pydrake.systems.primitives import MatrixGain
+from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 
 from handover_drake.errors import UserInputError
 from handover_drake.grasp.config import MAX_FIRST_GRIP
@@ -42,7 +42,12 @@ from handover_drake.station.hands import (
     proximal_selector,
 )
 from handover_drake.station.icub import SIDES, prefix
-from handover_drake.station.placement import pinch_geometry, start_pose, touching_angles
+from handover_drake.station.placement import (
+    is_fingertip_pinch,
+    pinch_geometry,
+    start_pose,
+    touching_angles,
+)
 
 APPROACH_GAP = 0.1
 """The first hand's proximal joints start this much [rad] more open than touching."""
@@ -159,6 +164,9 @@ class HandController:
     tactile: TactileSensor
     stabilizer: GraspStabilizer
     config: GraspStabilizerConfig
+    holds_alpha: bool = False
+    """The stabilizer's hold_alpha input is wired to 1 (the first hand pinching with its
+    fingertips alone)."""
 
 
 def add_hand_controller(
@@ -168,7 +176,13 @@ def add_hand_controller(
     side: str,
     gmm: GraspGMM | None = None,
 ) -> HandController:
-    """Tactile sensor and grasp stabilizer of hand `side`, driving its finger ports."""
+    """Tactile sensor and grasp stabilizer of hand `side`, driving its finger ports.
+
+    The first hand holds alpha_o and its distal joints when it starts with a fingertip
+    pinch (:func:`..station.placement.is_fingertip_pinch`): the GMM's targets are learnt
+    from palm grasps, and its distal targets squeeze a pinched object out of the hand (see
+    docs/decisions.md, "The first hand's fingertip pinch holds alpha_o"). The second hand's
+    hold_alpha is the handover supervisor's to set."""
     plant, scenario = station.plant, station.scenario
     config = stabilizer_config(scenario, station.object_model, side)
     hand = station.hands[side]
@@ -199,7 +213,15 @@ def add_hand_controller(
         stabilizer.GetOutputPort("distal_targets"),
         station_system.GetInputPort(f"{name}.distal_targets"),
     )
-    return HandController(side, tactile, stabilizer, config)
+    model = station.object_model
+    holds_alpha = side == scenario.first_hand and is_fingertip_pinch(
+        model, scenario.hand, side, start_pose(model, scenario.hand, side, scenario.grasp,
+                                               scenario.initial_tilt, scenario.in_hand_pose))
+    if holds_alpha:
+        hold = builder.AddSystem(ConstantVectorSource([1.0]))
+        hold.set_name(f"{name}.hold_alpha")
+        builder.Connect(hold.get_output_port(), stabilizer.GetInputPort("hold_alpha"))
+    return HandController(side, tactile, stabilizer, config, holds_alpha)
 
 
 class WeightSupport(LeafSystem):

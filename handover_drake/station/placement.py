@@ -13,7 +13,6 @@ sphere reaches the object surface (signed distances to the mesh by Open3D).
 """
 
 import numpy as np
-import open3d as o3d
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
@@ -25,9 +24,13 @@ from handover_drake.station.hands import (
     finger_base,
     flexion_axis,
 )
+from handover_drake.station.mesh_queries import MeshQueries
 
 PALM_GAP = 0.004
 CONTACT_DEPTH = 0.0005
+PALM_REACH = 2.0 * PALM_GAP
+"""m: an object whose lowest point along n is at most this far off the palm's face rests on
+the palm (a palm grasp, placed PALM_GAP off it); farther off, only the fingertips hold it."""
 
 
 def R_H_O(side: str, grasp: str) -> RotationMatrix:
@@ -108,6 +111,34 @@ def object_pose_in_hand(
     return RigidTransform(R, d.to_H(center_f, 0.0, offset_n))
 
 
+PALM_RAYS = 9
+"""Rays per palm axis (f and t) cast along n from the palm's face by :func:`palm_clearance`."""
+
+
+def palm_clearance(model: ObjectModel, config: HandConfig, side: str,
+                   X_HO: RigidTransform) -> float:
+    """Distance [m] along the palm normal n from the palm's face to the object at X_HO: the
+    shortest of PALM_RAYS x PALM_RAYS rays cast along n from a grid over the face (inf when
+    none meets the mesh), so that parts of the object beside the palm do not count."""
+    d = HandDirections.of(side)
+    half = np.asarray(config.palm_half_extents, dtype=float)
+    f, t = np.meshgrid(np.linspace(-half[0], half[0], PALM_RAYS),
+                       np.linspace(-half[1], half[1], PALM_RAYS))
+    origins_H = f.reshape(-1, 1) * d.f + t.reshape(-1, 1) * d.t + half[2] * d.n
+    X_OH = X_HO.inverse()
+    origins_O = origins_H @ X_OH.rotation().matrix().T + X_OH.translation()
+    direction_O = np.broadcast_to(X_OH.rotation().matrix() @ d.n, origins_O.shape)
+    distance, _ = MeshQueries(model.mesh.vertices, model.mesh.faces).cast(origins_O, direction_O)
+    return float(np.min(distance))
+
+
+def is_fingertip_pinch(model: ObjectModel, config: HandConfig, side: str,
+                       X_HO: RigidTransform) -> bool:
+    """True when the object at X_HO is held by the fingertips alone: more than PALM_REACH
+    off the palm (:func:`palm_clearance`), so the palm takes none of its weight or moment."""
+    return palm_clearance(model, config, side, X_HO) > PALM_REACH
+
+
 def start_pose(model: ObjectModel, config: HandConfig, side: str, grasp: str, tilt: float,
                in_hand_pose: list[float]) -> RigidTransform:
     """X_HO where the object starts in the first hand: the named grasp tilted by `tilt`
@@ -125,19 +156,14 @@ def touching_angles(
     model: ObjectModel, config: HandConfig, side: str, X_HO: RigidTransform, distal: float
 ) -> np.ndarray:
     """Proximal angle of each finger (FINGERS order) at which its tip touches the object."""
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(
-        o3d.core.Tensor(model.mesh.vertices, dtype=o3d.core.float32),
-        o3d.core.Tensor(model.mesh.faces, dtype=o3d.core.uint32),
-    )
+    queries = MeshQueries(model.mesh.vertices, model.mesh.faces)
     angles = np.linspace(config.joint_lower, config.joint_upper, 461)
     X_OH = X_HO.inverse()
     result = []
     for finger in FINGERS:
         centers_O = (X_OH.rotation().matrix() @ fingertip_centers(
             config, side, finger, angles, distal).T).T + X_OH.translation()
-        query = o3d.core.Tensor(centers_O, dtype=o3d.core.float32)
-        distance = scene.compute_signed_distance(query).numpy()  # negative inside
+        distance = queries.signed_distance(centers_O)  # negative inside
         reach = distance <= config.fingertip_radius - CONTACT_DEPTH
         if not reach.any():
             raise ValueError(f"the {finger} cannot reach {model.name} in this grasp")
