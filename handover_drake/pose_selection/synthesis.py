@@ -11,7 +11,8 @@ For our three-finger pinch (thumb against index and middle, :mod:`..station.hand
    beside the paired fingers' contact, one per finger, parallel to the axis, must find a
    patch no deeper than `flat_depth` from it;
 3. each of these is placed at two depths: *palm*, the object's lowest point along the
-   palm normal n at PALM_GAP plus the final pose's back-off from the palm (as
+   palm normal n over the palm's face (rays cast along n; a seed with nothing over the
+   palm has no palm depth) at PALM_GAP plus the final pose's back-off from the palm (as
    :func:`..candidates.contact_pose` and :func:`..candidates.final_pose` place a palm
    grasp), and *fingertip*, the contact midpoint at the height where the closing
    fingertips meet a slab of the pair's width;
@@ -67,6 +68,7 @@ from handover_drake.station.mesh_queries import MeshQueries
 from handover_drake.station.placement import (
     CONTACT_DEPTH,
     PALM_GAP,
+    PALM_RAYS,
     fingertip_centers,
 )
 
@@ -194,6 +196,26 @@ def _slab_height(hand: HandConfig, side: str, width: np.ndarray, distal: float) 
         k = np.argmax(inside, axis=1)
         heights.append((tips @ d.n)[k])
     return np.mean(heights, axis=0)
+
+
+def _lowest_over_palm(queries: MeshQueries, hand: HandConfig, side: str, R_OH: np.ndarray,
+                      centre: np.ndarray, center_f: float, lowest: np.ndarray) -> np.ndarray:
+    """Per seed, the object's lowest point along the palm normal n (O's projection on R_OH n,
+    m) over the palm's face, with the pinch centre `centre` (S, 3) at center_f along f: the
+    first hits of PALM_RAYS x PALM_RAYS rays cast along n from below the whole object
+    (`lowest`, (S,)) across the face, so that a long object's end beside the palm does not
+    hold the rest off it; nan when no ray meets the object (nothing lies over the palm)."""
+    d = HandDirections.of(side)
+    half = np.asarray(hand.palm_half_extents, dtype=float)
+    f, t = (g.reshape(-1) for g in np.meshgrid(np.linspace(-half[0], half[0], PALM_RAYS),
+                                              np.linspace(-half[1], half[1], PALM_RAYS)))
+    f_O, t_O, n_O = (R_OH @ v for v in (d.f, d.t, d.n))
+    below = lowest - np.einsum("si,si->s", n_O, centre) - 0.01
+    origins = (centre[:, None] + (f - center_f)[None, :, None] * f_O[:, None]
+               + t[None, :, None] * t_O[:, None] + below[:, None, None] * n_O[:, None])
+    distance, _ = queries.cast(origins, np.broadcast_to(n_O[:, None], origins.shape))
+    first = np.min(distance, axis=1)
+    return np.where(np.isfinite(first), lowest - 0.01 + first, np.nan)
 
 
 def _sample_surface(mesh, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -356,8 +378,9 @@ def synthesize(
     centre = 0.5 * (thumb + fingers)
     n_in_O = R_OH @ d.n
     palm_face = hand.palm_half_extents[2] + PALM_GAP + back_off_n(candidate_config, False)
-    lowest = np.min(np.einsum("si,pi->sp", n_in_O, mesh.vertices), axis=1)
     center_f = 0.5 * (hand.thumb_base_f + hand.finger_base_f)
+    lowest = _lowest_over_palm(queries, hand, side, R_OH, centre, center_f,
+                               np.min(np.einsum("si,pi->sp", n_in_O, mesh.vertices), axis=1))
     heights = [palm_face + np.einsum("si,si->s", n_in_O, centre) - lowest,
                _slab_height(hand, side, width, avoidance.second_distal)]
     X_OH = np.tile(np.eye(4), (2 * len(R_OH), 1, 1))
@@ -367,9 +390,12 @@ def synthesize(
                                                                     p_H)
     fingertip = np.repeat([False, True], len(R_OH))
     counts["fingers' patch flat"] = len(X_OH)
+    over_palm = np.isfinite(X_OH[:, :3, 3]).all(axis=1)
+    X_OH, fingertip = X_OH[over_palm], fingertip[over_palm]
+    counts["palm depths over the palm"] = len(X_OH)
     # Near-identical seeds once, the centre of mass nearest the planned pinch line first.
-    line = np.concatenate([thumb, thumb])
-    axis = np.concatenate([f_O[flat], f_O[flat]])
+    line = np.concatenate([thumb, thumb])[over_palm]
+    axis = np.concatenate([f_O[flat], f_O[flat]])[over_palm]
     planned_arm = np.linalg.norm(np.cross(com - line, axis), axis=1)
     order = np.argsort(planned_arm, kind="stable")
     classes = _coarse_classes(X_OH[order], T, config.duplicate_distance,
