@@ -1,5 +1,6 @@
-"""The first hand's palm grasps and fingertip pinches: how far the object is off the palm, and
-the stabilizer holding alpha_o on a pinch (grasp.wiring.add_hand_controller)."""
+"""Palm grasps and fingertip pinches: how far the object is off the palm
+(station.placement.palm_clearance), the synthesized palm grasps resting on the palm, and the
+first hand's stabilizer holding alpha_o on a pinch (grasp.wiring.add_hand_controller)."""
 
 import math
 
@@ -11,6 +12,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from handover_drake.grasp.wiring import add_hand_controller
 from handover_drake.objects import load_object
+from handover_drake.pose_selection.candidates import CandidateConfig
+from handover_drake.pose_selection.synthesis import SynthesisConfig, synthesize
 from handover_drake.scenario import load_scenario
 from handover_drake.station.builder import build_station
 from handover_drake.station.hands import HandConfig, HandDirections
@@ -117,3 +120,22 @@ class TestFirstHandHoldsAlpha:
         assert self.hold_alpha(controllers[scenario.first_hand], context) == 1.0
         assert not controllers[scenario.second_hand].holds_alpha
         assert self.hold_alpha(controllers[scenario.second_hand], context) is None
+
+
+class TestSynthesizedPalmGrasps:
+    def test_a_long_cylinder_rests_palm_gap_off_the_palm(self, tmp_path):
+        """Every palm grasp of a 52 x 200 mm cylinder puts the part over the palm PALM_GAP
+        off it, though the cylinder's ends reach past the palm; no fingertip pinch is
+        nearer the palm than that."""
+        mesh = trimesh.creation.cylinder(radius=0.026, height=0.2, sections=32)
+        mesh.export(tmp_path / "can.stl")
+        (tmp_path / "can.yaml").write_text("name: can\nmesh: can.stl\nmass: 0.3\n")
+        model, hand = load_object(tmp_path / "can.yaml"), HandConfig()
+        result = synthesize(model, "left", hand, SynthesisConfig(samples=60),
+                            candidate_config=CandidateConfig(offset_z=0.0))
+        kinds = np.array([c.fingertip for c in result.candidates.candidates])
+        clearance = np.array([palm_clearance(model, hand, "left", RigidTransform(X).inverse())
+                              for X in result.candidates.poses()])
+        assert (~kinds).sum() > 0 and kinds.sum() > 0
+        np.testing.assert_allclose(clearance[~kinds], PALM_GAP, atol=RAY_TOLERANCE)
+        assert np.all(clearance[kinds] > PALM_GAP - RAY_TOLERANCE)
