@@ -27,11 +27,11 @@ axis"):
 import math
 
 import numpy as np
-import open3d as o3d
 
 from handover_drake.grasp.wiring import MOMENT_SAFETY
 from handover_drake.station.config import GRAVITY, HandConfig
 from handover_drake.station.hands import HandDirections
+from handover_drake.station.mesh_queries import MeshQueries
 
 FINGERTIP_FRICTION = 1.0
 """The fingertips' friction coefficient: the hand's fingertip collisions name none, so
@@ -109,11 +109,7 @@ def palm_levers(
     R_OH, p_OH = X_OH2[:, None, :3, :3], X_OH2[:, None, :3, 3]
     origins_O = (R_OH @ origins_H[None, :, :, None])[..., 0] + p_OH  # (N, R, 3)
     along_O = np.broadcast_to(X_OH2[:, None, :3, :3] @ d.n, origins_O.shape)
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(vertices_O.astype(np.float32)),
-                        o3d.core.Tensor(faces.astype(np.uint32)))
-    rays = np.concatenate([origins_O, along_O], axis=-1).reshape(-1, 6).astype(np.float32)
-    hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().reshape(len(X_OH2), -1)
+    hit, _ = MeshQueries(vertices_O, faces).cast(origins_O, along_O)
     met = np.isfinite(hit)
     nearest = np.where(met, hit, np.inf).min(axis=1, keepdims=True)
     face = met & (hit <= nearest + PALM_SUPPORT_DEPTH)
