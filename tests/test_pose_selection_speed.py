@@ -132,12 +132,13 @@ class TestWinnersUnchanged:
     (issue 20)"), each feasible with its Eq. 9 cost at the pose below 1e-10; for the
     synthesized sets, the winners under the grip's weight-moment limit, which rejects the
     former palm12/2 and palm768/0 (docs/results.md, "The weight-moment limit from the grip
-    (issue 20)")."""
+    (issue 20)"), with the palm grasps placed over the palm's face (docs/decisions.md, "The
+    first grasp of round and tall objects")."""
 
     @pytest.mark.parametrize("name, source, winner", [
         ("sugar_box", "paper", "top+f/0"),
-        ("sugar_box", "synth", "palm176/1"),
-        ("chips_can", "synth", "palm792/11"),
+        ("sugar_box", "synth", "palm208/1"),
+        ("chips_can", "synth", "palm768/11"),
     ])
     def test_winner(self, name, source, winner):
         model = load_object(name)
