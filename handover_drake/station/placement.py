@@ -29,8 +29,8 @@ from handover_drake.station.mesh_queries import MeshQueries
 PALM_GAP = 0.004
 CONTACT_DEPTH = 0.0005
 PALM_REACH = 2.0 * PALM_GAP
-"""m: an object whose lowest point along n is at most this far off the palm's face rests on
-the palm (a palm grasp, placed PALM_GAP off it); farther off, only the fingertips hold it."""
+"""m: an object at most this far off the palm's face (:func:`palm_clearance`) rests on the
+palm, as a palm grasp placed PALM_GAP off it does; farther off, only the fingertips hold it."""
 
 
 def R_H_O(side: str, grasp: str) -> RotationMatrix:
