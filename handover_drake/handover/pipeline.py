@@ -9,6 +9,7 @@ between the systems they corrupt and the supervisor (handover.faults, station.fa
 """
 
 import dataclasses
+import functools
 import time
 from pathlib import Path
 
@@ -44,14 +45,32 @@ from handover_drake.pose_selection.picture import publish_to_meshcat
 from handover_drake.pose_selection.system import PoseSelector
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import Station, build_station
-from handover_drake.station.hands import behind_palm, model_name
+from handover_drake.station.config import HandConfig
+from handover_drake.station.hands import FINGERS, behind_palm, finger_base, model_name
 from handover_drake.station.icub import arm_joints, controlled_joints, hand_frame
+from handover_drake.station.mesh_queries import MeshQueries
 from handover_drake.station.selectors import state_selector
 
 SUPPORT_HOLD = 0.2
 """The giver lets go this long after the first hand has closed (s)."""
-HELD_DISTANCE = 0.15
-"""At the end the object's centre is within this distance of the second hand (m)."""
+
+
+def surface_distance(queries: MeshQueries, X_HO: RigidTransform) -> float:
+    """Distance [m] from the hand frame H's origin to the surface of the object at X_HO
+    (`queries` on its mesh in O); 0 when the origin is inside the mesh."""
+    p_OH = X_HO.inverse().translation()
+    return max(float(queries.signed_distance(p_OH[None])[0]), 0.0)
+
+
+def finger_reach(hand: HandConfig, side: str) -> float:
+    """The farthest [m] a fingertip's surface gets from the hand frame H: a finger's base,
+    its proximal and distal links and the fingertip sphere's radius, end to end (the
+    triangle inequality's bound over every joint angle). An object whose surface is farther
+    from H than this cannot be touched by that hand, whatever its size."""
+    return max(float(np.linalg.norm(finger_base(hand, side, finger))) + length_1 + length_2
+               + hand.fingertip_radius
+               for finger, length_1, length_2 in zip(FINGERS, hand.proximal_lengths,
+                                                     hand.distal_lengths, strict=True))
 
 
 class CloudPoints(LeafSystem):
@@ -108,15 +127,24 @@ class HandoverSetup:
             station_context
         )
 
+    @functools.cached_property
+    def _object_queries(self) -> MeshQueries:
+        mesh = self.station.object_model.mesh
+        return MeshQueries(mesh.vertices, mesh.faces)
+
     def object_distance_from(self, context: Context, side: str) -> float:
-        return float(np.linalg.norm(self._X_HO(context, side).translation()))
+        """:func:`surface_distance` of the hand `side`, by the simulator's poses."""
+        return surface_distance(self._object_queries, self._X_HO(context, side))
 
     def holds(self, context: Context, side: str) -> bool:
-        """Whether hand `side` holds the object now, by the simulator: its centre within
-        HELD_DISTANCE of the hand and at least two fingertips touching it."""
+        """Whether hand `side` holds the object now, by the simulator: its surface within
+        :func:`finger_reach` of the hand, so that the touch is the object's, and at least two
+        fingertips touching. The surface, not the centre, since a long object held near one
+        end has its centre far from the hand."""
         tactile = self.controllers[side].tactile
         touching = tactile.GetOutputPort("in_contact").Eval(tactile.GetMyContextFromRoot(context))
-        return (self.object_distance_from(context, side) < HELD_DISTANCE
+        return (self.object_distance_from(context, side)
+                < finger_reach(self.station.scenario.hand, side)
                 and int(np.sum(touching > 0.5)) >= 2)
 
 
@@ -407,7 +435,8 @@ def run_handover(
         record.parent.mkdir(parents=True, exist_ok=True)
         record.write_text(meshcat.StaticHtml())
     t = context.get_time()
-    held = setup.object_distance_from(context, scenario.second_hand) < HELD_DISTANCE
+    held = (setup.object_distance_from(context, scenario.second_hand)
+            < finger_reach(scenario.hand, scenario.second_hand))
     held_by = next((role for role, side in (("second", scenario.second_hand),
                                             ("first", scenario.first_hand))
                     if setup.holds(context, side)), "")
