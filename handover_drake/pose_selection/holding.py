@@ -32,6 +32,7 @@ from handover_drake.grasp.wiring import MOMENT_SAFETY
 from handover_drake.station.config import GRAVITY, HandConfig
 from handover_drake.station.hands import HandDirections
 from handover_drake.station.mesh_queries import MeshQueries
+from handover_drake.station.placement import palm_face_grid
 
 FINGERTIP_FRICTION = 1.0
 """The fingertips' friction coefficient: the hand's fingertip collisions name none, so
@@ -102,10 +103,8 @@ def palm_levers(
     an edge or a line along f, the palm's half-width when the face covers the palm.
     """
     d = HandDirections.of(side)
-    half_f, half_t, top = hand.palm_half_extents
-    grid = np.linspace(-1.0, 1.0, PALM_GRID)
-    f, t = (a.ravel() for a in np.meshgrid(grid * half_f, grid * half_t, indexing="ij"))
-    origins_H = d.to_H(f[:, None], t[:, None], top)  # (R, 3)
+    f, t = palm_face_grid(hand, PALM_GRID)
+    origins_H = d.to_H(f[:, None], t[:, None], hand.palm_half_extents[2])  # (R, 3)
     R_OH, p_OH = X_OH2[:, None, :3, :3], X_OH2[:, None, :3, 3]
     origins_O = (R_OH @ origins_H[None, :, :, None])[..., 0] + p_OH  # (N, R, 3)
     along_O = np.broadcast_to(X_OH2[:, None, :3, :3] @ d.n, origins_O.shape)

@@ -70,6 +70,7 @@ from handover_drake.station.placement import (
     PALM_GAP,
     PALM_RAYS,
     fingertip_centers,
+    palm_face_grid,
 )
 
 TOUCH_SAMPLES = 461
@@ -206,9 +207,7 @@ def _lowest_over_palm(queries: MeshQueries, hand: HandConfig, side: str, R_OH: n
     (`lowest`, (S,)) across the face, so that a long object's end beside the palm does not
     hold the rest off it; nan when no ray meets the object (nothing lies over the palm)."""
     d = HandDirections.of(side)
-    half = np.asarray(hand.palm_half_extents, dtype=float)
-    f, t = (g.reshape(-1) for g in np.meshgrid(np.linspace(-half[0], half[0], PALM_RAYS),
-                                              np.linspace(-half[1], half[1], PALM_RAYS)))
+    f, t = palm_face_grid(hand, PALM_RAYS)
     f_O, t_O, n_O = (R_OH @ v for v in (d.f, d.t, d.n))
     below = lowest - np.einsum("si,si->s", n_O, centre) - 0.01
     origins = (centre[:, None] + (f - center_f)[None, :, None] * f_O[:, None]

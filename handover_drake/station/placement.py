@@ -115,16 +115,22 @@ PALM_RAYS = 9
 """Rays per palm axis (f and t) cast along n from the palm's face by :func:`palm_clearance`."""
 
 
+def palm_face_grid(config: HandConfig, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """A count x count grid over the palm's face, edges included: its f and t coordinates in H
+    [m], (count**2,) each (the face lies at n = palm_half_extents[2])."""
+    half_f, half_t = config.palm_half_extents[0], config.palm_half_extents[1]
+    f, t = np.meshgrid(np.linspace(-half_f, half_f, count), np.linspace(-half_t, half_t, count))
+    return f.reshape(-1), t.reshape(-1)
+
+
 def palm_clearance(model: ObjectModel, config: HandConfig, side: str,
                    X_HO: RigidTransform) -> float:
     """Distance [m] along the palm normal n from the palm's face to the object at X_HO: the
     shortest of PALM_RAYS x PALM_RAYS rays cast along n from a grid over the face (inf when
     none meets the mesh), so that parts of the object beside the palm do not count."""
     d = HandDirections.of(side)
-    half = np.asarray(config.palm_half_extents, dtype=float)
-    f, t = np.meshgrid(np.linspace(-half[0], half[0], PALM_RAYS),
-                       np.linspace(-half[1], half[1], PALM_RAYS))
-    origins_H = f.reshape(-1, 1) * d.f + t.reshape(-1, 1) * d.t + half[2] * d.n
+    f, t = palm_face_grid(config, PALM_RAYS)
+    origins_H = d.to_H(f[:, None], t[:, None], config.palm_half_extents[2])
     X_OH = X_HO.inverse()
     origins_O = origins_H @ X_OH.rotation().matrix().T + X_OH.translation()
     direction_O = np.broadcast_to(X_OH.rotation().matrix() @ d.n, origins_O.shape)
