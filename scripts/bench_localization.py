@@ -2,7 +2,8 @@
 
 For each object and run: a random pose 0.5 m ahead of a camera, a ray-cast partial view
 with 1.5 mm noise (handover_drake.localization.views), then on the same cloud
-- MUPF: our defaults (L = 100 points), with and without our final refinement, and
+- MUPF: our defaults (L = 100 points) given the camera's position (the line-of-sight term),
+  with and without our final refinement, and
   (first --paper-runs runs) the paper's parameters (MupfConfig.paper());
 - Open3D: voxel down-sampling, FPFH features, RANSAC on feature matches, point-to-plane ICP
   (model features computed once per object, outside the timing).
@@ -15,14 +16,16 @@ Third table, the stress set (issue 24): shapes that are not the shipped objects 
 several aspect ratios, solids of revolution, asymmetric ones: an L, a wedge, a mug), made
 here with trimesh; ray-cast partial views at several noise levels, three fingertip-sized
 patches hidden, residual hand points at several shares scattered 5-25 mm around the
-surface (localization.views). Ours (the call `handover localize` makes) and Open3D on the
-same clouds; the error is ADD for the asymmetric shapes, ADD-S for the others.
+surface (localization.views). Ours (the call `handover localize` makes, plus the camera's
+position) and Open3D on the
+same clouds; the error is ADD for the asymmetric shapes, ADD-S for the others. The views'
+seeds are --stress-seed (default --seed), so that a set not tuned on can be run.
 
 Fourth table: the time of one look on a campaign cloud of the pipeline, by cloud size and
 with parts of the localizer switched off.
 
 Run: .venv/bin/python scripts/bench_localization.py [--runs 20] [--stress-runs 2]
-     [--sections shipped faces stress pipeline] [--out out/bench_localization.md]
+     [--sections shipped faces stress pipeline] [--stress-seed S] [--out out/bench_localization.md]
 """
 
 import argparse
@@ -52,6 +55,8 @@ from handover_drake.objects import load_object, registered_objects
 from handover_drake.station.hands import HandConfig, behind_palm
 
 VOXEL = 0.005
+CAMERA_C = np.zeros(3)
+"""The views' camera in their frame C (localization.views): ours is given it (viewpoint_C)."""
 
 
 class Open3DBaseline:
@@ -215,13 +220,15 @@ def stress_section(args: argparse.Namespace) -> list[str]:
         ours = MemoryUnscentedParticleFilter(model)
         baseline = Open3DBaseline(mesh)
         estimators = {
-            methods[0]: lambda c, s, f=ours: f.localize(c, np.random.default_rng(s)).X_CO,
+            methods[0]: lambda c, s, f=ours: f.localize(
+                c, np.random.default_rng(s), viewpoint_C=CAMERA_C
+            ).X_CO,
             methods[1]: lambda c, s, b=baseline: b.localize(c),
         }
         views = itertools.product(args.shares, args.noises, range(args.stress_runs))
         for share, noise, run in views:
-            rng = np.random.default_rng([args.seed, 2000 + run, index, int(1e3 * share),
-                                         int(1e4 * noise)])
+            rng = np.random.default_rng([args.stress_seed, 2000 + run, index,
+                                         int(1e3 * share), int(1e4 * noise)])
             cloud, X_true = stress_view(mesh, rng, noise, share)
             for method, estimate in estimators.items():
                 start = time.perf_counter()
@@ -241,7 +248,8 @@ def stress_section(args: argparse.Namespace) -> list[str]:
         f"Stress set: {len(stress_shapes())} shapes, random poses, ray-cast views, three "
         f"fingertip patches (1 cm) hidden, residual points 5-25 mm off the surface; noise "
         f"{', '.join(f'{1000 * n:g}' for n in args.noises)} mm, {args.stress_runs} views per "
-        f"shape, noise and share, seed {args.seed}. Error: ADD (asymmetric), ADD-S (others).",
+        f"shape, noise and share, seed {args.stress_seed}. Error: ADD (asymmetric), ADD-S "
+        f"(others).",
         "",
         STRESS_HEADER[0].format("class | residual share"), STRESS_HEADER[1] + "---|",
     ]
@@ -338,7 +346,9 @@ def shipped_section(args: argparse.Namespace) -> list[str]:
         paper = MemoryUnscentedParticleFilter(model, MupfConfig.paper())
         baseline = Open3DBaseline(obj.mesh)
         estimators = {
-            methods[0]: lambda c, s, f=ours: f.localize(c, np.random.default_rng(s)).X_CO,
+            methods[0]: lambda c, s, f=ours: f.localize(
+                c, np.random.default_rng(s), viewpoint_C=CAMERA_C
+            ).X_CO,
             methods[1]: lambda c, s, f=plain: f.localize(c, np.random.default_rng(s)).X_CO,
             methods[2]: lambda c, s, f=paper: f.localize(c, np.random.default_rng(s)).X_CO,
             methods[3]: lambda c, s, b=baseline: b.localize(c),
@@ -441,8 +451,13 @@ def main() -> None:
         "--objects", nargs="+", default=registered_objects(), help="shipped objects to run"
     )
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--stress-seed", type=int, default=None,
+        help="seed of the stress set's views (default: --seed); Open3D's stream stays --seed",
+    )
     parser.add_argument("--out", type=Path, default=Path("out/bench_localization.md"))
     args = parser.parse_args()
+    args.stress_seed = args.seed if args.stress_seed is None else args.stress_seed
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     lines = []
     if "shipped" in args.sections:

@@ -91,8 +91,19 @@ class MupfConfig:
     Gauss-Newton iteration the scale is max(floor, 1.4826 median distance) of the
     measurements (a median absolute deviation, unaffected by up to half outliers), and each
     measurement's weight 1 / sigma^2 is multiplied by its inlier probability under the
-    mixture of `outlier_share` at that scale: at the converged pose the filter's 5 mm would
+    mixture of `refine_outlier_share` at that scale: at the converged pose the filter's 5 mm would
     keep points 15 mm off at nearly full weight."""
+    refine_outlier_share: float = 0.1
+    """Ours: epsilon of the refinement's outlier weights (see refine_noise_floor) and of its
+    choice of the result (the mixture of outlier_share at the view's noise scale), whatever
+    the filter's outlier_share: at that scale a residual hand point 15 mm off costs a pose
+    up to a hundred nats under the Gaussian, and pulls the refined pose several millimetres
+    (docs/decisions.md, "Wrong modes of the stress set")."""
+    refine_slide: float = 0.005
+    """Ours: the chosen refined pose is also moved by +- this (m) along each of its axes and
+    the six refined again and compared with it by the same score; 0 disables it. A face
+    can slide along the visible surface to a local minimum a few millimetres off that none
+    of the first starts leaves."""
     isolation_neighbours: int = 0
     """Ours: k of the isolation gate before the down-sampling; 0 (the default) disables it.
     A point whose k-th nearest cloud neighbour is more than isolation_ratio times the cloud's median

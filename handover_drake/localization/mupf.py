@@ -257,6 +257,54 @@ def _gauss_newton_step(
     return delta @ transforms
 
 
+class SeenDepth:
+    """What a depth view says of the space in front of it: the least range (m) from the
+    viewpoint of the cloud's points in each bin of a grid over the view's tangent plane, the
+    bins twice the points' median spacing there. An object surface point nearer than that
+    range in its bin would have hidden the points seen there; a bin without points (a
+    fingertip's patch, the background) says nothing, and a point behind the least range
+    (occluded, or a stray point behind the surface) costs nothing."""
+
+    def __init__(self, points_C: np.ndarray, viewpoint_C: np.ndarray) -> None:
+        self.viewpoint = np.asarray(viewpoint_C, dtype=np.float64)
+        rays = points_C - self.viewpoint
+        axis = rays.sum(axis=0)
+        axis /= np.linalg.norm(axis)
+        helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+        first = np.cross(axis, helper)
+        first /= np.linalg.norm(first)
+        self.basis = np.stack([first, np.cross(axis, first), axis])
+        plane, ranges = self._project(points_C)
+        spacing = np.median(cKDTree(plane).query(plane, k=2)[0][:, 1])
+        self.bin = 2.0 * max(float(spacing), 1e-6)
+        self.origin = plane.min(axis=0)
+        index = np.floor((plane - self.origin) / self.bin).astype(np.int64)
+        self.least = np.full(tuple(index.max(axis=0) + 1), np.inf)
+        np.minimum.at(self.least, (index[:, 0], index[:, 1]), ranges)
+
+    def _project(self, points_C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tangent-plane coordinates (..., 2) and ranges (...) of points (..., 3) in C; a point
+        behind the viewpoint gets coordinates far outside the grid."""
+        local = (points_C - self.viewpoint) @ self.basis.T
+        ahead = np.maximum(local[..., 2], 1e-9)
+        plane = local[..., :2] / ahead[..., None]
+        plane[local[..., 2] <= 0.0] = np.inf
+        return plane, np.linalg.norm(local, axis=-1)
+
+    def in_front(self, points_C: np.ndarray) -> np.ndarray:
+        """How far (m, >= 0) each point (..., 3) lies in front of the least seen range of its
+        bin, less twice the bin's width at the point's range (what a surface up to 63 degrees
+        from square to the rays spans in range across a bin: the least range need not be at
+        the point's own ray); 0 in a bin without points or outside the grid."""
+        plane, ranges = self._project(points_C)
+        index = np.floor((plane - self.origin) / self.bin)
+        inside = np.all((index >= 0) & (index < self.least.shape), axis=-1)
+        safe = np.where(inside[..., None], index, 0).astype(np.int64)
+        least = np.where(inside, self.least[safe[..., 0], safe[..., 1]], np.inf)
+        ahead = np.where(np.isfinite(least), least - ranges * (1.0 + 2.0 * self.bin), 0.0)
+        return np.maximum(ahead, 0.0)
+
+
 class MemoryUnscentedParticleFilter:
     """Localizes a mesh in a point cloud (and optional tactile contacts) with the MUPF."""
 
@@ -333,6 +381,7 @@ class MemoryUnscentedParticleFilter:
         rng: np.random.Generator,
         contacts_C: np.ndarray | None = None,
         hand_C: HandShapes | None = None,
+        viewpoint_C: np.ndarray | None = None,
     ) -> MupfEstimate:
         """Estimate X_CO from finite cloud points (N >= 1, 3) and optional contacts (K, 3).
 
@@ -341,13 +390,18 @@ class MemoryUnscentedParticleFilter:
         noise and stay in every memory window.
         `hand_C`, when given, is the space in C that the object held in the hand cannot
         take; the refinement keeps the object out of it (the free-space term).
+        `viewpoint_C`, when given, is the position (3,) in C of the depth camera that saw
+        the cloud; the refinement's choice then also counts object surface that a pose puts
+        in front of what the camera saw (:class:`SeenDepth`, the line-of-sight term).
         """
         c = self.config
         if len(points_C) == 0:
             raise ValueError("the MUPF needs at least one cloud point")
         points_C = np.asarray(points_C, dtype=np.float64)
         kept = points_C[~isolated(points_C, c.isolation_neighbours, c.isolation_ratio)]
-        cloud = downsample(kept if len(kept) >= MIN_POINTS else points_C, c.num_measurements, rng)
+        kept = kept if len(kept) >= MIN_POINTS else points_C
+        cloud = downsample(kept, c.num_measurements, rng)
+        seen = None if viewpoint_C is None else SeenDepth(kept, viewpoint_C)
         contacts = np.zeros((0, 3)) if contacts_C is None else np.asarray(contacts_C, float)
         measurements = np.vstack([contacts, cloud])
         variances = np.concatenate(
@@ -383,7 +437,7 @@ class MemoryUnscentedParticleFilter:
                 )
                 log_weights = np.full(c.num_particles, -math.log(c.num_particles))
         order = np.argsort(-self._log_posterior(states, log_memory, *previous))
-        best = self._refine(states[order], measurements, variances, hand_C)
+        best = self._refine(states[order], measurements, variances, hand_C, seen)
         best_ll = float(self.log_likelihood(best, measurements, variances))
         distance = self.model.distances(self._to_object(best, measurements))
         return MupfEstimate(
@@ -485,13 +539,16 @@ class MemoryUnscentedParticleFilter:
         points: np.ndarray,
         variances: np.ndarray,
         hand_C: HandShapes | None = None,
+        seen: SeenDepth | None = None,
     ) -> np.ndarray:
         """Ours: Gauss-Newton ICP on the distances (Eq. 7; the grid's, then the exact ones
         for the last refine_exact_iterations) from the best distinct particles, each also
         turned by the 24 rotations that permute the object's axes (the discrete modes a
         partial view leaves open: a bottle upside down, a box with two similar sides
-        swapped); the most likely state (Eqs. 6-7, with the free-space term
-        when `hand_C` is given) afterwards. Without refinement, the MAP particle (Eq. 8)."""
+        swapped); the best state by :meth:`_choice_score` afterwards, then once more among it
+        and itself moved by +-refine_slide along each of its axes and refined again (a face
+        that slid along the view's surface onto a nearby local minimum). Without refinement,
+        the MAP particle (Eq. 8)."""
         c = self.config
         if c.refine_candidates == 0:
             return ranked[0]
@@ -501,6 +558,27 @@ class MemoryUnscentedParticleFilter:
         transforms[:, :3, :3] = np.einsum(
             "kij,ajl->kail", starts[:, :3, :3], AXIS_PERMUTATIONS
         ).reshape(-1, 3, 3)
+        refined = self._iterate(transforms, points, variances, hand_C)
+        candidates = np.vstack([ranked[:1], _transform_to_state(refined)])
+        if c.refine_slide > 0.0:
+            X_CO = state_to_transform(self._choose(candidates, points, variances, hand_C, None))
+            slides = np.repeat(X_CO[None], 6, axis=0)
+            slides[:, :3, 3] += c.refine_slide * np.concatenate([X_CO[:3, :3].T, -X_CO[:3, :3].T])
+            slid = self._iterate(slides, points, variances, hand_C)
+            candidates = np.vstack([candidates, _transform_to_state(slid)])
+        return self._choose(candidates, points, variances, hand_C, seen)
+
+    def _iterate(
+        self,
+        transforms: np.ndarray,
+        points: np.ndarray,
+        variances: np.ndarray,
+        hand_C: HandShapes | None,
+    ) -> np.ndarray:
+        """refine_iterations Gauss-Newton steps of the poses (K, 4, 4) on the points' robust
+        weights and the free-space term; the poses (K' <= K, 4, 4) afterwards, K' the
+        refine_keep most likely after refine_prune_after steps when pruning is on."""
+        c = self.config
         for iteration in range(c.refine_iterations):
             rotation, position = transforms[:, :3, :3], transforms[:, :3, 3]
             p_O = (points[None] - position[:, None]) @ rotation
@@ -517,16 +595,14 @@ class MemoryUnscentedParticleFilter:
             measured = np.broadcast_to(points, closest_C.shape)
             scale = np.maximum(c.refine_noise_floor, 1.4826 * np.median(distance[..., 0], axis=1))
             inlier = log_proximity(
-                distance[..., 0], scale[:, None] ** 2, c.outlier_share, c.outlier_range
+                distance[..., 0], scale[:, None] ** 2, c.refine_outlier_share, c.outlier_range
             )[1]
             weights = inlier / variances
             rows = (closest_C, normals_C, measured, weights)
             free = None if hand_C is None else self._free_space(transforms, hand_C)
             keep_all = c.refine_keep is None or len(transforms) <= c.refine_keep
             if iteration == c.refine_prune_after and not keep_all:
-                score = log_proximity(
-                    distance[..., 0], variances, c.outlier_share, c.outlier_range
-                )[0].sum(-1)
+                score = self._choice_score(distance[..., 0], variances)[0]
                 if free is not None:
                     score -= 0.5 * (free[3] * ((free[0] - free[2]) ** 2).sum(-1)).sum(-1)
                 keep = np.argsort(-score)[: c.refine_keep]
@@ -538,13 +614,57 @@ class MemoryUnscentedParticleFilter:
                     np.concatenate(pair, axis=1) for pair in zip(rows, free, strict=True)
                 )
             transforms = _gauss_newton_step(transforms, *rows)
-        states = np.concatenate(
-            [transforms[:, :3, 3], matrix_to_euler_zyz(transforms[:, :3, :3])], axis=1
-        )
-        candidates = np.vstack([ranked[:1], states])
-        score = self.log_likelihood(candidates, points, variances)
+        return transforms
+
+    def _choice_score(
+        self, distance: np.ndarray, variances: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """The log likelihoods (K,) of K poses' measurement distances (K, M) (m), and the
+        noise scale (m) they are taken at: the
+        mixture of refine_outlier_share at the view's own noise scale: the least over the
+        poses of max(refine_noise_floor, 1.4826 median distance), each variance scaled from
+        measurement_noise to its square; a common scale, so that poses compare, and the
+        view's, since at the filter's 5 mm a pose that fits a 0.5 mm view 1 mm worse loses
+        only 1.5 nats over 100 points."""
+        c = self.config
+        scale = max(c.refine_noise_floor, float(np.min(1.4826 * np.median(distance, axis=1))))
+        scaled = variances * (scale**2 / c.measurement_noise)
+        score = log_proximity(distance, scaled, c.refine_outlier_share, c.outlier_range)[0]
+        return score.sum(-1), scale
+
+    def _choose(
+        self,
+        candidates: np.ndarray,
+        points: np.ndarray,
+        variances: np.ndarray,
+        hand_C: HandShapes | None,
+        seen: SeenDepth | None,
+    ) -> np.ndarray:
+        """The candidate state (of K, 6) of the best :meth:`_choice_score` on the exact
+        distances plus the free-space term when `hand_C` is given and the line-of-sight term
+        when `seen` is: each object surface sample that a pose puts more than 3 noise scales
+        in front of the seen range of its bin is a measurement that far off (the same
+        mixture and scale), the samples together weighing as much as the measurements."""
+        c = self.config
+        distance = self.model.distances(self._to_object(candidates, points))
+        score, scale = self._choice_score(distance, variances)
         score += self._hand_log_likelihood(candidates, hand_C)
+        if seen is not None:
+            X_CO = state_to_transform(candidates)
+            samples_C = self._samples_O @ np.swapaxes(X_CO[:, :3, :3], 1, 2)
+            ahead = np.maximum(seen.in_front(samples_C + X_CO[:, None, :3, 3]) - 3 * scale, 0.0)
+            cost = log_proximity(ahead, scale**2, c.refine_outlier_share, c.outlier_range)[0]
+            cost -= log_proximity(np.zeros(1), scale**2, c.refine_outlier_share,
+                                  c.outlier_range)[0]
+            score += cost.sum(-1) * len(points) / len(self._samples_O)
         return candidates[int(np.argmax(score))]
+
+
+def _transform_to_state(transforms: np.ndarray) -> np.ndarray:
+    """States (K, 6) (Eq. 3) of 4x4 poses (K, 4, 4)."""
+    return np.concatenate(
+        [transforms[:, :3, 3], matrix_to_euler_zyz(transforms[:, :3, :3])], axis=1
+    )
 
 
 def _systematic_resample(log_weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
