@@ -434,8 +434,8 @@ class TestOutliers:
     def test_fingertip_points_in_front_of_a_box(self):
         """Two fingertip-sized patches of the view repeated 12 mm towards the camera (6 % of
         the cloud, as dense as the surface): counted at full weight (no mixture, no isolation
-        gate, as by default) they pull the box about 1 mm off; the robust settings keep it
-        within 0.5 mm."""
+        gate, a Gaussian refinement) they pull the box about 1 mm off; the robust settings,
+        and the defaults' robust refinement alone, keep it within 0.5 mm."""
         mesh = trimesh.creation.box([0.12, 0.08, 0.03])
         model = MeshDistanceModel(mesh)
         samples = surface_samples(mesh)
@@ -449,7 +449,7 @@ class TestOutliers:
         assert 0.05 < len(fingers) / len(cloud) < 0.07
         errors = [
             add_s(model, samples, found.X_CO, X_true)
-            for config in (MupfConfig.robust(), MupfConfig())
+            for config in (MupfConfig.robust(), MupfConfig(), MupfConfig(refine_outlier_share=0.0))
             for found in [
                 MemoryUnscentedParticleFilter(model, config).localize(
                     cloud, np.random.default_rng(0)
@@ -457,7 +457,8 @@ class TestOutliers:
             ]
         ]
         assert errors[0] < 0.0005
-        assert errors[1] > 0.0009
+        assert errors[1] < 0.0005
+        assert errors[2] > 0.0009
 
 
 class TestLookFastPaths:

@@ -91,8 +91,8 @@ class MupfConfig:
     Gauss-Newton iteration the scale is max(floor, 1.4826 median distance) of the
     measurements (a median absolute deviation, unaffected by up to half outliers), and each
     measurement's weight 1 / sigma^2 is multiplied by its inlier probability under the
-    mixture of `refine_outlier_share` at that scale: at the converged pose the filter's 5 mm would
-    keep points 15 mm off at nearly full weight."""
+    mixture of `refine_outlier_share` at that scale: at the converged pose the filter's
+    5 mm would keep points 15 mm off at nearly full weight."""
     refine_outlier_share: float = 0.1
     """Ours: epsilon of the refinement's outlier weights (see refine_noise_floor) and of its
     choice of the result (the mixture of outlier_share at the view's noise scale), whatever
@@ -100,10 +100,11 @@ class MupfConfig:
     up to a hundred nats under the Gaussian, and pulls the refined pose several millimetres
     (docs/decisions.md, "Wrong modes of the stress set")."""
     refine_slide: float = 0.005
-    """Ours: the chosen refined pose is also moved by +- this (m) along each of its axes and
-    the six refined again and compared with it by the same score; 0 disables it. A face
-    can slide along the visible surface to a local minimum a few millimetres off that none
-    of the first starts leaves."""
+    """Ours: the best refined pose by the fit, and the best with the line-of-sight term when
+    the camera's position is given, are each also moved by +- this (m) along each of their
+    axes, refined again and compared with all the others by the same score; 0 disables it.
+    A face can slide along the visible surface onto a local minimum a few millimetres off
+    that no start of the first round leaves."""
     isolation_neighbours: int = 0
     """Ours: k of the isolation gate before the down-sampling; 0 (the default) disables it.
     A point whose k-th nearest cloud neighbour is more than isolation_ratio times the cloud's median
@@ -131,7 +132,14 @@ class MupfConfig:
     def validate(self) -> None:
         """Raise UserInputError unless the free-space term has a positive variance and samples,
         the distance grid a positive spacing and a margin of at least 0, and the refinement
-        no negative number of exact iterations."""
+        no negative number of exact iterations, an outlier share in [0, 1) and a slide of at
+        least 0."""
+        if not 0.0 <= self.refine_outlier_share < 1.0 or not self.refine_slide >= 0.0:
+            raise UserInputError(
+                f"localization.refine_outlier_share = {self.refine_outlier_share}, "
+                f"refine_slide = {self.refine_slide}: give a share in [0, 1) and a slide (m)"
+                " of at least 0"
+            )
         if self.hand_noise <= 0.0 or self.hand_samples < 1:
             raise UserInputError(
                 f"localization.hand_noise = {self.hand_noise}, hand_samples = "

@@ -34,9 +34,15 @@ with their own noise; they are processed first and stay in every memory window.
 Ours, beyond the paper (see :class:`MupfConfig`): the search region is centred
 on the centroid of the cloud (not the hand); and the two most likely distinct
 particles, each turned by the 24 rotations that permute the object's axes, are
-refined by damped Gauss-Newton on the distances (the same measurements and
-likelihood), keeping the most likely result. Without it (refine_candidates = 0) the output
-is the MAP particle of Eq. 8.
+refined by damped Gauss-Newton on the distances (the same measurements, with robust
+weights), the best result refined once more from six slides along its axes, and the most
+likely of all kept, by the likelihood at the view's own noise scale. Without it
+(refine_candidates = 0) the output is the MAP particle of Eq. 8.
+
+Ours, the line of sight: given the camera's position, the choice of the refined result
+also counts the object surface that a pose puts in front of what the camera saw there
+(:class:`SeenDepth`): a cup upside down fits the points seen inside it as well as the cup
+upright, but its bottom would have hidden them.
 
 Ours, speed: the filter's steps (unscented corrections, memory windows) read the distances
 and closest points from the mesh's signed distance on a grid (MupfConfig.grid_spacing,
@@ -545,10 +551,11 @@ class MemoryUnscentedParticleFilter:
         for the last refine_exact_iterations) from the best distinct particles, each also
         turned by the 24 rotations that permute the object's axes (the discrete modes a
         partial view leaves open: a bottle upside down, a box with two similar sides
-        swapped); the best state by :meth:`_choice_score` afterwards, then once more among it
-        and itself moved by +-refine_slide along each of its axes and refined again (a face
-        that slid along the view's surface onto a nearby local minimum). Without refinement,
-        the MAP particle (Eq. 8)."""
+        swapped); the best by the fit and the best by the fit and line of sight (see
+        :meth:`_scores`) are each moved by +-refine_slide along their axes and refined again
+        (a face that slid along the view's surface onto a nearby local minimum), and the best
+        of all the candidates by both is the result. Without refinement, the MAP particle
+        (Eq. 8)."""
         c = self.config
         if c.refine_candidates == 0:
             return ranked[0]
@@ -560,13 +567,17 @@ class MemoryUnscentedParticleFilter:
         ).reshape(-1, 3, 3)
         refined = self._iterate(transforms, points, variances, hand_C)
         candidates = np.vstack([ranked[:1], _transform_to_state(refined)])
+        fit, sight = self._scores(candidates, points, variances, hand_C, seen)
         if c.refine_slide > 0.0:
-            X_CO = state_to_transform(self._choose(candidates, points, variances, hand_C, None))
-            slides = np.repeat(X_CO[None], 6, axis=0)
-            slides[:, :3, 3] += c.refine_slide * np.concatenate([X_CO[:3, :3].T, -X_CO[:3, :3].T])
+            picks = np.unique([np.argmax(fit), np.argmax(fit + sight)])
+            chosen = state_to_transform(candidates[picks])
+            axes = np.swapaxes(chosen[:, :3, :3], 1, 2)
+            slides = np.repeat(chosen, 6, axis=0)
+            slides[:, :3, 3] += c.refine_slide * np.concatenate([axes, -axes], 1).reshape(-1, 3)
             slid = self._iterate(slides, points, variances, hand_C)
             candidates = np.vstack([candidates, _transform_to_state(slid)])
-        return self._choose(candidates, points, variances, hand_C, seen)
+            fit, sight = self._scores(candidates, points, variances, hand_C, seen)
+        return candidates[int(np.argmax(fit + sight))]
 
     def _iterate(
         self,
@@ -632,23 +643,25 @@ class MemoryUnscentedParticleFilter:
         score = log_proximity(distance, scaled, c.refine_outlier_share, c.outlier_range)[0]
         return score.sum(-1), scale
 
-    def _choose(
+    def _scores(
         self,
         candidates: np.ndarray,
         points: np.ndarray,
         variances: np.ndarray,
         hand_C: HandShapes | None,
         seen: SeenDepth | None,
-    ) -> np.ndarray:
-        """The candidate state (of K, 6) of the best :meth:`_choice_score` on the exact
-        distances plus the free-space term when `hand_C` is given and the line-of-sight term
-        when `seen` is: each object surface sample that a pose puts more than 3 noise scales
-        in front of the seen range of its bin is a measurement that far off (the same
-        mixture and scale), the samples together weighing as much as the measurements."""
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The refinement's choice scores (log likelihoods) of the candidate states (K, 6):
+        the fit, i.e. :meth:`_choice_score` on the exact distances plus the free-space term
+        when `hand_C` is given, and the line-of-sight term (0 without `seen`): each object
+        surface sample that a pose puts more than 3 noise scales in front of the seen range
+        of its bin is a measurement that far off (the same mixture and scale), the samples
+        together weighing as much as the measurements."""
         c = self.config
         distance = self.model.distances(self._to_object(candidates, points))
         score, scale = self._choice_score(distance, variances)
         score += self._hand_log_likelihood(candidates, hand_C)
+        sight = np.zeros(len(candidates))
         if seen is not None:
             X_CO = state_to_transform(candidates)
             samples_C = self._samples_O @ np.swapaxes(X_CO[:, :3, :3], 1, 2)
@@ -656,8 +669,8 @@ class MemoryUnscentedParticleFilter:
             cost = log_proximity(ahead, scale**2, c.refine_outlier_share, c.outlier_range)[0]
             cost -= log_proximity(np.zeros(1), scale**2, c.refine_outlier_share,
                                   c.outlier_range)[0]
-            score += cost.sum(-1) * len(points) / len(self._samples_O)
-        return candidates[int(np.argmax(score))]
+            sight = cost.sum(-1) * len(points) / len(self._samples_O)
+        return score, sight
 
 
 def _transform_to_state(transforms: np.ndarray) -> np.ndarray:
