@@ -567,16 +567,19 @@ class MemoryUnscentedParticleFilter:
         ).reshape(-1, 3, 3)
         refined = self._iterate(transforms, points, variances, hand_C)
         candidates = np.vstack([ranked[:1], _transform_to_state(refined)])
-        fit, sight = self._scores(candidates, points, variances, hand_C, seen)
+        evidence = self._evidence(candidates, points, hand_C, seen)
+        fit, sight = self._scores(evidence, variances)
         if c.refine_slide > 0.0:
             picks = np.unique([np.argmax(fit), np.argmax(fit + sight)])
             chosen = state_to_transform(candidates[picks])
             axes = np.swapaxes(chosen[:, :3, :3], 1, 2)
             slides = np.repeat(chosen, 6, axis=0)
             slides[:, :3, 3] += c.refine_slide * np.concatenate([axes, -axes], 1).reshape(-1, 3)
-            slid = self._iterate(slides, points, variances, hand_C)
-            candidates = np.vstack([candidates, _transform_to_state(slid)])
-            fit, sight = self._scores(candidates, points, variances, hand_C, seen)
+            slid = _transform_to_state(self._iterate(slides, points, variances, hand_C))
+            more = self._evidence(slid, points, hand_C, seen)
+            candidates = np.vstack([candidates, slid])
+            evidence = tuple(np.concatenate(p) for p in zip(evidence, more, strict=True))
+            fit, sight = self._scores(evidence, variances)
         return candidates[int(np.argmax(fit + sight))]
 
     def _iterate(
@@ -643,34 +646,42 @@ class MemoryUnscentedParticleFilter:
         score = log_proximity(distance, scaled, c.refine_outlier_share, c.outlier_range)[0]
         return score.sum(-1), scale
 
-    def _scores(
+    def _evidence(
         self,
         candidates: np.ndarray,
         points: np.ndarray,
-        variances: np.ndarray,
         hand_C: HandShapes | None,
         seen: SeenDepth | None,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The refinement's choice scores (log likelihoods) of the candidate states (K, 6):
-        the fit, i.e. :meth:`_choice_score` on the exact distances plus the free-space term
-        when `hand_C` is given, and the line-of-sight term (0 without `seen`): each object
-        surface sample that a pose puts more than 3 noise scales in front of the seen range
-        of its bin is a measurement that far off (the same mixture and scale), the samples
-        together weighing as much as the measurements."""
-        c = self.config
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the choice scores the candidate states (K, 6) on: the measurements' exact
+        distances (K, M), the free-space log likelihood (K,) (0 without `hand_C`) and how
+        far (m) each object surface sample lies in front of the seen range of its bin
+        (K, S) (S = 0 without `seen`)."""
         distance = self.model.distances(self._to_object(candidates, points))
+        hand = self._hand_log_likelihood(candidates, hand_C)
+        if seen is None:
+            return distance, hand, np.zeros((len(candidates), 0))
+        X_CO = state_to_transform(candidates)
+        samples_C = self._samples_O @ np.swapaxes(X_CO[:, :3, :3], 1, 2)
+        return distance, hand, seen.in_front(samples_C + X_CO[:, None, :3, 3])
+
+    def _scores(
+        self, evidence: tuple[np.ndarray, np.ndarray, np.ndarray], variances: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The refinement's choice scores (log likelihoods, (K,) each) from the evidence of
+        :meth:`_evidence`: the fit, i.e. :meth:`_choice_score` plus the free-space term, and
+        the line-of-sight term: each object surface sample more than 3 noise scales in front
+        of the seen range of its bin is a measurement that far off (the same mixture and
+        scale), the samples together weighing as much as the measurements."""
+        c = self.config
+        distance, hand, in_front = evidence
         score, scale = self._choice_score(distance, variances)
-        score += self._hand_log_likelihood(candidates, hand_C)
-        sight = np.zeros(len(candidates))
-        if seen is not None:
-            X_CO = state_to_transform(candidates)
-            samples_C = self._samples_O @ np.swapaxes(X_CO[:, :3, :3], 1, 2)
-            ahead = np.maximum(seen.in_front(samples_C + X_CO[:, None, :3, 3]) - 3 * scale, 0.0)
-            cost = log_proximity(ahead, scale**2, c.refine_outlier_share, c.outlier_range)[0]
-            cost -= log_proximity(np.zeros(1), scale**2, c.refine_outlier_share,
-                                  c.outlier_range)[0]
-            sight = cost.sum(-1) * len(points) / len(self._samples_O)
-        return score, sight
+        if in_front.shape[1] == 0:
+            return score + hand, np.zeros(len(score))
+        ahead = np.maximum(in_front - 3 * scale, 0.0)
+        cost = log_proximity(ahead, scale**2, c.refine_outlier_share, c.outlier_range)[0]
+        cost -= log_proximity(np.zeros(1), scale**2, c.refine_outlier_share, c.outlier_range)[0]
+        return score + hand, cost.sum(-1) * distance.shape[1] / in_front.shape[1]
 
 
 def _transform_to_state(transforms: np.ndarray) -> np.ndarray:
