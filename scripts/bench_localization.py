@@ -16,16 +16,17 @@ Third table, the stress set (issue 24): shapes that are not the shipped objects 
 several aspect ratios, solids of revolution, asymmetric ones: an L, a wedge, a mug), made
 here with trimesh; ray-cast partial views at several noise levels, three fingertip-sized
 patches hidden, residual hand points at several shares scattered 5-25 mm around the
-surface (localization.views). Ours (the call `handover localize` makes, plus the camera's
-position) and Open3D on the
-same clouds; the error is ADD for the asymmetric shapes, ADD-S for the others. The views'
-seeds are --stress-seed (default --seed), so that a set not tuned on can be run.
+surface (localization.views). Ours given the camera's position (the line-of-sight term),
+ours without it (the call `handover localize` makes) and Open3D on the same clouds; the
+error is ADD for the asymmetric shapes, ADD-S for the others. The views' seeds are
+--stress-seed (default --seed), so that a set not tuned on can be run.
 
 Fourth table: the time of one look on a campaign cloud of the pipeline, by cloud size and
 with parts of the localizer switched off.
 
 Run: .venv/bin/python scripts/bench_localization.py [--runs 20] [--stress-runs 2]
-     [--sections shipped faces stress pipeline] [--stress-seed S] [--out out/bench_localization.md]
+     [--sections shipped faces stress pipeline] [--stress-seed S]
+     [--out out/bench_localization.md]
 """
 
 import argparse
@@ -212,7 +213,7 @@ STRESS_HEADER = [
 def stress_section(args: argparse.Namespace) -> list[str]:
     """The stress set's tables: per shape class and residual share, per noise and share, and
     per shape at the goal share."""
-    methods = ["MUPF (ours)", "Open3D RANSAC+ICP"]
+    methods = ["MUPF (ours)", "MUPF, no camera position", "Open3D RANSAC+ICP"]
     by_class, by_noise, by_shape = {}, {}, {}
     for index, (name, (kind, mesh)) in enumerate(stress_shapes().items()):
         model = MeshDistanceModel(mesh)
@@ -223,7 +224,8 @@ def stress_section(args: argparse.Namespace) -> list[str]:
             methods[0]: lambda c, s, f=ours: f.localize(
                 c, np.random.default_rng(s), viewpoint_C=CAMERA_C
             ).X_CO,
-            methods[1]: lambda c, s, b=baseline: b.localize(c),
+            methods[1]: lambda c, s, f=ours: f.localize(c, np.random.default_rng(s)).X_CO,
+            methods[2]: lambda c, s, b=baseline: b.localize(c),
         }
         views = itertools.product(args.shares, args.noises, range(args.stress_runs))
         for share, noise, run in views:
