@@ -118,8 +118,13 @@ class TestSlideStarts:
 
     @pytest.mark.parametrize(
         "setting",
-        [{"refine_outlier_share": 1.0}, {"refine_outlier_share": -0.1}, {"refine_slide": -0.001}],
-        ids=["share 1", "negative share", "negative slide"],
+        [
+            {"refine_outlier_share": 1.0},
+            {"refine_outlier_share": -0.1},
+            {"refine_slide": -0.001},
+            {"choice_noise_floor": 0.0},
+        ],
+        ids=["share 1", "negative share", "negative slide", "no floor"],
     )
     def test_bad_settings(self, setting):
         with pytest.raises(UserInputError, match="localization.refine_outlier_share"):

@@ -99,6 +99,12 @@ class MupfConfig:
     the filter's outlier_share: at that scale a residual hand point 15 mm off costs a pose
     up to a hundred nats under the Gaussian, and pulls the refined pose several millimetres
     (docs/decisions.md, "Wrong modes of the stress set")."""
+    choice_noise_floor: float = 0.002
+    """Ours: the least noise scale (m) at which the refinement's choice compares its
+    candidates (the view's own scale above it, see MemoryUnscentedParticleFilter
+    ._choice_score). At 1 mm the choice on a campaign cloud (realistic, not Gaussian,
+    noise) took candidates about 0.2 mm further off (docs/decisions.md, "Wrong modes of
+    the stress set")."""
     refine_slide: float = 0.005
     """Ours: the best refined pose by the fit, and the best with the line-of-sight term when
     the camera's position is given, are each also moved by +- this (m) along each of their
@@ -132,13 +138,18 @@ class MupfConfig:
     def validate(self) -> None:
         """Raise UserInputError unless the free-space term has a positive variance and samples,
         the distance grid a positive spacing and a margin of at least 0, and the refinement
-        no negative number of exact iterations, an outlier share in [0, 1) and a slide of at
-        least 0."""
-        if not 0.0 <= self.refine_outlier_share < 1.0 or not self.refine_slide >= 0.0:
+        no negative number of exact iterations, an outlier share in [0, 1), a slide of at
+        least 0 and a positive floor of the choice's noise scale."""
+        if (
+            not 0.0 <= self.refine_outlier_share < 1.0
+            or not self.refine_slide >= 0.0
+            or not self.choice_noise_floor > 0.0
+        ):
             raise UserInputError(
                 f"localization.refine_outlier_share = {self.refine_outlier_share}, "
-                f"refine_slide = {self.refine_slide}: give a share in [0, 1) and a slide (m)"
-                " of at least 0"
+                f"refine_slide = {self.refine_slide}, choice_noise_floor = "
+                f"{self.choice_noise_floor}: give a share in [0, 1), a slide (m) of at least 0"
+                " and a positive floor (m)"
             )
         if self.hand_noise <= 0.0 or self.hand_samples < 1:
             raise UserInputError(

@@ -633,15 +633,14 @@ class MemoryUnscentedParticleFilter:
     def _choice_score(
         self, distance: np.ndarray, variances: np.ndarray
     ) -> tuple[np.ndarray, float]:
-        """The log likelihoods (K,) of K poses' measurement distances (K, M) (m), and the
-        noise scale (m) they are taken at: the
-        mixture of refine_outlier_share at the view's own noise scale: the least over the
-        poses of max(refine_noise_floor, 1.4826 median distance), each variance scaled from
-        measurement_noise to its square; a common scale, so that poses compare, and the
-        view's, since at the filter's 5 mm a pose that fits a 0.5 mm view 1 mm worse loses
-        only 1.5 nats over 100 points."""
+        """The log likelihoods (K,) of K poses' measurement distances (K, M) (m) under the
+        mixture of refine_outlier_share, and the noise scale (m) they are taken at: the view's
+        own, max(choice_noise_floor, the least over the poses of 1.4826 median distance),
+        each variance scaled from measurement_noise to its square. A common scale, so that
+        poses compare, and the view's, since at the filter's 5 mm a pose that fits a view
+        1 mm worse loses only about 1.5 nats over 100 points."""
         c = self.config
-        scale = max(c.refine_noise_floor, float(np.min(1.4826 * np.median(distance, axis=1))))
+        scale = max(c.choice_noise_floor, float(np.min(1.4826 * np.median(distance, axis=1))))
         scaled = variances * (scale**2 / c.measurement_noise)
         score = log_proximity(distance, scaled, c.refine_outlier_share, c.outlier_range)[0]
         return score.sum(-1), scale
