@@ -8,7 +8,11 @@ from scipy.spatial.transform import Rotation
 from handover_drake.errors import UserInputError
 from handover_drake.localization.config import MupfConfig
 from handover_drake.localization.model import MeshDistanceModel, surface_samples
-from handover_drake.localization.mupf import MemoryUnscentedParticleFilter, SeenDepth
+from handover_drake.localization.mupf import (
+    MAX_SEEN_BINS,
+    MemoryUnscentedParticleFilter,
+    SeenDepth,
+)
 from handover_drake.localization.views import (
     add,
     add_residual_points,
@@ -44,6 +48,13 @@ class TestSeenDepth:
         assert seen.bin == pytest.approx(2 * 0.002 / 0.5, rel=0.01)
         assert ahead[0] == pytest.approx(expected, abs=0.002)
         np.testing.assert_array_equal(ahead[1:], 0.0)
+
+    def test_repeated_points_bound_the_grid(self):
+        rng = np.random.default_rng(0)
+        points = np.repeat(rng.uniform([-0.05, -0.05, 0.45], [0.05, 0.05, 0.55], (50, 3)), 5, 0)
+        seen = SeenDepth(points, np.zeros(3))
+        assert max(seen.least.shape) <= MAX_SEEN_BINS + 1
+        assert np.isfinite(seen.least).sum() == 50
 
     def test_the_wall_itself_is_not_in_front(self, seen):
         rng = np.random.default_rng(0)

@@ -95,8 +95,8 @@ class MupfConfig:
     5 mm would keep points 15 mm off at nearly full weight."""
     refine_outlier_share: float = 0.1
     """Ours: epsilon of the refinement's outlier weights (see refine_noise_floor) and of its
-    choice of the result (the mixture of outlier_share at the view's noise scale), whatever
-    the filter's outlier_share: at that scale a residual hand point 15 mm off costs a pose
+    choice of the result (the same mixture, at the view's noise scale), whatever the
+    filter's outlier_share: at that scale a residual hand point 15 mm off costs a pose
     up to a hundred nats under the Gaussian, and pulls the refined pose several millimetres
     (docs/decisions.md, "Wrong modes of the stress set")."""
     choice_noise_floor: float = 0.002

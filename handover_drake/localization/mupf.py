@@ -35,8 +35,8 @@ Ours, beyond the paper (see :class:`MupfConfig`): the search region is centred
 on the centroid of the cloud (not the hand); and the two most likely distinct
 particles, each turned by the 24 rotations that permute the object's axes, are
 refined by damped Gauss-Newton on the distances (the same measurements, with robust
-weights), the best result refined once more from six slides along its axes, and the most
-likely of all kept, by the likelihood at the view's own noise scale. Without it
+weights), the best results refined once more from six slides each along their axes, and
+the most likely of all kept, by the likelihood at the view's own noise scale. Without it
 (refine_candidates = 0) the output is the MAP particle of Eq. 8.
 
 Ours, the line of sight: given the camera's position, the choice of the refined result
@@ -263,13 +263,18 @@ def _gauss_newton_step(
     return delta @ transforms
 
 
+MAX_SEEN_BINS = 1000
+"""The most bins a side of :class:`SeenDepth`'s grid, so that a cloud of repeated points (a
+median spacing of 0) gets a grid of bounded size."""
+
+
 class SeenDepth:
     """What a depth view says of the space in front of it: the least range (m) from the
     viewpoint of the cloud's points in each bin of a grid over the view's tangent plane, the
-    bins twice the points' median spacing there. An object surface point nearer than that
-    range in its bin would have hidden the points seen there; a bin without points (a
-    fingertip's patch, the background) says nothing, and a point behind the least range
-    (occluded, or a stray point behind the surface) costs nothing."""
+    bins twice the points' median spacing there (at most MAX_SEEN_BINS a side). An object
+    surface point nearer than that range in its bin would have hidden the points seen there;
+    a bin without points (a fingertip's patch, the background) says nothing, and a point
+    behind the least range (occluded, or a stray point behind the surface) costs nothing."""
 
     def __init__(self, points_C: np.ndarray, viewpoint_C: np.ndarray) -> None:
         self.viewpoint = np.asarray(viewpoint_C, dtype=np.float64)
@@ -282,8 +287,9 @@ class SeenDepth:
         self.basis = np.stack([first, np.cross(axis, first), axis])
         plane, ranges = self._project(points_C)
         spacing = np.median(cKDTree(plane).query(plane, k=2)[0][:, 1])
-        self.bin = 2.0 * max(float(spacing), 1e-6)
         self.origin = plane.min(axis=0)
+        extent = float(np.max(plane.max(axis=0) - self.origin))
+        self.bin = max(2.0 * float(spacing), extent / MAX_SEEN_BINS, 1e-9)
         index = np.floor((plane - self.origin) / self.bin).astype(np.int64)
         self.least = np.full(tuple(index.max(axis=0) + 1), np.inf)
         np.minimum.at(self.least, (index[:, 0], index[:, 1]), ranges)
