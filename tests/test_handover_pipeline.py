@@ -6,13 +6,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
 from handover_drake.grasp.wiring import automatic_grip_strength, set_grasp_start
-from handover_drake.handover.pipeline import build_handover, run_handover
+from handover_drake.handover.pipeline import build_handover, camera_origin, run_handover
 from handover_drake.handover.system import plan_from
 from handover_drake.localization.model import MeshDistanceModel
 from handover_drake.objects import load_object
+from handover_drake.perception.results import CloudResult
 from handover_drake.pose_selection.engine import PoseSelectionEngine
 from handover_drake.scenario import load_scenario
 from handover_drake.station.builder import HOME_ARM
@@ -133,6 +135,46 @@ class TestDiagram:
         p_O = (X_WO.inverse() @ X_WH1).multiply(contacts.T).T
         model = MeshDistanceModel(setup.station.object_model.mesh)
         assert np.all(model.distances(p_O) < 1e-3)
+
+
+class TestLocalizerViewpoint:
+    """The localizer is given the camera's origin in the frame of the cloud it localizes."""
+
+    def test_the_rays_from_the_viewpoint_are_the_cameras(self) -> None:
+        setup = build_handover(load_scenario())
+        context = setup.diagram.CreateDefaultContext()
+        set_grasp_start(setup.station, setup.station.plant.GetMyMutableContextFromRoot(context),
+                        jitter=0.0)
+        localizer_context = setup.localizer.GetMyContextFromRoot(context)
+        viewpoint = setup.localizer.GetInputPort("viewpoint").Eval(localizer_context)
+        points = setup.localizer.GetInputPort("cloud").Eval(localizer_context)
+        station_context = setup.station_system.GetMyContextFromRoot(context)
+
+        def port(name):
+            return setup.station_system.GetOutputPort(name).Eval(station_context)
+
+        cloud = setup.supervisor.GetInputPort("filtered_cloud").Eval(
+            setup.supervisor.GetMyContextFromRoot(context))
+        assert cloud.ok and cloud.frame == "H1" and len(points) == len(cloud) > 100
+        assert np.linalg.norm(cloud.hand_shift) > 0.0
+        # The camera believed by perception (its calibration), seen from the first hand.
+        X_H1C = port("left_hand.X_WH").inverse() @ port("camera.X_WC")
+        np.testing.assert_allclose(viewpoint, X_H1C.translation() + cloud.hand_shift,
+                                   atol=1e-12)
+        # Each point lies along its own pixel's ray from the viewpoint.
+        points_C = port("camera.point_cloud").xyzs().T[cloud.indices]
+        np.testing.assert_allclose((points - viewpoint) @ X_H1C.rotation().matrix(), points_C,
+                                   atol=1e-6)
+
+    def test_a_cloud_in_the_camera_frame_is_seen_from_its_origin(self) -> None:
+        X_WC = RigidTransform(RollPitchYaw(0.1, 0.2, 0.3), [0.1, 0.2, 0.3])
+        X_WH1 = RigidTransform(RollPitchYaw(-0.3, 0.0, 0.5), [0.4, -0.1, 0.2])
+        shift = np.array([0.001, -0.002, 0.0005])
+        in_C = CloudResult(ok=True, frame="C", points=np.ones((4, 3)), hand_shift=shift)
+        np.testing.assert_array_equal(camera_origin(in_C, X_WC, X_WH1), shift)
+        in_H1 = CloudResult(ok=True, frame="H1", points=np.ones((4, 3)))
+        np.testing.assert_allclose(camera_origin(in_H1, X_WC, X_WH1),
+                                   (X_WH1.inverse() @ X_WC).translation(), atol=1e-15)
 
 
 class TestSugarBoxHandover:

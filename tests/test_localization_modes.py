@@ -49,6 +49,20 @@ class TestSeenDepth:
         assert ahead[0] == pytest.approx(expected, abs=0.002)
         np.testing.assert_array_equal(ahead[1:], 0.0)
 
+    @pytest.mark.parametrize(
+        "viewpoint",
+        [[0.0, 0.0, 0.5], [0.0, 0.0, -0.4], [0.0, 0.0, np.nan], [0.0, 0.0]],
+        ids=["among the points", "between two walls", "NaN", "two numbers"],
+    )
+    def test_a_viewpoint_that_cannot_have_seen_the_points(self, viewpoint):
+        # Walls at z = 0.5 m and (half as wide) at z = -0.5 m: from z = -0.4 m the rays to
+        # the far wall point against those to the near one; at 0.5 m, every way.
+        grid = np.stack(np.meshgrid(*[np.arange(-0.05, 0.05, 0.002)] * 2), -1).reshape(-1, 2)
+        wall = np.c_[grid, np.full(len(grid), 0.5)]
+        walls = np.vstack([wall, wall[: len(wall) // 2] * [1.0, 1.0, -1.0]])
+        with pytest.raises(ValueError, match="the viewpoint must"):
+            SeenDepth(walls if viewpoint[-1] == -0.4 else wall, viewpoint)
+
     def test_repeated_points_bound_the_grid(self):
         rng = np.random.default_rng(0)
         points = np.repeat(rng.uniform([-0.05, -0.05, 0.45], [0.05, 0.05, 0.55], (50, 3)), 5, 0)

@@ -10,7 +10,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource, VectorLogSink
 
-from handover_drake.localization.model import surface_samples
+from handover_drake.localization.model import MeshDistanceModel, surface_samples
+from handover_drake.localization.mupf import MemoryUnscentedParticleFilter
 from handover_drake.localization.system import (
     InHandLocalizer,
     LocalizationEstimate,
@@ -42,7 +43,7 @@ class TestPorts:
         outputs = [
             localizer.get_output_port(i).get_name() for i in range(localizer.num_output_ports())
         ]
-        assert inputs == ["cloud", "contacts"]
+        assert inputs == ["cloud", "contacts", "viewpoint"]
         assert outputs == ["X_H1O", "likelihood", "estimate"]
         assert localizer.GetOutputPort("likelihood").size() == 1
 
@@ -129,6 +130,25 @@ class TestEstimate:
             system.GetInputPort("cloud").FixValue(context, scene[2])
             poses.append(system.GetOutputPort("X_H1O").Eval(context).GetAsMatrix4())
         np.testing.assert_array_equal(poses[0], poses[1])
+
+
+class TestViewpoint:
+    """The "viewpoint" port is the filter's viewpoint_C, part of what an acquisition is."""
+
+    def test_the_filter_is_given_the_viewpoint(self, localizer, scene):
+        obj, _, cloud, _ = scene
+        context = localizer.CreateDefaultContext()
+        localizer.GetInputPort("cloud").FixValue(context, cloud)
+        camera = np.array([0.002, -0.001, 0.0])
+        localizer.GetInputPort("viewpoint").FixValue(context, camera)
+        estimate = localizer.GetOutputPort("estimate").Eval(context)
+        found = MemoryUnscentedParticleFilter(MeshDistanceModel(obj.mesh)).localize(
+            cloud, np.random.default_rng(3), viewpoint_C=camera)
+        np.testing.assert_array_equal(estimate.X_H1O.GetAsMatrix4(), found.X_CO)
+        assert estimate.log_likelihood == found.log_likelihood
+        localizer.GetInputPort("viewpoint").FixValue(context, camera + [0.0, 0.0, 0.01])
+        localizer.GetOutputPort("estimate").Eval(context)
+        assert localizer.num_localizations == 2
 
 
 class TestOncePerAcquisition:

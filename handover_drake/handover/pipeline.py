@@ -73,19 +73,38 @@ def finger_reach(hand: HandConfig, side: str) -> float:
                                                      hand.distal_lengths, strict=True))
 
 
+def camera_origin(cloud: CloudResult, X_WC: RigidTransform, X_WH1: RigidTransform) -> np.ndarray:
+    """The camera's origin (3,) in the cloud's frame (m), moved as its points were: p_H1C of
+    the X_WC and X_WH1 that acquisition expressed them with (perception.acquisition), the
+    origin for a cloud still in C, plus the registration's hand_shift; so the rays from it to
+    the points are the camera's rays, whatever the calibration error."""
+    p_FC = (X_WH1.inverse() @ X_WC).translation() if cloud.frame == "H1" else np.zeros(3)
+    return p_FC + np.asarray(cloud.hand_shift, dtype=float)
+
+
 class CloudPoints(LeafSystem):
-    """The xyz of a CloudResult, as the (N, 3) array the localizer takes (empty if not ok)."""
+    """The xyz of a CloudResult, as the (N, 3) array the localizer takes (empty if not ok),
+    and its "viewpoint", :func:`camera_origin` of the "X_WC" and "X_WH1" inputs (connect the
+    ports perception's acquisition reads)."""
 
     def __init__(self):
         super().__init__()
-        self.DeclareAbstractInputPort("cloud", AbstractValue.Make(CloudResult()))
+        self._cloud = self.DeclareAbstractInputPort(
+            "cloud", AbstractValue.Make(CloudResult()))
+        self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
+        self._X_WH1 = self.DeclareAbstractInputPort("X_WH1", AbstractValue.Make(RigidTransform()))
         self.DeclareAbstractOutputPort(
             "points", lambda: AbstractValue.Make(np.zeros((0, 3))), self._calc
         )
+        self.DeclareVectorOutputPort("viewpoint", 3, self._calc_viewpoint)
 
     def _calc(self, context: Context, output: AbstractValue) -> None:
-        cloud = self.get_input_port().Eval(context)
+        cloud = self._cloud.Eval(context)
         output.set_value(cloud.points if cloud.ok else np.zeros((0, 3)))
+
+    def _calc_viewpoint(self, context: Context, output) -> None:
+        output.SetFromVector(camera_origin(self._cloud.Eval(context), self._X_WC.Eval(context),
+                                           self._X_WH1.Eval(context)))
 
 
 class RelativePose(LeafSystem):
@@ -167,8 +186,10 @@ def build_handover(
     perception = add_perception(builder, st, station, scenario.perception, first)
     points = builder.AddSystem(CloudPoints())
     builder.Connect(
-        perception.cloud_filter.GetOutputPort("filtered_cloud"), points.get_input_port()
+        perception.cloud_filter.GetOutputPort("filtered_cloud"), points.GetInputPort("cloud")
     )
+    builder.Connect(st.GetOutputPort("camera.X_WC"), points.GetInputPort("X_WC"))
+    builder.Connect(st.GetOutputPort(f"{model_name(first)}.X_WH"), points.GetInputPort("X_WH1"))
     free_space = (
         behind_palm(scenario.hand, first, station.object_model.diameter)
         if scenario.localization.free_space else None
@@ -179,7 +200,8 @@ def build_handover(
         )
     )
     localizer.set_name("localizer")
-    builder.Connect(points.get_output_port(), localizer.GetInputPort("cloud"))
+    builder.Connect(points.GetOutputPort("points"), localizer.GetInputPort("cloud"))
+    builder.Connect(points.GetOutputPort("viewpoint"), localizer.GetInputPort("viewpoint"))
     if scenario.localization.tactile:
         touched = builder.AddSystem(TouchedPoints())
         touched.set_name("first_hand_contacts")

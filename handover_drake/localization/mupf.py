@@ -274,12 +274,21 @@ class SeenDepth:
     bins twice the points' median spacing there (at most MAX_SEEN_BINS a side). An object
     surface point nearer than that range in its bin would have hidden the points seen there;
     a bin without points (a fingertip's patch, the background) says nothing, and a point
-    behind the least range (occluded, or a stray point behind the surface) costs nothing."""
+    behind the least range (occluded, or a stray point behind the surface) costs nothing.
+    The viewpoint must be finite and see every point on one side of it (each ray within 90
+    degrees of the rays' mean, as a depth camera's field of view is), else ValueError."""
 
     def __init__(self, points_C: np.ndarray, viewpoint_C: np.ndarray) -> None:
         self.viewpoint = np.asarray(viewpoint_C, dtype=np.float64)
+        if self.viewpoint.shape != (3,) or not np.all(np.isfinite(self.viewpoint)):
+            raise ValueError(f"the viewpoint must be 3 finite numbers, got {viewpoint_C}")
         rays = points_C - self.viewpoint
         axis = rays.sum(axis=0)
+        if not np.all(rays @ axis > 0.0):
+            raise ValueError(
+                "the viewpoint must see every cloud point on one side of it (each ray within "
+                "90 degrees of the rays' mean); is it the camera's position in the cloud frame?"
+            )
         axis /= np.linalg.norm(axis)
         helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
         first = np.cross(axis, helper)
@@ -404,7 +413,8 @@ class MemoryUnscentedParticleFilter:
         take; the refinement keeps the object out of it (the free-space term).
         `viewpoint_C`, when given, is the position (3,) in C of the depth camera that saw
         the cloud; the refinement's choice then also counts object surface that a pose puts
-        in front of what the camera saw (:class:`SeenDepth`, the line-of-sight term).
+        in front of what the camera saw (:class:`SeenDepth`, the line-of-sight term; a
+        viewpoint that cannot have seen the cloud is a ValueError).
         """
         c = self.config
         if len(points_C) == 0:

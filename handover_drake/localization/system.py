@@ -7,6 +7,9 @@ Input ports:
   "contacts"  AbstractValue of a (K, 3) numpy array of fingertip contacts in H1; optional,
               leave it unconnected for vision only (:class:`TouchedPoints` makes it of a
               TactileSensor's outputs).
+  "viewpoint" BasicVector(3): the camera's origin in the cloud's frame (m), where the rays
+              that measured the cloud start; optional, it turns on the filter's
+              line-of-sight term (localization.mupf, SeenDepth). Unconnected: no such term.
 Output ports:
   "X_H1O"     AbstractValue of a RigidTransform: the object O in H1 (identity while not ok).
   "likelihood" BasicVector(1): the log proximity likelihood of the measurements (Eqs. 6-7),
@@ -106,6 +109,7 @@ class InHandLocalizer(LeafSystem):
         empty = AbstractValue.Make(np.zeros((0, 3)))
         self._cloud = self.DeclareAbstractInputPort("cloud", empty)
         self._contacts = self.DeclareAbstractInputPort("contacts", empty)
+        self._viewpoint = self.DeclareVectorInputPort("viewpoint", 3)
         self.DeclareAbstractOutputPort(
             "X_H1O", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose
         )
@@ -130,13 +134,19 @@ class InHandLocalizer(LeafSystem):
         """The estimate for the current inputs, computed only when their contents change."""
         cloud = self._points(self._cloud, context)
         contacts = self._points(self._contacts, context)
-        shapes = f"{cloud.shape}{contacts.shape}".encode()
-        key = hashlib.sha256(shapes + cloud.tobytes() + contacts.tobytes()).digest()
+        viewpoint = (np.asarray(self._viewpoint.Eval(context), dtype=np.float64)
+                     if self._viewpoint.HasValue(context) else None)
+        shapes = f"{cloud.shape}{contacts.shape}{viewpoint is None}".encode()
+        seen = b"" if viewpoint is None else viewpoint.tobytes()
+        key = hashlib.sha256(shapes + cloud.tobytes() + contacts.tobytes() + seen).digest()
         if self._last is None or self._last[0] != key:
-            self._last = (key, self._localize(cloud, contacts if len(contacts) else None))
+            self._last = (key, self._localize(cloud, contacts if len(contacts) else None,
+                                              viewpoint))
         return self._last[1]
 
-    def _localize(self, cloud: np.ndarray, contacts: np.ndarray | None) -> LocalizationEstimate:
+    def _localize(
+        self, cloud: np.ndarray, contacts: np.ndarray | None, viewpoint: np.ndarray | None
+    ) -> LocalizationEstimate:
         points, dropped = split_finite(cloud)
         if len(points) < MIN_POINTS:
             return LocalizationEstimate(
@@ -148,7 +158,7 @@ class InHandLocalizer(LeafSystem):
             contacts, _ = split_finite(contacts)
         self.num_localizations += 1
         found = self._mupf.localize(
-            points, np.random.default_rng(self._seed), contacts, self._free_space
+            points, np.random.default_rng(self._seed), contacts, self._free_space, viewpoint
         )
         X_H1O = RigidTransform(RotationMatrix(found.X_CO[:3, :3]), found.X_CO[:3, 3])
         return LocalizationEstimate(
