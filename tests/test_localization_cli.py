@@ -8,6 +8,7 @@ import pytest
 
 from handover_drake.cli import main
 from handover_drake.cli.localize import load_mesh
+from handover_drake.localization.config import MupfConfig
 from handover_drake.localization.model import MeshDistanceModel, surface_samples
 from handover_drake.localization.mupf import MemoryUnscentedParticleFilter
 from handover_drake.localization.views import random_pose, render_view
@@ -96,6 +97,18 @@ class TestJsonOutput:
         assert scene.penetration(np.array(plain["pose"]), samples) > 0.004
         assert scene.penetration(np.array(held["pose"]), samples) < 0.0005
 
+    def test_viewpoint_is_the_filters(self, capsys, files, strict_loads):
+        folder, obj, _ = files
+        args = ["--mesh", str(folder / "box.obj"), "--cloud", str(folder / "cloud.npy"),
+                "--particles", "20", "--json"]
+        plain = strict_loads(localize(capsys, *args)[1])
+        seen = strict_loads(localize(capsys, *args, "--viewpoint", "0", "-0.0", "0")[1])
+        assert plain["viewpoint"] is None and seen["viewpoint"] == [0.0, 0.0, 0.0]
+        config = MupfConfig(num_particles=20)
+        estimate = MemoryUnscentedParticleFilter(MeshDistanceModel(obj.mesh), config).localize(
+            np.load(folder / "cloud.npy"), np.random.default_rng(0), viewpoint_C=np.zeros(3))
+        np.testing.assert_array_equal(seen["pose"], estimate.X_CO)
+
     def test_nan_points_dropped_and_counted(self, capsys, files, strict_loads):
         folder = files[0]
         code, out, err = localize(
@@ -155,6 +168,29 @@ class TestBadInput:
         (tmp_path / "cloud.txt").write_text("1 2 3\n")
         args = ["--mesh", str(files[0] / "box.obj"), "--cloud", str(tmp_path / "cloud.txt")]
         self.check(capsys, args, "give .npy, .ply or .pcd")
+
+    @pytest.mark.parametrize(
+        ("values", "message"),
+        [
+            (["0", "0"], "--viewpoint takes three numbers X Y Z, got 2: 0 0"),
+            (["0", "0", "0", "1"], "--viewpoint takes three numbers X Y Z, got 4"),
+            (["0", "zero", "0"], "--viewpoint takes three numbers X Y Z, got 0 zero 0"),
+            (["0", "nan", "0"], "--viewpoint must be finite, got 0 nan 0"),
+        ],
+        ids=["two", "four", "word", "NaN"],
+    )
+    def test_bad_viewpoint(self, capsys, files, values, message):
+        folder = files[0]
+        args = ["--mesh", str(folder / "box.obj"), "--cloud", str(folder / "cloud.npy"),
+                "--json", "--viewpoint", *values]
+        self.check(capsys, args, message)
+
+    def test_viewpoint_amid_the_cloud(self, capsys, files):
+        folder = files[0]
+        centre = np.load(folder / "cloud.npy").mean(axis=0)
+        args = ["--mesh", str(folder / "box.obj"), "--cloud", str(folder / "cloud.npy"),
+                "--viewpoint", *[str(v) for v in centre]]
+        self.check(capsys, args, "the viewpoint must see every cloud point on one side")
 
     def test_bad_particles(self, capsys, files):
         folder = files[0]

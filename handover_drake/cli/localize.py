@@ -20,7 +20,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Localize a mesh in a point cloud with the Memory Unscented Particle Filter. "
             "Prints the 4x4 pose of the mesh frame in the cloud frame (X_CO), the time and "
-            "the likelihood. Non-finite cloud points are dropped and counted."
+            "the likelihood. Non-finite cloud points are dropped and counted. Given the "
+            "camera's position (--viewpoint), the estimate also keeps the object's surface "
+            "from lying in front of what the camera saw, which tells apart poses that fit the "
+            "seen points alike (a mug's handle hidden behind it or absent, a box turned over)."
         ),
     )
     parser.add_argument("--mesh", required=True, type=Path, help="mesh in metres (obj/ply/stl/off)")
@@ -36,6 +39,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=(
             "the cloud is in this hand's frame H1 and the hand holds the object in front of "
             "its palm: keep the estimate out of the space behind the palm (default: no hand)"
+        ),
+    )
+    parser.add_argument(
+        "--viewpoint",
+        nargs="+",
+        metavar="COORD",
+        help=(
+            "three numbers X Y Z: the position in metres, in the cloud's frame, of the depth "
+            "camera that measured the cloud (0 0 0 for a cloud in the camera's frame); turns on "
+            "the line-of-sight term (default: none)"
         ),
     )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -79,6 +92,20 @@ def load_points(path: Path, what: str) -> np.ndarray:
     return points.astype(np.float64)
 
 
+def parse_viewpoint(values: list[str]) -> np.ndarray:
+    """The (3,) camera position of --viewpoint's three finite numbers, or a UserInputError."""
+    text = " ".join(values)
+    if len(values) != 3:
+        raise UserInputError(f"--viewpoint takes three numbers X Y Z, got {len(values)}: {text}")
+    try:
+        viewpoint = np.array([float(value) for value in values])
+    except ValueError:
+        raise UserInputError(f"--viewpoint takes three numbers X Y Z, got {text}") from None
+    if not np.all(np.isfinite(viewpoint)):
+        raise UserInputError(f"--viewpoint must be finite, got {text}")
+    return viewpoint
+
+
 def run(args: argparse.Namespace) -> int:
     from handover_drake.localization.config import MupfConfig
     from handover_drake.localization.model import MeshDistanceModel
@@ -90,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.particles is not None and args.particles < 1:
         raise UserInputError(f"--particles must be at least 1, got {args.particles}")
+    viewpoint = None if args.viewpoint is None else parse_viewpoint(args.viewpoint)
     mesh = load_mesh(args.mesh)
     points, dropped = split_finite(load_points(args.cloud, "cloud"))
     if len(points) < MIN_POINTS:
@@ -115,7 +143,14 @@ def run(args: argparse.Namespace) -> int:
 
         free_space = behind_palm(HandConfig(), args.held_by, model.diameter)
     start = time.perf_counter()
-    estimate = mupf.localize(points, np.random.default_rng(args.seed), contacts, free_space)
+    try:
+        estimate = mupf.localize(
+            points, np.random.default_rng(args.seed), contacts, free_space, viewpoint
+        )
+    except ValueError as error:
+        if viewpoint is None:
+            raise
+        raise UserInputError(f"--viewpoint {' '.join(args.viewpoint)}: {error}") from None
     seconds = time.perf_counter() - start
     result = {
         "pose": estimate.X_CO.tolist(),
@@ -128,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
         "particles": config.num_particles,
         "seed": args.seed,
         "held_by": args.held_by,
+        "viewpoint": None if viewpoint is None else viewpoint.tolist(),
     }
     if args.json:
         print_json(result)
