@@ -5,7 +5,9 @@ perception stage was given there: the camera's PointCloud (xyz, rgb), X_WC, X_WH
 first hand's shapes (registration: the hand model; filter: hand model and forearm), the
 localizer's free space and the simulator's X_H1O. `time` replays the look on that capture
 as the Diagram computes it (perception.acquisition.acquire, registration.register_cloud,
-cloud_filter.filter_cloud, then the InHandLocalizer's MUPF call with the scenario's seed),
+cloud_filter.filter_cloud, then the InHandLocalizer's MUPF call with the scenario's seed and,
+where the package's pipeline gives it one, the camera's origin in the cloud's frame from the
+capture's X_WC and X_WH1 and the registration's shift: handover.pipeline.camera_origin),
 `--repeats` times, and prints per stage the median wall and CPU seconds (and the least
 CPU seconds), the cloud sizes and the estimate's ADD-S against the truth; `--profile` adds
 cProfile's top entries per stage (first repeat). With `--baseline REV` the same replay also
@@ -139,12 +141,30 @@ class Replay:
         self.free_space = (_shapes(self.data, "free_space")
                            if self.scenario.localization.free_space else None)
         self.shapes = {name: _shapes(self.data, name) for name in SHAPES[:2]}
+        from handover_drake.handover import pipeline
+
+        self.camera_origin = getattr(pipeline, "camera_origin", None)
+        """None for a --baseline package whose pipeline gives the localizer no viewpoint."""
+
+    def localize(self, cloud):
+        """The InHandLocalizer's MUPF call on the filtered cloud, given the camera's origin in
+        H1 as the package's pipeline gives it."""
+        from handover_drake.localization.mupf import split_finite
+
+        points = split_finite(cloud.points)[0]
+        rng = np.random.default_rng(self.scenario.seed)
+        if self.camera_origin is None:
+            return self.mupf.localize(points, rng, None, self.free_space)
+        from pydrake.math import RigidTransform
+
+        viewpoint = self.camera_origin(cloud, RigidTransform(self.data["X_WC"]),
+                                       RigidTransform(self.data["X_WH1"]))
+        return self.mupf.localize(points, rng, None, self.free_space, viewpoint)
 
     def once(self, profile: bool) -> dict:
         """One look: wall and CPU seconds per stage, sizes, the shift, the estimate, its ADD-S
         against the simulator's pose and (`profile`) cProfile's top entries per stage."""
         from handover_drake.localization.model import surface_samples
-        from handover_drake.localization.mupf import split_finite
         from handover_drake.localization.views import add_s
         from handover_drake.perception.acquisition import acquire
         from handover_drake.perception.cloud_filter import filter_cloud
@@ -158,9 +178,7 @@ class Replay:
                 cloud, self.shapes["registration_shapes"], perception.registration),
             "filter": lambda cloud: filter_cloud(cloud, perception.cloud_filter,
                                                  scenario.first_hand, self.shapes["filter_shapes"]),
-            "localization": lambda cloud: self.mupf.localize(
-                split_finite(cloud.points)[0], np.random.default_rng(scenario.seed), None,
-                self.free_space),
+            "localization": self.localize,
         }
         seconds, profiles, values, value = {}, {}, {}, None
         for stage, call in calls.items():
