@@ -2,8 +2,8 @@
 
 Station (plant, camera), per hand a TactileSensor and GraspStabilizer
 (Sec. 3.1), the giver's support of the first grasp, the perception systems
-(Sec. 3.2), the InHandLocalizer (Sec. 3.3; with localization.tactile, also fed the
-first hand's fingertip contacts), the PoseSelector (Sec. 3.4) and the
+(Sec. 3.2), the InHandLocalizer (Sec. 3.3; fed the camera's origin in H1, and with
+localization.tactile the first hand's fingertip contacts), the PoseSelector (Sec. 3.4) and the
 HandoverSupervisor (Sec. 3.5) that drives the arms and both hands. A scenario's faults sit
 between the systems they corrupt and the supervisor (handover.faults, station.faults).
 """
