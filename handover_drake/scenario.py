@@ -71,8 +71,8 @@ class Scenario:
     the CLI's default for an object YAML file)."""
     in_hand_pose: list[float] = dataclasses.field(default_factory=list)
     """X_H1O of grasp auto: xyz (m) then rpy (rad) of the object in the first hand; empty
-    until the CLI fills it from the grasp synthesis (pose_selection.synthesis.first_hand_grasp),
-    or given here to fix the grasp."""
+    until the CLI fills it from the grasp synthesis
+    (pose_selection.first_grasp.first_hand_grasp), or given here to fix the grasp."""
     initial_pose: str = "a"
     """Table 5's initial pose (a)-(f): the in-hand grasp tilted about the pinch axis
     (station.config.INITIAL_POSES)."""

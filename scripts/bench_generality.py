@@ -11,8 +11,9 @@ frame is arbitrary) into OUT_DIR.
 Then, per object: the one-line reason it cannot be handed over, if any
 (synthesis.cannot_hand_over); otherwise the grasps synthesized for each hand
 (synthesis.synthesize: its seeds and the candidates left), and for each first hand the
-first grasp chosen (synthesis.choose_first_grasp) with the number of the other hand's
-grasps that stay clear of it; wall times of both (time.perf_counter). The 1-minute load
+first grasp chosen (first_grasp.choose_first_grasp) with the number of the other hand's
+candidates that pass the pose selection's screens before IK with it
+(first_grasp.screened_counts); wall times of both (time.perf_counter). The 1-minute load
 average is printed before and after: other processes slow the times down.
 
 With --handover, each object that can be handed over then runs the full handover, one
@@ -20,8 +21,8 @@ With --handover, each object that can be handed over then runs the full handover
 in parallel), with each first hand of --first-hands and each noise of --noise: "none" (the
 default scenario) and "realistic" (handover_drake/experiments/realistic.scenario.yaml, the
 campaigns' noise, --seed N + trial). Per run: success, the failure reason, the second
-hand's candidates synthesized / clear of the first hand's grasp / kept
-(synthesis.second_hand_candidates at the auto first grasp), the pose selection's wall time
+hand's candidates synthesized / through the screens at the auto first grasp (as in the
+first table), the pose selection's wall time
 in the run and the run's wall time; then per noise the successes with the Wilson 95 %
 interval (experiments.stats.wilson_interval).
 
@@ -52,16 +53,15 @@ from handover_drake.experiments.stats import wilson_interval
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.config import PoseSelectionConfig
 from handover_drake.pose_selection.engine import PoseSelectionEngine
+from handover_drake.pose_selection.first_grasp import choose_first_grasp, first_grasps
 from handover_drake.pose_selection.synthesis import (
+    SynthesisConfig,
     cannot_hand_over,
-    choose_first_grasp,
-    first_hand_grasp,
-    second_hand_candidates,
     synthesize,
 )
 from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import HandConfig
-from handover_drake.station.placement import object_pose_in_hand, touching_angles
+from handover_drake.station.placement import object_pose_in_hand
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = {"none": REPO / "models/scenarios/default.scenario.yaml",
@@ -175,11 +175,13 @@ def write_objects(out_dir: Path, rng: np.random.Generator) -> list[Path]:
 
 
 def candidate_counts(model, first_hand: str) -> str:
-    """synthesized / clear of the first hand / kept, at the auto first grasp."""
-    X_H1O, _ = first_hand_grasp(model, first_hand)
-    proximal = touching_angles(model, HandConfig(), first_hand, X_H1O, 0.3)
-    _, counts = second_hand_candidates(model, first_hand, X_H1O, proximal)
-    return " / ".join(str(v) for v in counts.values())
+    """The second hand's candidates synthesized / through the pose selection's screens
+    before IK at the auto first grasp ("-" when there is none)."""
+    engine = PoseSelectionEngine(model, first_hand, PoseSelectionConfig(candidates="synth"))
+    first = first_grasps(model, first_hand, engine.config.hand, engine.config.avoidance,
+                         SynthesisConfig())
+    index, counts = choose_first_grasp(engine, first)
+    return f"{len(engine.candidates.candidates)} / {counts[index] if index >= 0 else '-'}"
 
 
 def run_handover(path: Path, first_hand: str, noise: str, seed: int) -> dict:
@@ -201,17 +203,17 @@ def run_handover(path: Path, first_hand: str, noise: str, seed: int) -> dict:
 
 
 def handovers(objects: list[tuple[Everyday, Path]], hands: list[str], noises: list[str],
-              seed: int) -> None:
-    """The handover table and the success counts per noise (module docstring)."""
+              seed: int, counted: dict[tuple[str, str], str]) -> None:
+    """The handover table and the success counts per noise (module docstring); `counted`:
+    :func:`candidate_counts` by object name and first hand."""
     print(f"\nload average (1 min) before the handovers: {os.getloadavg()[0]:.2f}")
     print("| object | first hand | noise | success | failure | candidates synthesized / "
-          "clear / kept | selection (s) | run wall (s) |")
+          "screened | selection (s) | run wall (s) |")
     print("|---|---|---|---|---|---|---|---|")
     tally = {noise: [0, 0] for noise in noises}
     for trial, (obj, path) in enumerate(objects):
-        model = load_object(path)
         for hand in hands:
-            counts = candidate_counts(model, hand)
+            counts = counted[obj.name, hand]
             for noise in noises:
                 result = run_handover(path, hand, noise, seed + trial)
                 selection = (result.get("stage_seconds") or {}).get("pose_selection_wall")
@@ -237,8 +239,7 @@ def selection_times() -> None:
         model = load_object(name)
         X_H1O = object_pose_in_hand(model, HandConfig(), "left", "lateral")
         for source in ("paper", "synth"):
-            engine = PoseSelectionEngine(model, "left", PoseSelectionConfig(candidates=source),
-                                         first_grasp=X_H1O)
+            engine = PoseSelectionEngine(model, "left", PoseSelectionConfig(candidates=source))
             runs = [engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
                     for _ in range(4)]
             last = runs[-1]
@@ -267,11 +268,12 @@ def main() -> None:
     paths = write_objects(args.out_dir, np.random.default_rng(args.seed))
     print(f"load average (1 min) before: {os.getloadavg()[0]:.2f}, cores: {os.cpu_count()}")
     print("| object | shape | extents (mm) | mass (g) | mesh | seeds per hand | candidates "
-          "L / R | clear for the chosen first grasp: left first / right first | synthesis "
-          "L + R (s) | first-grasp choice (s) |")
+          "L / R | second synthesized / screened at the chosen first grasp: left first; right "
+          "first | synthesis L + R (s) | first-grasp choice (s) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     handed = 0
     runnable: list[tuple[Everyday, Path]] = []
+    counted: dict[tuple[str, str], str] = {}
     for obj, path in zip(OBJECTS, paths, strict=True):
         if args.only and obj.name not in args.only:
             continue
@@ -287,23 +289,23 @@ def main() -> None:
         start = time.perf_counter()
         result = {side: synthesize(model, side) for side in ("left", "right")}
         synthesis = time.perf_counter() - start
-        start = time.perf_counter()
-        clear = []
-        for first, second in (("left", "right"), ("right", "left")):
-            index, counts = choose_first_grasp(result[first], result[second])
-            clear.append(f"{counts[index]}" if index >= 0 else "no first grasp")
-        choice = time.perf_counter() - start
         sizes = [len(result[side].candidates.candidates) for side in ("left", "right")]
+        start = time.perf_counter()
+        clear = [candidate_counts(model, first) if all(sizes) else "-"
+                 for first in ("left", "right")]
+        counted.update({(obj.name, first): c for first, c in zip(("left", "right"), clear,
+                                                                  strict=True)})
+        choice = time.perf_counter() - start
         handed += all(sizes)
         if all(sizes):
             runnable.append((obj, path))
         print(f"{row} {result['left'].counts['seeds']} | {sizes[0]} / {sizes[1]} | "
-              f"{' / '.join(clear)} | {synthesis:.1f} | {choice:.1f} |")
+              f"{'; '.join(clear)} | {synthesis:.1f} | {choice:.1f} |")
     print(f"\nobjects with grasps for both hands: {handed} of "
           f"{len(args.only) if args.only else len(OBJECTS)}")
     print(f"load average (1 min) after: {os.getloadavg()[0]:.2f}")
     if args.handover:
-        handovers(runnable, args.first_hands, args.noise, args.seed)
+        handovers(runnable, args.first_hands, args.noise, args.seed, counted)
 
 
 if __name__ == "__main__":

@@ -2,13 +2,13 @@
 
 First, the goals of issue 20 per object, held laterally in the first hand (--first-hand,
 default left), arms at home: the paper's annotated set and the synthesized set
-(PoseSelectionConfig(candidates="synth"), filtered against that lateral grasp, as
-`handover select-pose --candidates synth` builds it). For each: the candidates, how many
-Ipopt solved Eq. 9 for, the selected candidate, the Eq. 9 cost ||I - R||_F^2 at its pose
-and at its approach waypoint, and the median and best wall time (PoseSelection.seconds)
-and the median process CPU time of `--repeats` calls after a first, untimed one. Goals:
-0.1 s for the paper's 8 candidates, 0.3 s for the synthesized sets of the sugar box and
-the chips can.
+(PoseSelectionConfig(candidates="synth"), every grasp synthesized, the first hand screened
+at that lateral grasp by the selection, as `handover select-pose --candidates synth` does).
+For each: the candidates, how many Ipopt solved Eq. 9 for, the selected candidate, the
+Eq. 9 cost ||I - R||_F^2 at its pose and at its approach waypoint, and the median and best
+wall time (PoseSelection.seconds) and the median process CPU time of `--repeats` calls
+after a first, untimed one. Goals: 0.1 s for the paper's 8 candidates, 0.3 s for the
+synthesized sets of the sugar box and the chips can.
 
 Then (unless --goals-only) the paper's sets against Table 2: first as it runs (the
 avoidance rejects candidates before Eq. 9 is solved), then with solve_rejected=True (Eq. 9
@@ -53,7 +53,7 @@ from handover_drake.grasp.controllers import GRAVITY
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.config import PoseSelectionConfig
 from handover_drake.pose_selection.engine import PoseSelectionEngine, _LazyIk
-from handover_drake.pose_selection.synthesis import first_hand_grasp
+from handover_drake.pose_selection.first_grasp import first_hand_grasp
 from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import HandConfig
 from handover_drake.station.placement import object_pose_in_hand
@@ -80,7 +80,7 @@ def engines(names: list[str], first_hand: str, sources: tuple[str, ...] = ("pape
         X_H1O = object_pose_in_hand(model, HandConfig(), first_hand, "lateral")
         for source in sources:
             yield name, source, X_H1O, PoseSelectionEngine(
-                model, first_hand, PoseSelectionConfig(candidates=source), first_grasp=X_H1O)
+                model, first_hand, PoseSelectionConfig(candidates=source))
 
 
 def goals_table(names: list[str], first_hand: str, repeats: int) -> None:
@@ -142,7 +142,7 @@ def moments_table(names: list[str], files: list[str]) -> None:
             X_H1O = (first_hand_grasp(model, hand)[0] if grasp == "auto"
                      else object_pose_in_hand(model, HandConfig(), hand, grasp))
             engine = PoseSelectionEngine(model, hand, PoseSelectionConfig(
-                candidates="synth" if grasp == "auto" else "paper"), first_grasp=X_H1O)
+                candidates="synth" if grasp == "auto" else "paper"))
             rule = engine.moment_limit.copy()
             former = np.full_like(rule, FORMER_LIMIT.get(model.name, 0.27))
             picks = {}

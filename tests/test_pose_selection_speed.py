@@ -143,8 +143,7 @@ class TestWinnersUnchanged:
     def test_winner(self, name, source, winner):
         model = load_object(name)
         X_H1O = object_pose_in_hand(model, HandConfig(), "left", "lateral")
-        engine = PoseSelectionEngine(model, "left", PoseSelectionConfig(candidates=source),
-                                     first_grasp=X_H1O)
+        engine = PoseSelectionEngine(model, "left", PoseSelectionConfig(candidates=source))
         selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
         best = selection.candidates[selection.selected]
         assert best.name == winner

@@ -5,21 +5,27 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from pydrake.math import RigidTransform
 
 from handover_drake.errors import UserInputError
 from handover_drake.objects import load_object
 from handover_drake.pose_selection.candidates import check_candidates
-from handover_drake.pose_selection.config import AvoidanceConfig
+from handover_drake.pose_selection.config import AvoidanceConfig, PoseSelectionConfig
+from handover_drake.pose_selection.engine import PoseSelectionEngine
+from handover_drake.pose_selection.first_grasp import (
+    FIRST_SELECTED,
+    choose_first_grasp,
+    first_grasps,
+)
 from handover_drake.pose_selection.synthesis import (
     SynthesisConfig,
     cannot_hand_over,
     check_graspable,
-    choose_first_grasp,
-    clear_second_grasps,
     max_pinch_width,
     narrowest_graspable_width,
     synthesize,
 )
+from handover_drake.station.builder import HOME_ARM
 from handover_drake.station.hands import HandConfig, HandDirections
 
 BOX_GROUP = "symmetry: {axis: z, order: 2, flip: true}\n"
@@ -111,21 +117,28 @@ def test_mug_is_never_pinched_through_its_handle(tmp_path):
     assert on_body.sum() >= 20
 
 
-def test_first_hand_grasp_leaves_the_most_second_hand_grasps(tmp_path):
+def test_first_hand_grasp_leaves_the_most_screened_second_hand_candidates(tmp_path):
     model = make_object(tmp_path, "bar", trimesh.creation.box((0.04, 0.05, 0.22)), 0.25,
                         BOX_GROUP)
-    first = synthesize(model, "left", config=FAST)
-    second = synthesize(model, "right", config=FAST)
-    index, counts = choose_first_grasp(first, second)
-    assert counts[index] == counts.max() > counts.min()
-    clear = clear_second_grasps(first, second, index)
-    assert clear.sum() == counts[index]
-    centre_1 = first.contacts_O[index].mean(axis=0)
-    centres_2 = second.contacts_O.mean(axis=1)
-    near = np.linalg.norm(centres_2 - centre_1, axis=1) < 0.01
-    assert near.any() and not clear[near].any()  # the same place is taken
-    far = np.abs(centres_2[:, 2] - centre_1[2]) > 0.09
-    assert clear[far].any()
+    first = first_grasps(model, "left", HandConfig(), AvoidanceConfig(), FAST)
+    engine = PoseSelectionEngine(model, "left", PoseSelectionConfig(candidates="synth"))
+    index, counts = choose_first_grasp(engine, first)
+    assert counts.max() > counts.min()
+    assert counts[index] >= np.sort(counts)[-FIRST_SELECTED]  # among the best-counted
+    # The count is the selection's own screens at that grasp, arms home.
+    X_H1O = RigidTransform(first.candidates.poses()[index]).inverse()
+    clear = engine.first_hand_clear(X_H1O, first.proximal[index])
+    q_home = engine.chain.chain_from_arms(HOME_ARM["first"], HOME_ARM["second"])
+    heavy = engine.home_moments(q_home)[1]
+    assert counts[index] == (clear & ~heavy).sum() > 0
+    selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"],
+                              first.proximal[index])
+    assert selection.selected >= 0 and clear[selection.selected]
+    screened_out = [c.reason in ("hands collide on approach or at the final pose",
+                                 "a finger of the second hand cannot reach the object")
+                    for c in selection.candidates]
+    np.testing.assert_array_equal(screened_out, ~clear)
+
 
 
 def test_reasons_an_object_cannot_be_handed_over(tmp_path):

@@ -27,10 +27,11 @@ X_FRAME = RigidTransform(RollPitchYaw(0.7, -1.1, 2.3), [0.031, -0.024, 0.043])
 """The user's mesh frame: turned and moved off the object, no axis along a face."""
 
 
-def write_object(directory: Path, name: str, mesh: trimesh.Trimesh, mass: float) -> Path:
-    """An object YAML in the documented schema and its STL, the mesh in X_FRAME."""
+def write_object(directory: Path, name: str, mesh: trimesh.Trimesh, mass: float,
+                 frame: RigidTransform = X_FRAME) -> Path:
+    """An object YAML in the documented schema and its STL, the mesh in `frame`."""
     mesh = mesh.copy()
-    mesh.apply_transform(X_FRAME.GetAsMatrix4())
+    mesh.apply_transform(frame.GetAsMatrix4())
     mesh.export(directory / f"{name}.stl")
     path = directory / f"{name}.yaml"
     path.write_text(f"name: {name}\nmesh: {name}.stl\nmass: {mass}\n")
@@ -57,26 +58,25 @@ class TestCandidateSources:
                                                  "not valid; choose one of paper, synth"):
             PoseSelectionConfig(candidates="grasp-studio").validate()
 
-    def test_synthesized_set_is_filtered_against_the_first_hand(self):
+    def test_synthesized_set_is_every_grasp_the_first_hand_screened_per_pose(self):
         model = load_object("sugar_box")
         hand = HandConfig()
         X_H1O = object_pose_in_hand(model, hand, "left", "lateral")
-        proximal = touching_angles(model, hand, "left", X_H1O, 0.3)
-        filtered, counts = second_hand_candidates(model, "left", X_H1O, proximal)
-        unfiltered, all_counts = second_hand_candidates(model, "left", None, None)
-        assert counts["synthesized"] == all_counts["synthesized"] >= 100
-        assert all_counts["clear of the first hand"] == all_counts["synthesized"]
-        assert 0 < counts["clear of the first hand"] < counts["synthesized"]
-        assert len(filtered.candidates) == counts["kept"]
-        assert filtered.second_hand == "right"
-        # The lateral grasp holds the box's middle: its pinches there are dropped.
-        middle = np.abs(unfiltered.poses()[:, 2, 3]) < 0.01
-        kept_z = filtered.poses()[:, 2, 3]
-        assert middle.any() and (np.abs(kept_z) < 0.01).sum() < middle.sum()
-        # Each kept candidate is its symmetry image of a kept base.
+        pool = second_hand_candidates(model, "left")
+        assert pool.second_hand == "right" and len(pool.candidates) >= 100
+        engine = PoseSelectionEngine(model, "left", PoseSelectionConfig(candidates="synth"))
+        assert [c.name for c in engine.candidates.candidates] == [
+            c.name for c in pool.candidates]
+        # The lateral grasp holds the box's middle: the selection's screen drops most
+        # pinches there at that pose, and keeps others.
+        clear = engine.first_hand_clear(X_H1O)
+        middle = np.abs(pool.poses()[:, 2, 3]) < 0.01
+        assert middle.any() and clear[middle].sum() < middle.sum() // 2
+        assert clear[~middle].any()
+        # Each candidate is its symmetry image of its base.
         rotations = model.symmetry_rotations()
-        poses = filtered.poses()
-        for j, c in enumerate(filtered.candidates):
+        poses = pool.poses()
+        for j, c in enumerate(pool.candidates):
             assert c.base <= j
             np.testing.assert_allclose(poses[j][:3, :3],
                                        rotations[c.symmetry] @ poses[c.base][:3, :3], atol=1e-9)
@@ -84,9 +84,8 @@ class TestCandidateSources:
     def test_the_engine_selects_among_the_synthesized_set(self):
         model = load_object("sugar_box")
         X_H1O = object_pose_in_hand(model, HandConfig(), "left", "lateral")
-        engine = PoseSelectionEngine(model, "left", PoseSelectionConfig(candidates="synth"),
-                                     first_grasp=X_H1O)
-        assert len(engine.candidates.candidates) == engine.candidate_counts["kept"] > 32
+        engine = PoseSelectionEngine(model, "left", PoseSelectionConfig(candidates="synth"))
+        assert len(engine.candidates.candidates) > 32
         selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
         best = selection.candidates[selection.selected]
         assert best.feasible and best.solved  # Ipopt confirmed the pick
@@ -117,6 +116,24 @@ class TestAutoGrasp:
         # The first hand's grip counts the moment at that grasp, not at a named one.
         config = stabilizer_config(scenario, model, "left")
         assert config.object_position.grip_strength >= 1.5
+
+    def test_the_first_hand_is_screened_where_the_estimate_puts_the_object(self, tmp_path):
+        """A flat 28 x 85 x 73 mm box (no symmetry declared) grasped at X_grasp and
+        estimated at X_estimate, where it settled in a simulated handover: another of the
+        box's images, 48 mm off. Every second-hand grasp clear of the first hand at the
+        grasp meets it at the estimate, and the selection there still finds one."""
+        frame = RigidTransform(RollPitchYaw(2.1710, -0.7282, -0.5094), [-0.0116, 0.0497, 0.0481])
+        path = write_object(tmp_path, "flat_box", trimesh.creation.box((0.028, 0.085, 0.073)),
+                            0.097, frame)
+        model = load_object(path)
+        X_grasp = RigidTransform(RollPitchYaw(2.6990, 0.0819, -1.6454), [0.0643, -0.0222, 0.0956])
+        X_estimate = RigidTransform(RollPitchYaw(-0.5222, 0.3164, -1.7385),
+                                    [-0.0663, 0.0029, 0.0541])
+        engine = PoseSelectionEngine(model, "right", PoseSelectionConfig(candidates="synth"))
+        at_grasp, at_estimate = (engine.first_hand_clear(X) for X in (X_grasp, X_estimate))
+        assert at_grasp.any() and not (at_grasp & at_estimate).any()
+        selection = engine.select(X_estimate, HOME_ARM["first"], HOME_ARM["second"])
+        assert selection.selected >= 0 and at_estimate[selection.selected]
 
     def test_select_pose_on_a_turned_user_object(self, turned_box, capsys):
         assert main(["select-pose", "--object", str(turned_box), "--json"]) == 0

@@ -59,12 +59,12 @@ def checked_object(name_or_path: str, hand=None, grasp: str = "lateral", side: s
 
 def resolve_auto_grasp(scenario, model) -> None:
     """Fill scenario.in_hand_pose for grasp auto (empty) from the grasp synthesis
-    (pose_selection.synthesis.first_hand_grasp)."""
+    (pose_selection.first_grasp.first_hand_grasp)."""
     if scenario.grasp != "auto" or scenario.in_hand_pose:
         return
     from pydrake.math import RollPitchYaw
 
-    from handover_drake.pose_selection.synthesis import first_hand_grasp
+    from handover_drake.pose_selection.first_grasp import first_hand_grasp
 
     X_H1O, _ = first_hand_grasp(model, scenario.first_hand, scenario.hand,
                                 scenario.pose_selection.avoidance)

@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
 
     from handover_drake.pose_selection.config import PoseSelectionConfig
     from handover_drake.pose_selection.engine import PoseSelectionEngine
-    from handover_drake.pose_selection.synthesis import first_hand_grasp
+    from handover_drake.pose_selection.first_grasp import first_hand_grasp
     from handover_drake.station.builder import HOME_ARM
     from handover_drake.station.hands import HandConfig
     from handover_drake.station.placement import object_pose_in_hand
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
             RollPitchYaw(rng.normal(0.0, sigma_r, 3)), rng.normal(0.0, sigma_p, 3)
         ) @ X_H1O
     config = PoseSelectionConfig(candidates=args.candidates or "")
-    engine = PoseSelectionEngine(model, args.first_hand, config, first_grasp=X_grasp)
+    engine = PoseSelectionEngine(model, args.first_hand, config)
     selection = engine.select(X_H1O, HOME_ARM["first"], HOME_ARM["second"])
     if args.png is not None:
         from handover_drake.pose_selection.picture import save_png

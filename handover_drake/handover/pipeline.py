@@ -187,8 +187,7 @@ def build_handover(
             builder.Connect(controllers[first].tactile.GetOutputPort(port),
                             touched.GetInputPort(port))
         builder.Connect(touched.get_output_port(), localizer.GetInputPort("contacts"))
-    engine = PoseSelectionEngine(station.object_model, first, scenario.pose_selection,
-                                 first_grasp=station.X_H1O_start)
+    engine = PoseSelectionEngine(station.object_model, first, scenario.pose_selection)
     selector = builder.AddSystem(PoseSelector(engine))
     selector.set_name("pose_selector")
     tactile = {role: {name: controllers[side].tactile.GetOutputPort(port)

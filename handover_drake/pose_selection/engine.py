@@ -140,9 +140,10 @@ class PoseSelectionEngine:
     """Candidates, chain and avoidance boxes of one object and first hand, reused per call.
 
     `candidates` may be any CandidateSet for the second hand; None takes config.candidates'
-    source: the object's file (paper) or the synthesized set (synth), filtered against the
-    first hand holding the object at `first_grasp` (X_H1O, its fingers touching; None: not
-    filtered). candidate_counts: the synthesized set's counts (empty for other sources).
+    source: the object's file (paper) or the synthesized set (synth,
+    :func:`.synthesis.second_hand_candidates`: every grasp synthesized, because each
+    :meth:`select` screens the first hand where the estimate puts the object, and a
+    symmetric object's estimate may be any of its images, or the object may have moved).
     """
 
     def __init__(
@@ -151,20 +152,15 @@ class PoseSelectionEngine:
         first_hand: str = "left",
         config: PoseSelectionConfig | None = None,
         candidates: CandidateSet | None = None,
-        first_grasp: RigidTransform | None = None,
     ):
         self.config = config or PoseSelectionConfig()
         self.config.validate()
         self.model = model
         self.chain = TwoArmChain(first_hand, self.config.ik)
         self.first_hand, self.second_hand = first_hand, self.chain.second_hand
-        self.candidate_counts: dict[str, int] = {}
         if candidates is None and candidate_source(self.config, model) == "synth":
-            proximal = None if first_grasp is None else touching_angles(
-                model, self.config.hand, first_hand, first_grasp, self.config.first_distal)
-            candidates, self.candidate_counts = second_hand_candidates(
-                model, first_hand, first_grasp, proximal, self.config.hand,
-                self.config.avoidance)
+            candidates = second_hand_candidates(model, first_hand, self.config.hand,
+                                                self.config.avoidance)
         self.candidates = candidates or candidates_for(model, self.second_hand)
         self._fallback = np.array([c.fallback for c in self.candidates.candidates], bool)
         X_OOj = self.candidates.poses()
@@ -279,6 +275,24 @@ class PoseSelectionEngine:
             X_H1O, frames, boxes_H1, collide, reaches, to_solve, solutions, q_home)
         choice = self._choose(X_H1O, boxes_H1, results, frames.distance, q_home)
         return self._selection(choice, results, weight_arm, time.perf_counter() - start)
+
+    def first_hand_clear(self, X_H1O: RigidTransform,
+                         first_proximal: np.ndarray | None = None) -> np.ndarray:
+        """Which candidates pass step 2 for the object at X_H1O, the first hand's fingers at
+        `first_proximal` (rad) or touching it: the second hand keeps off the first (open on
+        the approach and at the final pose, closed at the final pose) and each of its
+        fingers reaches the object. (N,) bool."""
+        collide, reaches = self._avoid(self._frames(X_H1O),
+                                       self.first_hand_boxes(X_H1O, first_proximal))
+        return ~collide & reaches
+
+    def home_moments(self, q_home: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The weight's moment (N m) about each candidate's pinch axis with the second arm at
+        q_home carrying the object (:meth:`home_moment_arms`), and whether it exceeds the
+        candidate's :attr:`moment_limit` (False where no finger reaches): (N,), (N,) bool.
+        The moment at home does not depend on the first hand's grasp."""
+        moment = self.model.spec.mass * GRAVITY * self.home_moment_arms(q_home)
+        return moment, moment > self.moment_limit
 
     def home_moment_arms(self, q_home: np.ndarray) -> np.ndarray:
         """The weight's moment arm (m) about each candidate's pinch axis with the second arm at
@@ -802,8 +816,8 @@ class _LazyIk:
         self.q_home = q_home
         n = len(engine.candidates.candidates)
         self.weight_arm = np.full(n, np.nan)
-        moment = engine.model.spec.mass * GRAVITY * engine.home_moment_arms(q_home)
-        heavy = reaches & (moment > engine.moment_limit)
+        moment, heavy = engine.home_moments(q_home)
+        heavy &= reaches
         self.confirmed = np.zeros(n, bool)
         # The Newton pre-solve of every candidate the screen keeps, stepped together.
         kept = np.flatnonzero(~collide & reaches & ~heavy)

@@ -49,9 +49,7 @@ from handover_drake.grasp.wiring import grip_shortfall
 from handover_drake.objects import ObjectModel
 from handover_drake.pose_selection.avoidance import (
     Boxes,
-    boxes_overlap,
     hand_boxes,
-    stack_boxes,
 )
 from handover_drake.pose_selection.candidates import (
     POSE_TOLERANCE,
@@ -59,7 +57,6 @@ from handover_drake.pose_selection.candidates import (
     Candidate,
     CandidateConfig,
     CandidateSet,
-    approach_pose,
     back_off_n,
 )
 from handover_drake.pose_selection.config import AvoidanceConfig
@@ -523,233 +520,34 @@ def synthesize(
     )
 
 
-FIRST_CHUNK = 16
-"""First-hand grasps whose clear second grasps are counted in one vectorized pass."""
-
-
-def feasible_second_counts(
-    first: SynthesisResult, second: SynthesisResult, hand: HandConfig | None = None,
-    avoidance: AvoidanceConfig | None = None,
-) -> np.ndarray:
-    """For each first-hand grasp X_OH1: how many second-hand grasps X_OH2 keep clear of it,
-    (N1,) int (:func:`clear_second_grasps`). Images of one grasp under the symmetry group
-    share a count (the second set is closed under the group), so each is computed for the
-    base grasps only."""
-    hand = hand or HandConfig()
-    avoidance = avoidance or AvoidanceConfig()
-    bases = np.array(sorted({c.base for c in first.candidates.candidates}), int)
-    counts = np.zeros(len(first.candidates.candidates), int)
-    poses = first.candidates.poses()
-    boxes_H2 = _second_boxes(second, hand, avoidance) if len(second.proximal) else None
-    for chunk in np.array_split(bases, max(1, int(np.ceil(len(bases) / FIRST_CHUNK)))):
-        counts[chunk] = _clear(first.candidates.second_hand, poses[chunk], first.proximal[chunk],
-                               second, hand, avoidance, boxes_H2).sum(axis=1)
-    for j, c in enumerate(first.candidates.candidates):
-        counts[j] = counts[c.base]
-    return counts
-
-
-def clear_second_grasps(
-    first: SynthesisResult, second: SynthesisResult, i: int, hand: HandConfig | None = None,
-    avoidance: AvoidanceConfig | None = None,
-) -> np.ndarray:
-    """Which second-hand grasps keep clear of the first hand's synthesized grasp i: (N2,)
-    bool (:func:`clear_of_first_hand` at that grasp's pose and touching angles)."""
-    hand = hand or HandConfig()
-    avoidance = avoidance or AvoidanceConfig()
-    return _clear(first.candidates.second_hand, first.candidates.poses()[[i]],
-                  first.proximal[[i]], second, hand, avoidance)[0]
-
-
-def clear_of_first_hand(
-    second: SynthesisResult, first_hand: str, X_OH1: RigidTransform, first_proximal: np.ndarray,
-    hand: HandConfig | None = None, avoidance: AvoidanceConfig | None = None,
-) -> np.ndarray:
-    """Which second-hand grasps keep clear of the first hand holding the object at X_OH1, its
-    fingers at first_proximal (rad, FINGERS order): (N2,) bool. Clear: the box swept by each
-    of the second hand's open boxes on its straight approach
-    (:func:`..candidates.approach_pose`; the box extended along the approach, which holds
-    the swept volume) and its boxes closed at its touching angles at the final pose miss the
-    first hand's boxes closed on the object (:mod:`.avoidance`, with its margin)."""
-    hand = hand or HandConfig()
-    avoidance = avoidance or AvoidanceConfig()
-    return _clear(first_hand, X_OH1.GetAsMatrix4()[None], np.asarray(first_proximal)[None],
-                  second, hand, avoidance)[0]
-
-
-def _swept(boxes: Boxes, direction: np.ndarray, length: float) -> Boxes:
-    """Boxes holding each box's sweep by 0..length along -direction (one frame)."""
-    along = np.abs(np.einsum("bji,j->bi", boxes.rotations, direction))
-    return Boxes(boxes.centers - 0.5 * length * direction, boxes.rotations,
-                 boxes.half + 0.5 * length * along)
-
-
-def _second_boxes(second: SynthesisResult, hand: HandConfig,
-                  avoidance: AvoidanceConfig) -> Boxes:
-    """Each second grasp's boxes in its hand frame (N2, B, ...): the open boxes swept along
-    its straight approach, then the boxes closed at its touching angles."""
-    side2 = second.candidates.second_hand
-    distal = np.full(3, avoidance.second_distal)
-    open_H2 = hand_boxes(hand, side2, np.full(3, avoidance.second_proximal), distal,
-                         avoidance.margin)
-    config = second.candidates.config
-    n_approach = np.array([approach_pose(RigidTransform(), side2, config, c.fingertip)
-                           .translation() for c in second.candidates.candidates])
-    length = np.linalg.norm(n_approach, axis=1)
-    open_each = stack_boxes([_swept(open_H2, -v / max(L, 1e-12), L)
-                             for v, L in zip(n_approach, length, strict=True)])
-    closed_H2 = stack_boxes([hand_boxes(hand, side2, q, distal, avoidance.margin)
-                             for q in second.proximal])
-    return Boxes(*(np.concatenate([getattr(open_each, k), getattr(closed_H2, k)], axis=1)
-                   for k in ("centers", "rotations", "half")))
-
-
-def _clear(side1: str, X_OH1: np.ndarray, proximal1: np.ndarray, second: SynthesisResult,
-           hand: HandConfig, avoidance: AvoidanceConfig,
-           boxes_H2: Boxes | None = None) -> np.ndarray:
-    """Whether each second grasp keeps clear of each first-hand pose X_OH1 (R, 4, 4) with
-    its fingers at proximal1 (R, 3): (R, N2) bool. boxes_H2: :func:`_second_boxes`, when
-    already made."""
-    X_OH2 = second.candidates.poses().reshape(-1, 4, 4)
-    if not len(X_OH2):
-        return np.zeros((len(X_OH1), 0), bool)
-    if boxes_H2 is None:
-        boxes_H2 = _second_boxes(second, hand, avoidance)
-    distal = np.full(3, avoidance.second_distal)
-    boxes_H1 = stack_boxes([hand_boxes(hand, side1, q, distal, avoidance.margin)
-                            for q in proximal1])
-    X_H1O = np.linalg.inv(X_OH1)
-    X_H1H2 = (X_H1O[:, None] @ X_OH2[None]).reshape(-1, 4, 4)
-    N2 = len(X_OH2)
-    repeat = Boxes(*(np.repeat(getattr(boxes_H1, k), N2, axis=0)
-                     for k in ("centers", "rotations", "half")))
-    tile = Boxes(*(np.tile(getattr(boxes_H2, k), (len(X_OH1),) + (1,) * (getattr(
-        boxes_H2, k).ndim - 1)) for k in ("centers", "rotations", "half")))
-    return ~_boxes_meet(repeat, tile, X_H1H2).reshape(len(X_OH1), N2)
-
-
-def _boxes_meet(boxes_1: Boxes, boxes_2: Boxes, X_12: np.ndarray) -> np.ndarray:
-    """Whether hand 2's boxes at each pose X_12 (N, 4, 4) meet hand 1's, each pose with its
-    own boxes (N, B, ...): (N,). Box pairs whose bounding spheres are apart skip the
-    separating-axis test (:func:`..avoidance.boxes_overlap`)."""
-    centers = np.einsum("nij,nbj->nbi", X_12[:, :3, :3], boxes_2.centers) + X_12[:, None, :3, 3]
-    rotations = X_12[:, None, :3, :3] @ boxes_2.rotations
-    reach = (np.linalg.norm(boxes_1.half, axis=-1)[:, :, None]
-             + np.linalg.norm(boxes_2.half, axis=-1)[:, None])
-    near = np.linalg.norm(boxes_1.centers[:, :, None] - centers[:, None], axis=-1) <= reach
-    n, a, b = np.nonzero(near)
-    meet = boxes_overlap(
-        Boxes(boxes_1.centers[n, a], boxes_1.rotations[n, a], boxes_1.half[n, a]),
-        Boxes(centers[n, b], rotations[n, b], boxes_2.half[n, b]),
-    )
-    return np.bincount(n[meet], minlength=len(X_12)) > 0
-
-
-def choose_first_grasp(
-    first: SynthesisResult, second: SynthesisResult, hand: HandConfig | None = None,
-    avoidance: AvoidanceConfig | None = None,
-) -> tuple[int, np.ndarray]:
-    """The first hand's grasp that leaves the most second-hand grasps clear of it
-    (:func:`feasible_second_counts`), the earliest (the least grip needed) on a tie; -1
-    when there is no first grasp. Returns (index, counts)."""
-    counts = feasible_second_counts(first, second, hand, avoidance)
-    return (int(np.argmax(counts)) if len(counts) else -1), counts
-
-
 SECOND_POOL = 4000
-"""Most second-hand grasps synthesized (whole symmetry orbits) before those that meet the
-first hand are dropped: the least-grip grasps come first and sit near the centre of mass,
-where the first hand often holds the object, and a round object's orbit has 24 images."""
-
-
-FIRST_CONSIDERED = 64
-"""First-hand grasps (symmetry orbits, least grip first) among which `--grasp auto` chooses:
-the first hand carries the object longest, and counting clear second grasps costs a
-box-overlap test per pair (about 10 s for 360 grasps of an object without symmetry)."""
+"""Most second-hand grasps synthesized (whole symmetry orbits) for the pose selection: the
+least-grip grasps come first and sit near the centre of mass, where the first hand often
+holds the object, and a round object's orbit has 24 images."""
 
 
 def _other(side: str) -> str:
     return "right" if side == "left" else "left"
 
 
-def _subset(candidates: CandidateSet, keep: np.ndarray, model: ObjectModel) -> CandidateSet:
-    """The candidates `keep` (indices, in order) as a set of their own: each one's base
-    becomes the first kept image of its orbit and its symmetry the group element that maps
-    that image onto it (R_m = R_k R_k0^T)."""
-    rotations = model.symmetry_rotations()
-    first_of: dict[int, int] = {}
-    kept: list[Candidate] = []
-    for new, j in enumerate(keep):
-        c = candidates.candidates[int(j)]
-        base = first_of.setdefault(c.base, new)
-        k0 = candidates.candidates[int(keep[base])].symmetry
-        R = rotations[c.symmetry] @ rotations[k0].T
-        m = int(np.argmin(np.abs(rotations - R).max(axis=(1, 2))))
-        kept.append(dataclasses.replace(c, base=base, symmetry=m))
-    return CandidateSet(candidates.object, candidates.second_hand, candidates.config,
-                        list(candidates.positions), kept)
-
-
 def second_hand_candidates(
-    model: ObjectModel, first_hand: str, X_H1O: RigidTransform | None,
-    first_proximal: np.ndarray | None, hand: HandConfig | None = None,
+    model: ObjectModel, first_hand: str, hand: HandConfig | None = None,
     avoidance: AvoidanceConfig | None = None, config: SynthesisConfig | None = None,
-) -> tuple[CandidateSet, dict[str, int]]:
+) -> CandidateSet:
     """The synthesized candidates of the second hand (`--candidates synth`): up to
-    SECOND_POOL grasps synthesized, those that meet the first hand holding the object at
-    X_H1O with its fingers at first_proximal dropped (:func:`clear_of_first_hand`; X_H1O None:
-    none dropped), the first config.max_candidates of the rest kept in the synthesis's order.
-    Returns the set and the counts: synthesized, clear of the first hand, kept; a one-line
-    UserInputError when none is kept."""
+    SECOND_POOL grasps synthesized, in the synthesis's order, none dropped for the first
+    hand (the pose selection screens it at the estimated pose); a one-line UserInputError
+    when none is synthesized."""
     hand = hand or HandConfig()
     avoidance = avoidance or AvoidanceConfig()
     config = config or SynthesisConfig()
     pool = dataclasses.replace(config, max_candidates=max(config.max_candidates, SECOND_POOL))
     result = synthesize(model, _other(first_hand), hand, pool, avoidance)
-    clear = np.ones(len(result.candidates.candidates), bool)
-    if X_H1O is not None:
-        clear = clear_of_first_hand(result, first_hand, X_H1O.inverse(),
-                                    np.asarray(first_proximal, float), hand, avoidance)
-    keep = np.flatnonzero(clear)[:config.max_candidates]
-    if not len(keep):
+    if not result.candidates.candidates:
         raise UserInputError(
-            f"{model.yaml_path}: cannot be handed over: none of the {len(clear)} grasps "
-            f"synthesized for the {_other(first_hand)} hand keeps clear of the first hand's "
-            "grasp; use --grasp auto")
-    counts = {"synthesized": len(clear), "clear of the first hand": int(clear.sum()),
-              "kept": len(keep)}
-    return _subset(result.candidates, keep, model), counts
-
-
-def first_hand_grasp(
-    model: ObjectModel, first_hand: str, hand: HandConfig | None = None,
-    avoidance: AvoidanceConfig | None = None, config: SynthesisConfig | None = None,
-) -> tuple[RigidTransform, int]:
-    """X_H1O of `--grasp auto`: of the first hand's FIRST_CONSIDERED synthesized grasps, the one
-    that leaves the most of the
-    second hand's synthesized grasps (config.max_candidates, the least-grip ones: a first
-    grasp that leaves them free leaves the best) clear (:func:`choose_first_grasp`), and
-    how many. The first hand's grasps are placed with no back-off (CandidateConfig
-    offset_z 0), so a palm grasp has the object PALM_GAP off the palm, as the named grasps of
-    :func:`..station.placement.object_pose_in_hand`: that is where the first hand holds it.
-    Raises a one-line UserInputError when no first grasp leaves any second grasp clear."""
-    hand = hand or HandConfig()
-    avoidance = avoidance or AvoidanceConfig()
-    config = config or SynthesisConfig()
-    first = synthesize(model, first_hand, hand, config, avoidance, CandidateConfig(offset_z=0.0))
-    bases = sorted({c.base for c in first.candidates.candidates})[:FIRST_CONSIDERED]
-    keep = np.flatnonzero(np.isin([c.base for c in first.candidates.candidates], bases))
-    first = dataclasses.replace(
-        first, candidates=_subset(first.candidates, keep, model), proximal=first.proximal[keep],
-        moment_arm=first.moment_arm[keep], finger_spread=first.finger_spread[keep],
-        contacts_O=first.contacts_O[keep])
-    second = synthesize(model, _other(first_hand), hand, config, avoidance)
-    index, counts = choose_first_grasp(first, second, hand, avoidance)
-    if index < 0 or counts[index] == 0:
-        raise UserInputError(
-            f"{model.yaml_path}: cannot be handed over: no grasp of the {first_hand} hand "
-            f"({len(counts)} synthesized) leaves the other hand a grasp clear of it")
-    return RigidTransform(first.candidates.poses()[index]).inverse(), int(counts[index])
+            f"{model.yaml_path}: cannot be handed over: no grasp of the {_other(first_hand)} "
+            f"hand passes the synthesis ({result.counts})")
+    return result.candidates
 
 
 def narrowest_graspable_width(

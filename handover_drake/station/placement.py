@@ -154,7 +154,7 @@ def start_pose(model: ObjectModel, config: HandConfig, side: str, grasp: str, ti
         return object_pose_in_hand(model, config, side, grasp, tilt)
     if len(in_hand_pose) != 6:
         raise ValueError("grasp auto needs the scenario's in_hand_pose; fill it with "
-                         "pose_selection.synthesis.first_hand_grasp first")
+                         "pose_selection.first_grasp.first_hand_grasp first")
     return RigidTransform(RollPitchYaw(in_hand_pose[3:]), in_hand_pose[:3])
 
 
