@@ -27,7 +27,8 @@ def add_candidates_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--candidates", choices=["paper", "synth"],
         help="second hand's candidates: paper (the annotated set, Table 2) or synth "
-             "(synthesized from the mesh, filtered against the first hand's grasp); default "
+             "(synthesized from the mesh, the first hand screened where the object is seen); "
+             "default "
              "the scenario's pose_selection.candidates (paper for a registered object, synth "
              "for an object YAML file)")
 

@@ -120,9 +120,9 @@ class PoseSelectionConfig:
     few (engine._LazyIk), which keeps its selection within a few tenths of a second."""
     candidates: str = ""
     """The second hand's candidates: "paper" (the annotated set of models/candidates, Table 2;
-    for a user's object the generic positions), "synth" (synthesized from the mesh and
-    filtered against the first hand's grasp, pose_selection.synthesis), or "" (paper for a
-    registered object, synth for an object YAML file)."""
+    for a user's object the generic positions), "synth" (synthesized from the mesh,
+    pose_selection.synthesis; the selection screens the first hand at the estimated pose),
+    or "" (paper for a registered object, synth for an object YAML file)."""
 
     def validate(self) -> None:
         """Raise UserInputError naming the first field out of its range."""
