@@ -27,7 +27,8 @@ def add_candidates_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--candidates", choices=["paper", "synth"],
         help="second hand's candidates: paper (the annotated set, Table 2) or synth "
-             "(synthesized from the mesh, filtered against the first hand's grasp); default "
+             "(synthesized from the mesh, the first hand screened where the object is seen); "
+             "default "
              "the scenario's pose_selection.candidates (paper for a registered object, synth "
              "for an object YAML file)")
 
@@ -59,12 +60,12 @@ def checked_object(name_or_path: str, hand=None, grasp: str = "lateral", side: s
 
 def resolve_auto_grasp(scenario, model) -> None:
     """Fill scenario.in_hand_pose for grasp auto (empty) from the grasp synthesis
-    (pose_selection.synthesis.first_hand_grasp)."""
+    (pose_selection.first_grasp.first_hand_grasp)."""
     if scenario.grasp != "auto" or scenario.in_hand_pose:
         return
     from pydrake.math import RollPitchYaw
 
-    from handover_drake.pose_selection.synthesis import first_hand_grasp
+    from handover_drake.pose_selection.first_grasp import first_hand_grasp
 
     X_H1O, _ = first_hand_grasp(model, scenario.first_hand, scenario.hand,
                                 scenario.pose_selection.avoidance)
