@@ -8,12 +8,14 @@ import pytest
 from pydrake.common.yaml import yaml_load_typed
 
 from handover_drake.grasp.controllers import (
+    SQUEEZE_MODE,
     Approach,
     ApproachConfig,
     ForcePI,
     ForcePIConfig,
     ObjectPositionPID,
     ObjectPositionPIDConfig,
+    centring_matrix,
     force_setpoints,
     grip_strength,
     object_position_alpha,
@@ -202,6 +204,14 @@ class TestForcePI:
         np.testing.assert_allclose(tau, config.centring_stiffness * np.array([-0.1, 0.0, 0.1]),
                                    atol=1e-15)
 
+    def test_centring_is_the_modal_spring(self):
+        config = ForcePIConfig(centring_stiffness=10.0, squeeze_stiffness=2.0)
+        pi = ForcePI(config=config, effort_limit=EFFORT_LIMIT)
+        drift = np.array([0.01, -0.01, -0.01])
+        _, tau = pi.update(state=pi.start(), f_ref=np.zeros(3), forces=np.zeros(3),
+                           q=np.full(3, 0.4) + drift, q_grasp=np.full(3, 0.4), dt=PERIOD)
+        np.testing.assert_allclose(tau, -10.0 * drift, atol=1e-15)
+
     def test_saturation_and_anti_windup(self):
         pi = ForcePI(config=ForcePIConfig(centring_stiffness=2.0), effort_limit=EFFORT_LIMIT)
         plant = self.pressed_plant()
@@ -325,3 +335,36 @@ object_position: {grip_strength: 6.0}
         assert config.force.lever_arm == ForcePIConfig().lever_arm
         assert config.object_position.grip_strength == 6.0
         assert config.approach == ApproachConfig()
+
+
+class TestCentringMatrix:
+    """The centring spring is soft in the squeeze and stiff against the object's motion."""
+
+    config = ForcePIConfig(centring_stiffness=10.0, squeeze_stiffness=2.0)
+
+    def test_modes_are_eigenvectors(self):
+        K = centring_matrix(self.config)
+        np.testing.assert_allclose(K, K.T, atol=0.0)
+        np.testing.assert_allclose(K @ SQUEEZE_MODE, 2.0 * SQUEEZE_MODE, atol=1e-14)
+        for mode in (np.array([1.0, -1.0, -1.0]), np.array([0.0, 1.0, -1.0])):
+            np.testing.assert_allclose(K @ mode, 10.0 * mode, atol=1e-14)
+
+    def test_squeeze_follows_eq_1(self):
+        # The thumb's force is the two fingers' sum in Eq. 1's balanced grip.
+        np.testing.assert_allclose(SQUEEZE_MODE / SQUEEZE_MODE[1], [2.0, 1.0, 1.0])
+        assert np.linalg.norm(SQUEEZE_MODE) == pytest.approx(1.0, abs=1e-15)
+
+    def test_equal_stiffnesses_are_a_joint_spring(self):
+        K = centring_matrix(ForcePIConfig(centring_stiffness=3.0, squeeze_stiffness=3.0))
+        np.testing.assert_allclose(K, 3.0 * np.eye(3), atol=1e-15)
+
+    def test_state_follows_the_matrix_between_updates(self):
+        machine = GraspStateMachine(GraspStabilizerConfig(force=self.config))
+        s = machine.initial_state()
+        s = dataclasses.replace(s, stiffness=machine.force.stiffness, q_sample=np.full(3, 0.4))
+        drift = np.array([0.01, -0.01, -0.01])
+        np.testing.assert_allclose(s.effort_at(np.full(3, 0.4) + drift, EFFORT_LIMIT),
+                                   -10.0 * drift, atol=1e-15)
+        squeeze = 0.01 * SQUEEZE_MODE
+        np.testing.assert_allclose(s.effort_at(np.full(3, 0.4) + squeeze, EFFORT_LIMIT),
+                                   -2.0 * squeeze, atol=1e-15)

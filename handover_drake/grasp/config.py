@@ -44,26 +44,30 @@ class ApproachConfig:
 class ForcePIConfig:
     """Low-level force loop, one per finger (Sec. 3.1, Fig. 2).
 
-    effort = lever_arm f_ref + Kp e + Ki integral(e) + centring_stiffness (q_grasp - q),
-    e = f_ref - f, saturated at the effort limit.
+    effort = lever_arm f_ref + Kp e + Ki integral(e) + K (q_grasp - q),
+    e = f_ref - f, K = centring_matrix(config), saturated at the effort limit.
 
     lever_arm: feed-forward from force to effort [m], the proximal link (26 mm).
     proportional_gain: [N m / N]; Kp / lever_arm = 0.25 is the static loop
       gain of a blocked finger, small enough that the sampled loop cannot ring.
     integral_gain: [N m / (N s)]; lever_arm / Ki = 0.1 s is the time constant
       with which the integral removes a force error.
-    centring_stiffness: spring about the proximal angle at the start of
-      stabilization [N m/rad]; without it independent force loops on opposing
-      fingers let the object drift along the grasp axis
-      (docs/references.md#centring-spring, 2 N m/rad). A stiffer spring on
-      damped joints holds the pinch stiller but is not yet campaign-tested
-      (docs/decisions.md, "Grasp stillness").
+    centring_stiffness: spring about the proximal angles at the start of stabilization
+      against the object's motion in the hand [N m/rad]: the modes in which the thumb and
+      the two fingers move the same way along the grasp axis, or the index against the
+      middle (controllers.centring_matrix); without it independent force loops on opposing
+      fingers let the object drift along the grasp axis (docs/references.md#centring-spring).
+    squeeze_stiffness: the same spring's stiffness in the squeeze mode, all three fingers
+      closing together [N m/rad]; kept soft so that the force loops, not the spring, set
+      the grip (a stiff squeeze spring holds the fingers at their first-touch angles while
+      the grip builds).
     """
 
     lever_arm: float = 0.026
     proportional_gain: float = 0.0065
     integral_gain: float = 0.26
     centring_stiffness: float = 2.0
+    squeeze_stiffness: float = 2.0
 
 
 

@@ -158,6 +158,19 @@ class Approach:
         return bool(np.all(state.stopped))
 
 
+SQUEEZE_MODE = np.array([2.0, 1.0, 1.0]) / math.sqrt(6.0)
+"""The proximal angles' squeeze direction (thumb, index, middle), unit: the thumb presses with
+the two fingers' summed force (Eq. 1's weights), so on equal pads it sinks twice as far. It is
+orthogonal to the object's drift along the grasp axis (1, -1, -1) and to its tilt (0, 1, -1)."""
+
+
+def centring_matrix(config: ForcePIConfig) -> np.ndarray:
+    """The centring spring's 3x3 stiffness [N m/rad]: squeeze_stiffness along SQUEEZE_MODE and
+    centring_stiffness in the modes orthogonal to it (symmetric, positive semi-definite)."""
+    squeeze = np.outer(SQUEEZE_MODE, SQUEEZE_MODE)
+    return config.squeeze_stiffness * squeeze + config.centring_stiffness * (np.eye(3) - squeeze)
+
+
 @dataclasses.dataclass(frozen=True)
 class ForcePIState:
     """Integral of the force error of each finger [N s]."""
@@ -171,6 +184,7 @@ class ForcePI:
     def __init__(self, config: ForcePIConfig, effort_limit: float):
         self.config = config
         self.effort_limit = effort_limit
+        self.stiffness = centring_matrix(config)
 
     @staticmethod
     def start() -> ForcePIState:
@@ -198,7 +212,7 @@ class ForcePI:
             c.lever_arm * f_ref
             + c.proportional_gain * error
             + c.integral_gain * candidate
-            + c.centring_stiffness * (np.asarray(q_grasp) - np.asarray(q))
+            + self.stiffness @ (np.asarray(q_grasp, dtype=float) - np.asarray(q, dtype=float))
         )
         tau = np.clip(raw, -self.effort_limit, self.effort_limit)
         winding = (raw != tau) & (np.sign(error) == np.sign(raw - tau))

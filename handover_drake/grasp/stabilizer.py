@@ -52,9 +52,9 @@ class StabilizerState:
     alpha, alpha_target: last measured and target alpha_o [rad] (nan before);
     f_ref: force set-points [N]; effort: proximal efforts [N m];
     non_proximal: non-proximal joint targets [rad];
-    stiffness: the stiffness of the spring inside `effort` [N m/rad] (the position loop's
-    or the centring's) and q_sample: the proximal angles it was computed at [rad], so that
-    the effort at angles q between updates is effort + stiffness (q_sample - q).
+    stiffness: the 3x3 stiffness of the spring inside `effort` [N m/rad] (the position
+    loop's or the centring's) and q_sample: the proximal angles it was computed at [rad], so
+    that the effort at angles q between updates is effort + stiffness (q_sample - q).
     The value is immutable (never changed in place), so copies share it.
     """
 
@@ -68,7 +68,7 @@ class StabilizerState:
     f_ref: np.ndarray
     effort: np.ndarray
     non_proximal: np.ndarray
-    stiffness: float = 0.0
+    stiffness: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((3, 3)))
     q_sample: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
 
     def __deepcopy__(self, memo: dict) -> "StabilizerState":
@@ -77,7 +77,7 @@ class StabilizerState:
     def effort_at(self, q: np.ndarray, effort_limit: float) -> np.ndarray:
         """Proximal efforts [N m] at proximal angles `q` [rad]: the last update's, with its
         spring followed continuously, saturated at `effort_limit`."""
-        tau = self.effort + self.stiffness * (self.q_sample - np.asarray(q, dtype=float))
+        tau = self.effort + self.stiffness @ (self.q_sample - np.asarray(q, dtype=float))
         return np.clip(tau, -effort_limit, effort_limit)
 
 
@@ -98,6 +98,7 @@ class GraspStateMachine:
         self.force = ForcePI(config.force, config.effort_limit)
         self.position = ObjectPositionPID(config.object_position)
         self.open_non_proximal = np.asarray(config.open_non_proximal, dtype=float)
+        self._position_stiffness = config.approach.position_gain * np.eye(3)
 
     def initial_state(self) -> StabilizerState:
         return StabilizerState(
@@ -130,8 +131,8 @@ class GraspStateMachine:
         one (the GMM's demonstrations are palm grasps, unlike a fingertip pinch)."""
         q = np.asarray(q, dtype=float)
         s = self._step(s, grasp, q, forces, points, in_contact, grip_strength, hold_alpha)
-        stiffness = (self.config.force.centring_stiffness if s.mode == GraspMode.STABILIZE
-                     else self.config.approach.position_gain)
+        stiffness = (self.force.stiffness if s.mode == GraspMode.STABILIZE
+                     else self._position_stiffness)
         return dataclasses.replace(s, stiffness=stiffness, q_sample=q)
 
     def _step(self, s, grasp, q, forces, points, in_contact, grip_strength,
