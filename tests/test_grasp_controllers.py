@@ -368,3 +368,62 @@ class TestCentringMatrix:
         squeeze = 0.01 * SQUEEZE_MODE
         np.testing.assert_allclose(s.effort_at(np.full(3, 0.4) + squeeze, EFFORT_LIMIT),
                                    -2.0 * squeeze, atol=1e-15)
+
+
+class FixedTarget:
+    """A stand-in GMM predicting one alpha_o target and open non-proximal joints."""
+
+    n_outputs = 4
+
+    def __init__(self, alpha_target: float):
+        self.alpha_target = alpha_target
+
+    def predict(self, edges: np.ndarray) -> tuple[float, np.ndarray]:
+        return self.alpha_target, np.zeros(3)
+
+
+class TestCentringRest:
+    """The centring spring holds the grasp all three fingertips make, where alpha_o's target is."""
+
+    points = TestGraspStateMachine.points
+    q = np.array([0.3, 0.35, 0.4])
+
+    def stabilizing(self, gmm=None):
+        machine = GraspStateMachine(GraspStabilizerConfig(), gmm)
+        s = dataclasses.replace(machine.initial_state(), mode=GraspMode.STABILIZE,
+                                q_grasp=np.full(3, math.nan))
+        return machine, s
+
+    def step(self, machine, s, in_contact, q=None):
+        return machine.step(s, grasp=True, q=self.q if q is None else q, forces=np.ones(3),
+                            points=self.points, in_contact=np.asarray(in_contact))
+
+    def alpha(self) -> float:
+        c = GraspStabilizerConfig()
+        return object_position_alpha(*self.points, c.thumb_base, c.middle_base)
+
+    def test_follows_until_every_fingertip_touches(self):
+        machine, s = self.stabilizing()
+        for _ in range(3):
+            s = self.step(machine, s, [True, True, False])
+            assert np.isnan(s.q_grasp).all()
+        s = self.step(machine, s, [True, True, True])
+        np.testing.assert_array_equal(s.q_grasp, self.q)
+        s = self.step(machine, s, [True, True, True], q=self.q + 0.01)
+        np.testing.assert_array_equal(s.q_grasp, self.q)
+
+    def test_no_spring_while_following(self):
+        machine, s = self.stabilizing()
+        s = self.step(machine, s, [True, True, False])
+        still = self.step(machine, s, [True, True, False])
+        moved = self.step(machine, s, [True, True, False], q=self.q + np.array([0.02, -0.02, 0]))
+        np.testing.assert_array_equal(moved.effort, still.effort)
+
+    def test_waits_for_alpha_near_its_target(self):
+        tolerance = GraspStabilizerConfig().force.centring_tolerance
+        machine, s = self.stabilizing(FixedTarget(self.alpha() + 2.0 * tolerance))
+        s = self.step(machine, s, [True, True, True])
+        assert np.isnan(s.q_grasp).all()
+        machine, s = self.stabilizing(FixedTarget(self.alpha() + 0.5 * tolerance))
+        s = self.step(machine, s, [True, True, True])
+        np.testing.assert_array_equal(s.q_grasp, self.q)

@@ -61,6 +61,10 @@ class ForcePIConfig:
       closing together [N m/rad]; kept soft so that the force loops, not the spring, set
       the grip (a stiff squeeze spring holds the fingers at their first-touch angles while
       the grip builds).
+    centring_tolerance: the spring holds the object where the alpha_o loop put it [rad of
+      alpha_o]: its rest angles follow the fingers until all three touch with alpha_o within
+      this of its target, since a spring holding the object away from the target winds the
+      alpha_o loop into its limits and lightens a finger until it lets go.
     """
 
     lever_arm: float = 0.026
@@ -68,6 +72,7 @@ class ForcePIConfig:
     integral_gain: float = 0.26
     centring_stiffness: float = 2.0
     squeeze_stiffness: float = 2.0
+    centring_tolerance: float = 0.03
 
 
 

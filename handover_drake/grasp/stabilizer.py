@@ -48,7 +48,9 @@ class GraspCommand(enum.IntEnum):
 class StabilizerState:
     """Mode, the controllers' states and the last outputs.
 
-    q_grasp: proximal angles at the start of stabilization [rad];
+    q_grasp: the centring spring's rest angles [rad]: the proximal angles when all three
+    fingertips touched with alpha_o within the tolerance of its target; nan while the spring
+    follows the fingers, before that (GraspStateMachine._centre);
     alpha, alpha_target: last measured and target alpha_o [rad] (nan before);
     f_ref: force set-points [N]; effort: proximal efforts [N m];
     non_proximal: non-proximal joint targets [rad];
@@ -156,12 +158,20 @@ class GraspStateMachine:
             else:
                 s = dataclasses.replace(
                     s, mode=GraspMode.STABILIZE, force=self.force.start(),
-                    position=self.position.start(), q_grasp=q.copy(), alpha_target=math.nan,
-                    f_ref=force_setpoints(g, 0.0))
+                    position=self.position.start(), q_grasp=np.full(3, math.nan),
+                    alpha_target=math.nan, f_ref=force_setpoints(g, 0.0))
         if s.mode == GraspMode.HOLD:
             return dataclasses.replace(s, effort=self.approach.hold(s.approach, q))
         return self._stabilize(s, q, forces, np.asarray(points).reshape(3, 3), in_contact, g,
                                hold_alpha)
+
+    def _centre(self, s: StabilizerState, q: np.ndarray) -> StabilizerState:
+        """The centring spring's rest angles after a period with all fingertips touching: set to
+        `q` the first time alpha_o is within the tolerance of its target."""
+        tolerance = self.config.force.centring_tolerance
+        if np.isnan(s.q_grasp).any() and abs(s.alpha - s.alpha_target) <= tolerance:
+            s = dataclasses.replace(s, q_grasp=q.copy())
+        return s
 
     def _stabilize(self, s, q, forces, points, in_contact, g, hold_alpha) -> StabilizerState:
         """High level (only while all three fingertips touch) then low level."""
@@ -174,7 +184,9 @@ class GraspStateMachine:
             elif math.isnan(alpha_target):
                 alpha_target = alpha
             position, f_ref, _ = self.position.update(s.position, alpha_target, alpha, dt, g)
-            s = dataclasses.replace(s, alpha=alpha, alpha_target=alpha_target, position=position,
-                                    f_ref=f_ref, non_proximal=np.asarray(non_proximal))
-        force, tau = self.force.update(s.force, s.f_ref, forces, q, s.q_grasp, dt)
+            s = self._centre(dataclasses.replace(
+                s, alpha=alpha, alpha_target=alpha_target, position=position, f_ref=f_ref,
+                non_proximal=np.asarray(non_proximal)), q)
+        q_rest = q if np.isnan(s.q_grasp).any() else s.q_grasp
+        force, tau = self.force.update(s.force, s.f_ref, forces, q, q_rest, dt)
         return dataclasses.replace(s, force=force, effort=tau)
