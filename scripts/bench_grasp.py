@@ -10,13 +10,16 @@ grasps and contact-solver failures are counted as such.
         [--scenario FILE]
 
 --scenario starts every trial from that scenario file (default: the default scenario), so
-that controller or hand settings can be compared on the same trials.
+that controller or hand settings can be compared on the same trials. --grasp-model steers
+alpha_o with that GMM, as `handover run` and the campaigns do (default: none, alpha_o held
+at its first value); `--grasp-model default` is models/grasp/grasp_gmm.yaml.
 """
 
 import argparse
 import statistics
 
 from handover_drake.apps.hold import hold_object
+from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
 from handover_drake.objects import registered_objects
 from handover_drake.scenario import load_scenario
 
@@ -29,7 +32,11 @@ def main() -> int:
     parser.add_argument("--objects", nargs="*", default=None)
     parser.add_argument("--stabilization", choices=["on", "off", "both"], default="both")
     parser.add_argument("--scenario", default=None, help="scenario YAML (default: the default)")
+    parser.add_argument("--grasp-model", default=None,
+                        help="GMM YAML steering alpha_o, or 'default' (default: none)")
     args = parser.parse_args()
+    gmm = None if args.grasp_model is None else GraspGMM.load(
+        DEFAULT_GMM if args.grasp_model == "default" else args.grasp_model)
     objects = args.objects or registered_objects()
     rows = ["| object | stabilization | held | fell | unstable | failed | "
             "median slip of held [mm] | max slip of held [mm] | median rotation of held [deg] | "
@@ -40,7 +47,7 @@ def main() -> int:
                 args.stabilization]:
             results = [hold_object(load_scenario(args.scenario, object=name, seed=seed,
                                                  stabilization=stabilization),
-                                   args.motion, jitter=args.jitter)
+                                   args.motion, gmm=gmm, jitter=args.jitter)
                        for seed in range(args.seeds)]
             count = {s: sum(r.status == s for r in results)
                      for s in ("held", "fell", "unstable", "failed")}
@@ -56,7 +63,7 @@ def main() -> int:
                         f"{cells} |")
             print(rows[-1], flush=True)
     print(f"\n{args.motion} motion, {args.seeds} seeds, start jitter {1000 * args.jitter:g} mm, "
-          f"scenario {args.scenario or 'default'}\n")
+          f"scenario {args.scenario or 'default'}, GMM {args.grasp_model or 'none'}\n")
     print("\n".join(rows))
     return 0
 
