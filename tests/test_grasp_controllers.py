@@ -427,3 +427,13 @@ class TestCentringRest:
         machine, s = self.stabilizing(FixedTarget(self.alpha() + 0.5 * tolerance))
         s = self.step(machine, s, [True, True, True])
         np.testing.assert_array_equal(s.q_grasp, self.q)
+
+    def test_an_unreachable_target_waits_for_the_delay(self):
+        c = GraspStabilizerConfig().force
+        machine, s = self.stabilizing(FixedTarget(self.alpha() + 2.0 * c.centring_tolerance))
+        periods = round(c.centring_delay / GraspStabilizerConfig().period)
+        for _ in range(periods - 1):
+            s = self.step(machine, s, [True, True, True])
+            assert np.isnan(s.q_grasp).all()
+        s = self.step(machine, s, [True, True, True])
+        np.testing.assert_array_equal(s.q_grasp, self.q)

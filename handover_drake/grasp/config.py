@@ -65,6 +65,8 @@ class ForcePIConfig:
       alpha_o]: its rest angles follow the fingers until all three touch with alpha_o within
       this of its target, since a spring holding the object away from the target winds the
       alpha_o loop into its limits and lightens a finger until it lets go.
+    centring_delay: ... or until all three have touched this long [s], so that a target the
+      alpha_o loop cannot reach does not leave the object without centring.
     """
 
     lever_arm: float = 0.026
@@ -73,6 +75,7 @@ class ForcePIConfig:
     centring_stiffness: float = 2.0
     squeeze_stiffness: float = 2.0
     centring_tolerance: float = 0.03
+    centring_delay: float = 0.3
 
 
 

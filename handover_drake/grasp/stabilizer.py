@@ -49,8 +49,9 @@ class StabilizerState:
     """Mode, the controllers' states and the last outputs.
 
     q_grasp: the centring spring's rest angles [rad]: the proximal angles when all three
-    fingertips touched with alpha_o within the tolerance of its target; nan while the spring
-    follows the fingers, before that (GraspStateMachine._centre);
+    fingertips touched with alpha_o within the tolerance of its target, or had touched for the
+    delay; nan while the spring follows the fingers, before that (GraspStateMachine._centre);
+    touching: time in stabilization with all three fingertips touching [s];
     alpha, alpha_target: last measured and target alpha_o [rad] (nan before);
     f_ref: force set-points [N]; effort: proximal efforts [N m];
     non_proximal: non-proximal joint targets [rad];
@@ -72,6 +73,7 @@ class StabilizerState:
     non_proximal: np.ndarray
     stiffness: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((3, 3)))
     q_sample: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    touching: float = 0.0
 
     def __deepcopy__(self, memo: dict) -> "StabilizerState":
         return self
@@ -158,7 +160,7 @@ class GraspStateMachine:
             else:
                 s = dataclasses.replace(
                     s, mode=GraspMode.STABILIZE, force=self.force.start(),
-                    position=self.position.start(), q_grasp=np.full(3, math.nan),
+                    position=self.position.start(), q_grasp=np.full(3, math.nan), touching=0.0,
                     alpha_target=math.nan, f_ref=force_setpoints(g, 0.0))
         if s.mode == GraspMode.HOLD:
             return dataclasses.replace(s, effort=self.approach.hold(s.approach, q))
@@ -167,11 +169,14 @@ class GraspStateMachine:
 
     def _centre(self, s: StabilizerState, q: np.ndarray) -> StabilizerState:
         """The centring spring's rest angles after a period with all fingertips touching: set to
-        `q` the first time alpha_o is within the tolerance of its target."""
-        tolerance = self.config.force.centring_tolerance
-        if np.isnan(s.q_grasp).any() and abs(s.alpha - s.alpha_target) <= tolerance:
+        `q` the first time alpha_o is within the tolerance of its target, or once the fingertips
+        have touched for the delay (a target the alpha_o loop cannot reach)."""
+        c = self.config.force
+        touching = s.touching + self.config.period
+        if np.isnan(s.q_grasp).any() and (abs(s.alpha - s.alpha_target) <= c.centring_tolerance
+                                          or touching >= c.centring_delay - 1e-9):
             s = dataclasses.replace(s, q_grasp=q.copy())
-        return s
+        return dataclasses.replace(s, touching=touching)
 
     def _stabilize(self, s, q, forces, points, in_contact, g, hold_alpha) -> StabilizerState:
         """High level (only while all three fingertips touch) then low level."""
