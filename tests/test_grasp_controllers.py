@@ -15,9 +15,9 @@ from handover_drake.grasp.controllers import (
     ForcePIConfig,
     ObjectPositionPID,
     ObjectPositionPIDConfig,
-    centring_matrix,
     force_setpoints,
     grip_strength,
+    holding_matrix,
     object_position_alpha,
     required_grip_strength,
     triangle_edges,
@@ -204,13 +204,18 @@ class TestForcePI:
         np.testing.assert_allclose(tau, config.centring_stiffness * np.array([-0.1, 0.0, 0.1]),
                                    atol=1e-15)
 
-    def test_centring_is_the_modal_spring(self):
-        config = ForcePIConfig(centring_stiffness=10.0, squeeze_stiffness=2.0)
+    def test_holding_spring_spares_the_squeeze(self):
+        config = ForcePIConfig(centring_stiffness=2.0, holding_stiffness=8.0)
         pi = ForcePI(config=config, effort_limit=EFFORT_LIMIT)
-        drift = np.array([0.01, -0.01, -0.01])
+        q_rest = np.full(3, 0.4)
+        for mode, stiffness in ((np.array([0.01, -0.01, -0.01]), 10.0),
+                                (0.01 * SQUEEZE_MODE, 2.0)):
+            _, tau = pi.update(state=pi.start(), f_ref=np.zeros(3), forces=np.zeros(3),
+                               q=q_rest + mode, q_grasp=q_rest, dt=PERIOD, q_hold=q_rest)
+            np.testing.assert_allclose(tau, -stiffness * mode, atol=1e-15)
         _, tau = pi.update(state=pi.start(), f_ref=np.zeros(3), forces=np.zeros(3),
-                           q=np.full(3, 0.4) + drift, q_grasp=np.full(3, 0.4), dt=PERIOD)
-        np.testing.assert_allclose(tau, -10.0 * drift, atol=1e-15)
+                           q=q_rest + 0.01, q_grasp=q_rest, dt=PERIOD)
+        np.testing.assert_allclose(tau, np.full(3, -0.02), atol=1e-15)
 
     def test_saturation_and_anti_windup(self):
         pi = ForcePI(config=ForcePIConfig(centring_stiffness=2.0), effort_limit=EFFORT_LIMIT)
@@ -337,31 +342,31 @@ object_position: {grip_strength: 6.0}
         assert config.approach == ApproachConfig()
 
 
-class TestCentringMatrix:
-    """The centring spring is soft in the squeeze and stiff against the object's motion."""
+class TestHoldingMatrix:
+    """The holding spring acts against the object's motion in the hand, not on the squeeze."""
 
-    config = ForcePIConfig(centring_stiffness=10.0, squeeze_stiffness=2.0)
+    config = ForcePIConfig(holding_stiffness=8.0)
 
     def test_modes_are_eigenvectors(self):
-        K = centring_matrix(self.config)
+        K = holding_matrix(self.config)
         np.testing.assert_allclose(K, K.T, atol=0.0)
-        np.testing.assert_allclose(K @ SQUEEZE_MODE, 2.0 * SQUEEZE_MODE, atol=1e-14)
+        np.testing.assert_allclose(K @ SQUEEZE_MODE, np.zeros(3), atol=1e-14)
         for mode in (np.array([1.0, -1.0, -1.0]), np.array([0.0, 1.0, -1.0])):
-            np.testing.assert_allclose(K @ mode, 10.0 * mode, atol=1e-14)
+            np.testing.assert_allclose(K @ mode, 8.0 * mode, atol=1e-14)
 
     def test_squeeze_follows_eq_1(self):
         # The thumb's force is the two fingers' sum in Eq. 1's balanced grip.
         np.testing.assert_allclose(SQUEEZE_MODE / SQUEEZE_MODE[1], [2.0, 1.0, 1.0])
         assert np.linalg.norm(SQUEEZE_MODE) == pytest.approx(1.0, abs=1e-15)
 
-    def test_equal_stiffnesses_are_a_joint_spring(self):
-        K = centring_matrix(ForcePIConfig(centring_stiffness=3.0, squeeze_stiffness=3.0))
-        np.testing.assert_allclose(K, 3.0 * np.eye(3), atol=1e-15)
+    def test_off_by_default(self):
+        np.testing.assert_array_equal(holding_matrix(ForcePIConfig()), np.zeros((3, 3)))
 
     def test_state_follows_the_matrix_between_updates(self):
         machine = GraspStateMachine(GraspStabilizerConfig(force=self.config))
-        s = machine.initial_state()
-        s = dataclasses.replace(s, stiffness=machine.force.stiffness, q_sample=np.full(3, 0.4))
+        s = dataclasses.replace(machine.initial_state(),
+                                stiffness=machine.force.stiffness(holding=True),
+                                q_sample=np.full(3, 0.4))
         drift = np.array([0.01, -0.01, -0.01])
         np.testing.assert_allclose(s.effort_at(np.full(3, 0.4) + drift, EFFORT_LIMIT),
                                    -10.0 * drift, atol=1e-15)
@@ -382,14 +387,16 @@ class FixedTarget:
         return self.alpha_target, np.zeros(3)
 
 
-class TestCentringRest:
-    """The centring spring holds the grasp all three fingertips make, where alpha_o's target is."""
+class TestSpringRests:
+    """The centring holds the grasp all three fingertips make; the holding spring waits for
+    alpha_o at its target."""
 
     points = TestGraspStateMachine.points
     q = np.array([0.3, 0.35, 0.4])
+    config = GraspStabilizerConfig(force=ForcePIConfig(holding_stiffness=8.0))
 
     def stabilizing(self, gmm=None):
-        machine = GraspStateMachine(GraspStabilizerConfig(), gmm)
+        machine = GraspStateMachine(self.config, gmm)
         s = dataclasses.replace(machine.initial_state(), mode=GraspMode.STABILIZE,
                                 q_grasp=np.full(3, math.nan))
         return machine, s
@@ -399,10 +406,10 @@ class TestCentringRest:
                             points=self.points, in_contact=np.asarray(in_contact))
 
     def alpha(self) -> float:
-        c = GraspStabilizerConfig()
+        c = self.config
         return object_position_alpha(*self.points, c.thumb_base, c.middle_base)
 
-    def test_follows_until_every_fingertip_touches(self):
+    def test_centring_follows_until_every_fingertip_touches(self):
         machine, s = self.stabilizing()
         for _ in range(3):
             s = self.step(machine, s, [True, True, False])
@@ -419,21 +426,15 @@ class TestCentringRest:
         moved = self.step(machine, s, [True, True, False], q=self.q + np.array([0.02, -0.02, 0]))
         np.testing.assert_array_equal(moved.effort, still.effort)
 
-    def test_waits_for_alpha_near_its_target(self):
-        tolerance = GraspStabilizerConfig().force.centring_tolerance
+    def test_holding_waits_for_alpha_near_its_target(self):
+        tolerance = self.config.force.holding_tolerance
         machine, s = self.stabilizing(FixedTarget(self.alpha() + 2.0 * tolerance))
-        s = self.step(machine, s, [True, True, True])
-        assert np.isnan(s.q_grasp).all()
+        for _ in range(50):
+            s = self.step(machine, s, [True, True, True])
+        np.testing.assert_array_equal(s.q_grasp, self.q)
+        assert np.isnan(s.q_hold).all()
+        np.testing.assert_array_equal(s.stiffness, machine.force.stiffness(holding=False))
         machine, s = self.stabilizing(FixedTarget(self.alpha() + 0.5 * tolerance))
         s = self.step(machine, s, [True, True, True])
-        np.testing.assert_array_equal(s.q_grasp, self.q)
-
-    def test_an_unreachable_target_waits_for_the_delay(self):
-        c = GraspStabilizerConfig().force
-        machine, s = self.stabilizing(FixedTarget(self.alpha() + 2.0 * c.centring_tolerance))
-        periods = round(c.centring_delay / GraspStabilizerConfig().period)
-        for _ in range(periods - 1):
-            s = self.step(machine, s, [True, True, True])
-            assert np.isnan(s.q_grasp).all()
-        s = self.step(machine, s, [True, True, True])
-        np.testing.assert_array_equal(s.q_grasp, self.q)
+        np.testing.assert_array_equal(s.q_hold, self.q)
+        np.testing.assert_array_equal(s.stiffness, machine.force.stiffness(holding=True))

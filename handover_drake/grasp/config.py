@@ -44,38 +44,38 @@ class ApproachConfig:
 class ForcePIConfig:
     """Low-level force loop, one per finger (Sec. 3.1, Fig. 2).
 
-    effort = lever_arm f_ref + Kp e + Ki integral(e) + K (q_grasp - q),
-    e = f_ref - f, K = centring_matrix(config), saturated at the effort limit.
+    effort = lever_arm f_ref + Kp e + Ki integral(e) + centring_stiffness (q_grasp - q)
+             + K_hold (q_hold - q),
+    e = f_ref - f, K_hold = controllers.holding_matrix(config), saturated at the effort limit.
 
     lever_arm: feed-forward from force to effort [m], the proximal link (26 mm).
     proportional_gain: [N m / N]; Kp / lever_arm = 0.25 is the static loop
       gain of a blocked finger, small enough that the sampled loop cannot ring.
     integral_gain: [N m / (N s)]; lever_arm / Ki = 0.1 s is the time constant
       with which the integral removes a force error.
-    centring_stiffness: spring about the proximal angles at the start of stabilization
-      against the object's motion in the hand [N m/rad]: the modes in which the thumb and
-      the two fingers move the same way along the grasp axis, or the index against the
-      middle (controllers.centring_matrix); without it independent force loops on opposing
-      fingers let the object drift along the grasp axis (docs/references.md#centring-spring).
-    squeeze_stiffness: the same spring's stiffness in the squeeze mode, all three fingers
-      closing together [N m/rad]; kept soft so that the force loops, not the spring, set
-      the grip (a stiff squeeze spring holds the fingers at their first-touch angles while
-      the grip builds).
-    centring_tolerance: the spring holds the object where the alpha_o loop put it [rad of
-      alpha_o]: its rest angles follow the fingers until all three touch with alpha_o within
-      this of its target, since a spring holding the object away from the target winds the
-      alpha_o loop into its limits and lightens a finger until it lets go.
-    centring_delay: ... or until all three have touched this long [s], so that a target the
-      alpha_o loop cannot reach does not leave the object without centring.
+    centring_stiffness: spring about the proximal angles q_grasp at which all three
+      fingertips first touch in stabilization [N m/rad]; without it independent force loops
+      on opposing fingers let the object drift along the grasp axis
+      (docs/references.md#centring-spring). A finger that does not touch holds nothing in
+      place, so the spring waits for all three.
+    holding_stiffness: spring against the object's motion in the hand [N m/rad], in every
+      mode of the proximal angles but the squeeze (the object's drift along the grasp axis,
+      its tilt: controllers.holding_matrix), about the angles q_hold at which alpha_o first
+      comes within holding_tolerance of its target; it holds the object still while the arm
+      moves, and leaves the grip to the force loops (a stiff spring in the squeeze holds the
+      fingers at their first-touch angles while the grip builds). 0: none.
+    holding_tolerance: [rad of alpha_o]; the holding spring waits for alpha_o to reach its
+      target, since a spring holding the object away from the target winds the alpha_o loop
+      into its limits and lightens a finger until it lets go; a target never reached leaves
+      only the centring.
     """
 
     lever_arm: float = 0.026
     proportional_gain: float = 0.0065
     integral_gain: float = 0.26
     centring_stiffness: float = 2.0
-    squeeze_stiffness: float = 2.0
-    centring_tolerance: float = 0.03
-    centring_delay: float = 0.3
+    holding_stiffness: float = 0.0
+    holding_tolerance: float = 0.03
 
 
 

@@ -14,8 +14,11 @@ reflected inertia I about 5e-5 kg m^2): the joints are damping-dominated
 (I / b = 5 ms), so a stiffness K applied every T is well damped only while
 K T / b <= 0.5. The stabilizer steps every 20 ms (the iCub's rate), so its
 springs (the position loop's and the centring's) are applied at the plant's
-2 ms step (GraspStabilizer's "finger_effort"), which allows K <= 2.5 N m/rad;
-the force and alpha_o loops are sampled every 20 ms. Gains are stated as time
+2 ms step h (GraspStabilizer's "finger_effort"). There the inertia counts: with the
+spring explicit and the damping implicit, a free joint's step has eigenvalues of modulus
+sqrt(I / (I + h b)) = 0.85 up to K of about 60 N m/rad (the modulus reaches 1 where
+h^2 K / (I + h b) = 2 (1 + I / (I + h b)), K = 60), so a centring spring of 10 N m/rad is
+well inside; the force and alpha_o loops are sampled every 20 ms. Gains are stated as time
 constants where possible. The real iCub's gains (Kp 4.8, Ki 10.6 every 20 ms)
 map tactile units to PWM on geared motors and do not transfer.
 """
@@ -164,11 +167,10 @@ the two fingers' summed force (Eq. 1's weights), so on equal pads it sinks twice
 orthogonal to the object's drift along the grasp axis (1, -1, -1) and to its tilt (0, 1, -1)."""
 
 
-def centring_matrix(config: ForcePIConfig) -> np.ndarray:
-    """The centring spring's 3x3 stiffness [N m/rad]: squeeze_stiffness along SQUEEZE_MODE and
-    centring_stiffness in the modes orthogonal to it (symmetric, positive semi-definite)."""
-    squeeze = np.outer(SQUEEZE_MODE, SQUEEZE_MODE)
-    return config.squeeze_stiffness * squeeze + config.centring_stiffness * (np.eye(3) - squeeze)
+def holding_matrix(config: ForcePIConfig) -> np.ndarray:
+    """The holding spring's 3x3 stiffness [N m/rad]: holding_stiffness in every mode orthogonal
+    to SQUEEZE_MODE, none along it (symmetric, positive semi-definite)."""
+    return config.holding_stiffness * (np.eye(3) - np.outer(SQUEEZE_MODE, SQUEEZE_MODE))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -184,7 +186,12 @@ class ForcePI:
     def __init__(self, config: ForcePIConfig, effort_limit: float):
         self.config = config
         self.effort_limit = effort_limit
-        self.stiffness = centring_matrix(config)
+        self._centring = config.centring_stiffness * np.eye(3)
+        self._holding = self._centring + holding_matrix(config)
+
+    def stiffness(self, holding: bool) -> np.ndarray:
+        """The 3x3 stiffness of the springs in the effort [N m/rad], with or without holding's."""
+        return self._holding if holding else self._centring
 
     @staticmethod
     def start() -> ForcePIState:
@@ -198,13 +205,17 @@ class ForcePI:
         q: np.ndarray,
         q_grasp: np.ndarray,
         dt: float,
+        q_hold: np.ndarray | None = None,
     ) -> tuple[ForcePIState, np.ndarray]:
-        """One period: proximal efforts [N m] for set-points `f_ref` and measured `forces` [N].
+        """One period: proximal efforts [N m] for set-points `f_ref` and measured `forces` [N],
+        with the centring spring about `q_grasp` and the holding spring about `q_hold` (None:
+        no holding spring) [rad].
 
         Anti-windup by conditional integration: a finger whose command is
         saturated does not integrate an error that pushes it further out.
         """
         c = self.config
+        q = np.asarray(q, dtype=float)
         f_ref = np.asarray(f_ref, dtype=float)
         error = f_ref - np.asarray(forces, dtype=float)
         candidate = state.integral + error * dt
@@ -212,8 +223,10 @@ class ForcePI:
             c.lever_arm * f_ref
             + c.proportional_gain * error
             + c.integral_gain * candidate
-            + self.stiffness @ (np.asarray(q_grasp, dtype=float) - np.asarray(q, dtype=float))
+            + self._centring @ (np.asarray(q_grasp, dtype=float) - q)
         )
+        if q_hold is not None:
+            raw = raw + (self._holding - self._centring) @ (np.asarray(q_hold, dtype=float) - q)
         tau = np.clip(raw, -self.effort_limit, self.effort_limit)
         winding = (raw != tau) & (np.sign(error) == np.sign(raw - tau))
         return ForcePIState(np.where(winding, state.integral, candidate)), tau

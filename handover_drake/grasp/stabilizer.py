@@ -48,16 +48,17 @@ class GraspCommand(enum.IntEnum):
 class StabilizerState:
     """Mode, the controllers' states and the last outputs.
 
-    q_grasp: the centring spring's rest angles [rad]: the proximal angles when all three
-    fingertips touched with alpha_o within the tolerance of its target, or had touched for the
-    delay; nan while the spring follows the fingers, before that (GraspStateMachine._centre);
-    touching: time in stabilization with all three fingertips touching [s];
+    q_grasp: the centring spring's rest angles [rad], the proximal angles at the first period
+    of stabilization with all three fingertips touching (nan before: it follows the fingers);
+    q_hold: the holding spring's [rad], at the first such period with alpha_o within the
+    tolerance of its target (nan before: no holding spring; GraspStateMachine._rest);
     alpha, alpha_target: last measured and target alpha_o [rad] (nan before);
     f_ref: force set-points [N]; effort: proximal efforts [N m];
     non_proximal: non-proximal joint targets [rad];
-    stiffness: the 3x3 stiffness of the spring inside `effort` [N m/rad] (the position
-    loop's or the centring's) and q_sample: the proximal angles it was computed at [rad], so
-    that the effort at angles q between updates is effort + stiffness (q_sample - q).
+    stiffness: the 3x3 stiffness of the springs inside `effort` [N m/rad] (the position
+    loop's, or the centring's and holding's) and q_sample: the proximal angles it was
+    computed at [rad], so that the effort at angles q between updates is
+    effort + stiffness (q_sample - q).
     The value is immutable (never changed in place), so copies share it.
     """
 
@@ -73,7 +74,7 @@ class StabilizerState:
     non_proximal: np.ndarray
     stiffness: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((3, 3)))
     q_sample: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
-    touching: float = 0.0
+    q_hold: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, math.nan))
 
     def __deepcopy__(self, memo: dict) -> "StabilizerState":
         return self
@@ -135,8 +136,8 @@ class GraspStateMachine:
         one (the GMM's demonstrations are palm grasps, unlike a fingertip pinch)."""
         q = np.asarray(q, dtype=float)
         s = self._step(s, grasp, q, forces, points, in_contact, grip_strength, hold_alpha)
-        stiffness = (self.force.stiffness if s.mode == GraspMode.STABILIZE
-                     else self._position_stiffness)
+        stiffness = (self.force.stiffness(holding=not np.isnan(s.q_hold).any())
+                     if s.mode == GraspMode.STABILIZE else self._position_stiffness)
         return dataclasses.replace(s, stiffness=stiffness, q_sample=q)
 
     def _step(self, s, grasp, q, forces, points, in_contact, grip_strength,
@@ -160,23 +161,24 @@ class GraspStateMachine:
             else:
                 s = dataclasses.replace(
                     s, mode=GraspMode.STABILIZE, force=self.force.start(),
-                    position=self.position.start(), q_grasp=np.full(3, math.nan), touching=0.0,
-                    alpha_target=math.nan, f_ref=force_setpoints(g, 0.0))
+                    position=self.position.start(), q_grasp=np.full(3, math.nan),
+                    q_hold=np.full(3, math.nan), alpha_target=math.nan,
+                    f_ref=force_setpoints(g, 0.0))
         if s.mode == GraspMode.HOLD:
             return dataclasses.replace(s, effort=self.approach.hold(s.approach, q))
         return self._stabilize(s, q, forces, np.asarray(points).reshape(3, 3), in_contact, g,
                                hold_alpha)
 
-    def _centre(self, s: StabilizerState, q: np.ndarray) -> StabilizerState:
-        """The centring spring's rest angles after a period with all fingertips touching: set to
-        `q` the first time alpha_o is within the tolerance of its target, or once the fingertips
-        have touched for the delay (a target the alpha_o loop cannot reach)."""
-        c = self.config.force
-        touching = s.touching + self.config.period
-        if np.isnan(s.q_grasp).any() and (abs(s.alpha - s.alpha_target) <= c.centring_tolerance
-                                          or touching >= c.centring_delay - 1e-9):
+    def _rest(self, s: StabilizerState, q: np.ndarray) -> StabilizerState:
+        """The springs' rest angles after a period with all fingertips touching: the centring's
+        set to `q` at the first such period, the holding's at the first with alpha_o within the
+        tolerance of its target."""
+        if np.isnan(s.q_grasp).any():
             s = dataclasses.replace(s, q_grasp=q.copy())
-        return dataclasses.replace(s, touching=touching)
+        if (np.isnan(s.q_hold).any()
+                and abs(s.alpha - s.alpha_target) <= self.config.force.holding_tolerance):
+            s = dataclasses.replace(s, q_hold=q.copy())
+        return s
 
     def _stabilize(self, s, q, forces, points, in_contact, g, hold_alpha) -> StabilizerState:
         """High level (only while all three fingertips touch) then low level."""
@@ -189,9 +191,10 @@ class GraspStateMachine:
             elif math.isnan(alpha_target):
                 alpha_target = alpha
             position, f_ref, _ = self.position.update(s.position, alpha_target, alpha, dt, g)
-            s = self._centre(dataclasses.replace(
+            s = self._rest(dataclasses.replace(
                 s, alpha=alpha, alpha_target=alpha_target, position=position, f_ref=f_ref,
                 non_proximal=np.asarray(non_proximal)), q)
-        q_rest = q if np.isnan(s.q_grasp).any() else s.q_grasp
-        force, tau = self.force.update(s.force, s.f_ref, forces, q, q_rest, dt)
+        q_grasp = q if np.isnan(s.q_grasp).any() else s.q_grasp
+        q_hold = None if np.isnan(s.q_hold).any() else s.q_hold
+        force, tau = self.force.update(s.force, s.f_ref, forces, q, q_grasp, dt, q_hold)
         return dataclasses.replace(s, force=force, effort=tau)
