@@ -244,7 +244,8 @@ class TestObjectPositionPID:
         config = ObjectPositionPIDConfig()
         pid = ObjectPositionPID(config=config)
         state, alpha, target = pid.start(), 1.3, 1.5
-        for _ in steps(8.0):
+        # Five of the integral's time constants Kp / Ki.
+        for _ in steps(5.0 * config.proportional_gain / config.integral_gain):
             state, f_ref, u = pid.update(state=state, alpha_target=target, alpha=alpha,
                                          dt=PERIOD)
             assert grip_strength(forces=f_ref) == pytest.approx(config.grip_strength, abs=1e-12)
@@ -359,8 +360,9 @@ class TestHoldingMatrix:
         np.testing.assert_allclose(SQUEEZE_MODE / SQUEEZE_MODE[1], [2.0, 1.0, 1.0])
         assert np.linalg.norm(SQUEEZE_MODE) == pytest.approx(1.0, abs=1e-15)
 
-    def test_off_by_default(self):
-        np.testing.assert_array_equal(holding_matrix(ForcePIConfig()), np.zeros((3, 3)))
+    def test_zero_stiffness_is_no_spring(self):
+        np.testing.assert_array_equal(holding_matrix(ForcePIConfig(holding_stiffness=0.0)),
+                                      np.zeros((3, 3)))
 
     def test_state_follows_the_matrix_between_updates(self):
         machine = GraspStateMachine(GraspStabilizerConfig(force=self.config))

@@ -63,7 +63,9 @@ class ForcePIConfig:
       its tilt: controllers.holding_matrix), about the angles q_hold at which alpha_o first
       comes within holding_tolerance of its target; it holds the object still while the arm
       moves, and leaves the grip to the force loops (a stiff spring in the squeeze holds the
-      fingers at their first-touch angles while the grip builds). 0: none.
+      fingers at their first-touch angles while the grip builds). 0: none; 8 with the
+      centring's 2 makes 10 N m/rad against the object's motion, which holds the grasp
+      bench's objects within 3 mm and 3 deg (docs/decisions.md, "A holding spring").
     holding_tolerance: [rad of alpha_o]; the holding spring waits for alpha_o to reach its
       target, since a spring holding the object away from the target winds the alpha_o loop
       into its limits and lightens a finger until it lets go; a target never reached leaves
@@ -74,7 +76,7 @@ class ForcePIConfig:
     proportional_gain: float = 0.0065
     integral_gain: float = 0.26
     centring_stiffness: float = 2.0
-    holding_stiffness: float = 0.0
+    holding_stiffness: float = 8.0
     holding_tolerance: float = 0.03
 
 
@@ -92,15 +94,18 @@ class ObjectPositionPIDConfig:
     min_force: u is saturated so that no set-point falls below this [N], which
       keeps every fingertip in contact.
     proportional_gain: [N/rad]; with the object about 4 cm from O, 0.05 rad is
-      2 mm of slip and asks 0.5 N of imbalance, a fraction of g.
-    integral_gain: [N/(rad s)], removes the offset of gravity along the grasp
-      axis within a few seconds.
+      2 mm of slip and asks 2 N of imbalance, which with the holding spring keeps a heavy
+      object's drift along the grasp axis within 3 mm (a quarter of it did not).
+    integral_gain: [N/(rad s)], removes what offset of gravity along the grasp axis
+      the proportional gain leaves, with time constant Kp / Ki = 8 s; a faster integral
+      winds into its limits when the GMM's target cannot be reached and lightens a finger
+      until it lets go (docs/decisions.md, "A holding spring").
     derivative_gain: [N s/rad], damps the object's motion along the axis.
     """
 
     grip_strength: float = 3.0
     min_force: float = 0.2
-    proportional_gain: float = 10.0
+    proportional_gain: float = 40.0
     integral_gain: float = 5.0
     derivative_gain: float = 0.2
 
