@@ -13,13 +13,13 @@ Default gains are chosen for the simulated hand of the station (effort limit
 reflected inertia I about 5e-5 kg m^2): the joints are damping-dominated
 (I / b = 5 ms), so a stiffness K applied every T is well damped only while
 K T / b <= 0.5. The stabilizer steps every 20 ms (the iCub's rate), so its
-springs (the position loop's and the centring's) are applied at the plant's
+springs (the position loop's, the centring's and the holding's) are applied at the plant's
 2 ms step h (GraspStabilizer's "finger_effort"). There the inertia counts: with the
 spring explicit and the damping implicit, a free joint's step has eigenvalues of modulus
 sqrt(I / (I + h b)) = 0.85 up to K of about 60 N m/rad (the modulus reaches 1 where
-h^2 K / (I + h b) = 2 (1 + I / (I + h b)), K = 60), so a centring spring of 10 N m/rad is
-well inside; the force and alpha_o loops are sampled every 20 ms. Gains are stated as time
-constants where possible. The real iCub's gains (Kp 4.8, Ki 10.6 every 20 ms)
+h^2 K / (I + h b) = 2 (1 + I / (I + h b)), K = 60), so the centring and holding springs'
+10 N m/rad are well inside; the force and alpha_o loops are sampled every 20 ms. Gains are
+stated as time constants where possible. The real iCub's gains (Kp 4.8, Ki 10.6 every 20 ms)
 map tactile units to PWM on geared motors and do not transfer.
 """
 
