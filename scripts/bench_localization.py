@@ -183,30 +183,33 @@ def rate(values, bound: float) -> str:
 
 @dataclasses.dataclass
 class Tally:
-    """Errors (m), errors over the diameter and wall times (s) of one method on a group."""
+    """Errors (m), errors over the diameter, wall and process CPU times (s) of one method on a
+    group; CPU counts every thread, so a method that runs on several cores shows it."""
 
     errors: list[float] = dataclasses.field(default_factory=list)
     relative: list[float] = dataclasses.field(default_factory=list)
     seconds: list[float] = dataclasses.field(default_factory=list)
+    cpu: list[float] = dataclasses.field(default_factory=list)
 
-    def add(self, error: float, diameter: float, seconds: float) -> None:
+    def add(self, error: float, diameter: float, seconds: float, cpu: float) -> None:
         self.errors.append(error)
         self.relative.append(error / diameter)
         self.seconds.append(seconds)
+        self.cpu.append(cpu)
 
     def row(self, *labels: str) -> str:
         e = np.asarray(self.errors)
         return (
             f"| {' | '.join(labels)} | {len(e)} | {1000 * np.median(e):.2f} | "
             f"{1000 * e.max():.1f} | {rate(self.relative, 0.1)} | {rate(e, 0.005)} | "
-            f"{np.median(self.seconds):.3f} |"
+            f"{np.median(self.seconds):.3f} | {np.median(self.cpu):.3f} |"
         )
 
 
 STRESS_HEADER = [
     "| {} | method | views | median error mm | max error mm | error < 10 % diam. | "
-    "error < 5 mm | median s |",
-    "|---|---|---|---|---|---|---|---|",
+    "error < 5 mm | median s | median CPU s |",
+    "|---|---|---|---|---|---|---|---|---|",
 ]
 
 
@@ -233,9 +236,9 @@ def stress_section(args: argparse.Namespace) -> list[str]:
                                          int(1e3 * share), int(1e4 * noise)])
             cloud, X_true = stress_view(mesh, rng, noise, share)
             for method, estimate in estimators.items():
-                start = time.perf_counter()
+                start, clock = time.perf_counter(), time.process_time()
                 X_est = estimate(cloud, run)
-                seconds = time.perf_counter() - start
+                seconds, cpu = time.perf_counter() - start, time.process_time() - clock
                 error = (
                     add(samples, X_est, X_true) if kind == "asymmetric"
                     else add_s(model, samples, X_est, X_true)
@@ -244,7 +247,8 @@ def stress_section(args: argparse.Namespace) -> list[str]:
                     (by_class, (kind, share)), (by_class, ("**all**", share)),
                     (by_noise, (noise, share)), (by_shape, (name, share)),
                 ):
-                    table.setdefault(key + (method,), Tally()).add(error, model.diameter, seconds)
+                    table.setdefault(key + (method,), Tally()).add(
+                        error, model.diameter, seconds, cpu)
         print(f"{name} done", flush=True)
     lines = [
         f"Stress set: {len(stress_shapes())} shapes, random poses, ray-cast views, three "
