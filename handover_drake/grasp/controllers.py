@@ -188,6 +188,7 @@ class ForcePI:
         self.effort_limit = effort_limit
         self._centring = config.centring_stiffness * np.eye(3)
         self._holding = self._centring + holding_matrix(config)
+        self._holding_alone = self._holding - self._centring
 
     def stiffness(self, holding: bool) -> np.ndarray:
         """The 3x3 stiffness of the springs in the effort [N m/rad], with or without holding's."""
@@ -226,7 +227,7 @@ class ForcePI:
             + self._centring @ (np.asarray(q_grasp, dtype=float) - q)
         )
         if q_hold is not None:
-            raw = raw + (self._holding - self._centring) @ (np.asarray(q_hold, dtype=float) - q)
+            raw = raw + self._holding_alone @ (np.asarray(q_hold, dtype=float) - q)
         tau = np.clip(raw, -self.effort_limit, self.effort_limit)
         winding = (raw != tau) & (np.sign(error) == np.sign(raw - tau))
         return ForcePIState(np.where(winding, state.integral, candidate)), tau

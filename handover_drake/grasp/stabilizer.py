@@ -79,6 +79,11 @@ class StabilizerState:
     def __deepcopy__(self, memo: dict) -> "StabilizerState":
         return self
 
+    @property
+    def holding(self) -> bool:
+        """Whether the holding spring acts (q_hold is set)."""
+        return not np.isnan(self.q_hold).any()
+
     def effort_at(self, q: np.ndarray, effort_limit: float) -> np.ndarray:
         """Proximal efforts [N m] at proximal angles `q` [rad]: the last update's, with its
         spring followed continuously, saturated at `effort_limit`."""
@@ -136,7 +141,7 @@ class GraspStateMachine:
         one (the GMM's demonstrations are palm grasps, unlike a fingertip pinch)."""
         q = np.asarray(q, dtype=float)
         s = self._step(s, grasp, q, forces, points, in_contact, grip_strength, hold_alpha)
-        stiffness = (self.force.stiffness(holding=not np.isnan(s.q_hold).any())
+        stiffness = (self.force.stiffness(holding=s.holding)
                      if s.mode == GraspMode.STABILIZE else self._position_stiffness)
         return dataclasses.replace(s, stiffness=stiffness, q_sample=q)
 
@@ -175,7 +180,7 @@ class GraspStateMachine:
         tolerance of its target."""
         if np.isnan(s.q_grasp).any():
             s = dataclasses.replace(s, q_grasp=q.copy())
-        if (np.isnan(s.q_hold).any()
+        if (not s.holding
                 and abs(s.alpha - s.alpha_target) <= self.config.force.holding_tolerance):
             s = dataclasses.replace(s, q_hold=q.copy())
         return s
@@ -195,6 +200,6 @@ class GraspStateMachine:
                 s, alpha=alpha, alpha_target=alpha_target, position=position, f_ref=f_ref,
                 non_proximal=np.asarray(non_proximal)), q)
         q_grasp = q if np.isnan(s.q_grasp).any() else s.q_grasp
-        q_hold = None if np.isnan(s.q_hold).any() else s.q_hold
+        q_hold = s.q_hold if s.holding else None
         force, tau = self.force.update(s.force, s.f_ref, forces, q, q_grasp, dt, q_hold)
         return dataclasses.replace(s, force=force, effort=tau)

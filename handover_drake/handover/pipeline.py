@@ -155,6 +155,12 @@ class HandoverSetup:
         """:func:`surface_distance` of the hand `side`, by the simulator's poses."""
         return surface_distance(self._object_queries, self._X_HO(context, side))
 
+    def within_reach(self, context: Context, side: str) -> bool:
+        """Whether the object's surface is within :func:`finger_reach` of hand `side`, by the
+        simulator's poses."""
+        return (self.object_distance_from(context, side)
+                < finger_reach(self.station.scenario.hand, side))
+
     def holds(self, context: Context, side: str) -> bool:
         """Whether hand `side` holds the object now, by the simulator: its surface within
         :func:`finger_reach` of the hand, so that the touch is the object's, and at least two
@@ -162,9 +168,7 @@ class HandoverSetup:
         end has its centre far from the hand."""
         tactile = self.controllers[side].tactile
         touching = tactile.GetOutputPort("in_contact").Eval(tactile.GetMyContextFromRoot(context))
-        return (self.object_distance_from(context, side)
-                < finger_reach(self.station.scenario.hand, side)
-                and int(np.sum(touching > 0.5)) >= 2)
+        return self.within_reach(context, side) and int(np.sum(touching > 0.5)) >= 2
 
 
 def build_handover(
@@ -456,8 +460,7 @@ def run_handover(
         record.parent.mkdir(parents=True, exist_ok=True)
         record.write_text(meshcat.StaticHtml())
     t = context.get_time()
-    held = (setup.object_distance_from(context, scenario.second_hand)
-            < finger_reach(scenario.hand, scenario.second_hand))
+    held = setup.within_reach(context, scenario.second_hand)
     held_by = next((role for role, side in (("second", scenario.second_hand),
                                             ("first", scenario.first_hand))
                     if setup.holds(context, side)), "")
