@@ -140,4 +140,10 @@ class PerceptionGate:
     max_mean_distance: float = 0.006
     """A localization whose points lie farther than this from the posed model on
     average (m) is rejected as unlikely (the original's fit residual, 2.7-6.9 mm:
-    docs/references.md#fit-residual-of-the-original)."""
+    docs/references.md#fit-residual-of-the-original), unless the cloud's own noise allows
+    more (noise_ratio)."""
+    noise_ratio: float = 2.0
+    """The limit is at least this many times the cloud's own noise scale (localization.gate
+    .cloud_noise): the points of a right pose lie about 0.8 noise scales from the surface
+    on average, so a noisier camera's view is not rejected for its noise alone; 0: the
+    absolute limit only."""

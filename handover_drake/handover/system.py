@@ -60,6 +60,7 @@ from handover_drake.handover.supervisor import (
     look_point,
 )
 from handover_drake.handover.trajectory import evaluate
+from handover_drake.localization.gate import judge
 from handover_drake.localization.model import MeshDistanceModel
 from handover_drake.localization.system import LocalizationEstimate
 from handover_drake.perception.registration import HandFit
@@ -74,8 +75,6 @@ STABILIZED = (int(GraspMode.STABILIZE), int(GraspMode.HOLD))
 BLACK_LEVEL = 8
 """A filtered cloud whose every colour channel is below this (of 255) came from a black frame:
 a lit object always reflects more."""
-FIT_POINTS = 400
-"""The estimate's fit is checked on at most this many cloud points (an even stride)."""
 
 
 def _first_line(error: Exception) -> str:
@@ -280,19 +279,13 @@ class HandoverSupervisor(LeafSystem):
         record["estimate"] = estimate
         if not estimate.ok:
             return PerceptionResult(ok=False, reason=estimate.reason, record=record)
-        gate = 1000 * self._gate.max_mean_distance
-        if estimate.mean_distance > self._gate.max_mean_distance:
-            reason = (
-                f"low localization likelihood: mean distance {1000 * estimate.mean_distance:.1f}"
-                f" mm > {gate:.1f} mm"
-            )
-            return PerceptionResult(ok=False, reason=reason, record=record)
-        fit = self._fit_distance(cloud.points, estimate.X_H1O)
-        record["fit_distance"] = fit
-        if fit > self._gate.max_mean_distance:
-            reason = (f"estimate does not fit the cloud: mean distance {1000 * fit:.1f} mm > "
-                      f"{gate:.1f} mm")
-            return PerceptionResult(ok=False, reason=reason, record=record)
+        verdict = judge(estimate.mean_distance, cloud.points, estimate.X_H1O.GetAsMatrix4(),
+                        self._distances, self._gate.max_mean_distance, self._gate.noise_ratio,
+                        cloud.indices, self._camera.width)
+        record["fit_distance"] = verdict.fit_distance
+        record["cloud_noise"] = verdict.noise
+        if not verdict.ok:
+            return PerceptionResult(ok=False, reason=verdict.reason, record=record)
         start = time.perf_counter()
         try:
             selection = self.GetInputPort("selection").Eval(context)
@@ -313,17 +306,6 @@ class HandoverSupervisor(LeafSystem):
         )
         record["second_grip_strength"] = grip
         return PerceptionResult(ok=True, plan=plan, record=record)
-
-    def _fit_distance(self, points_H1: np.ndarray, X_H1O: RigidTransform) -> float:
-        """Mean distance (m) of up to FIT_POINTS of the cloud's finite points (an even
-        stride) to the object posed at X_H1O; 0 without a distance model or points."""
-        points = np.asarray(points_H1, dtype=float).reshape(-1, 3)
-        points = points[np.all(np.isfinite(points), axis=1)]
-        if self._distances is None or not len(points):
-            return 0.0
-        points = points[:: max(1, len(points) // FIT_POINTS)]
-        p_O = X_H1O.inverse().multiply(points.T).T
-        return float(np.mean(self._distances.distances(p_O)))
 
     def _set_posture(self, q: np.ndarray) -> None:
         """The supervisor's model plant at controlled-joint angles q (the encoders' model)."""

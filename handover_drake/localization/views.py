@@ -2,7 +2,8 @@
 
 A view is what a depth camera at the origin of the cloud frame C, looking along
 +z, sees of the object at X_CO: the first ray hits on the mesh, on a grid of
-rays `spacing` apart at the object's distance, with Gaussian noise. Fingertip
+rays `spacing` apart at the object's distance, with Gaussian noise (per axis, or
+along the rays growing with depth squared as a stereo camera's). Fingertip
 contacts are points on the far side of the object, where a hand holding it in
 front of the camera would touch it. The in-hand disturbances: fingertip patches
 hidden from a view, and residual hand points scattered around the object.
@@ -26,14 +27,12 @@ def random_pose(
     return transform
 
 
-def render_view(
-    mesh: trimesh.Trimesh,
-    X_CO: np.ndarray,
-    rng: np.random.Generator,
-    noise: float = 0.0015,
-    spacing: float = 0.002,
-) -> np.ndarray:
-    """Ray-cast points (N, 3) in C of the mesh posed at X_CO, with N(0, noise^2) per axis."""
+def _cast(
+    mesh: trimesh.Trimesh, X_CO: np.ndarray, spacing: float
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """The rays' unit directions (H W, 3, row-major), their first hits' distances (H W, inf
+    where they miss) and the grid's width W: a square grid of rays `spacing` apart at the
+    object's distance, wide enough to see all of the mesh posed at X_CO."""
     posed = mesh.copy().apply_transform(X_CO)
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(
@@ -47,10 +46,39 @@ def render_view(
     directions = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], axis=1)
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
     rays = np.hstack([np.zeros_like(directions), directions]).astype(np.float32)
-    hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
+    hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().astype(np.float64)
+    return directions, hit, len(steps)
+
+
+def render_view(
+    mesh: trimesh.Trimesh,
+    X_CO: np.ndarray,
+    rng: np.random.Generator,
+    noise: float = 0.0015,
+    spacing: float = 0.002,
+) -> np.ndarray:
+    """Ray-cast points (N, 3) in C of the mesh posed at X_CO, with N(0, noise^2) per axis."""
+    directions, hit, _ = _cast(mesh, X_CO, spacing)
     visible = np.isfinite(hit)
     points = directions[visible] * hit[visible, None]
     return points + rng.normal(scale=noise, size=points.shape)
+
+
+def render_stereo_view(
+    mesh: trimesh.Trimesh,
+    X_CO: np.ndarray,
+    rng: np.random.Generator,
+    noise_per_z2: float = 0.033,
+    spacing: float = 0.002,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """A stereo-like view of the mesh posed at X_CO: the ray-cast points (N, 3) in C, each
+    moved along its ray by N(0, (noise_per_z2 z^2)^2) (z its depth, m; the icub profile's
+    independent depth error), their pixels (N, row-major) and the grid's width."""
+    directions, hit, width = _cast(mesh, X_CO, spacing)
+    pixels = np.flatnonzero(np.isfinite(hit))
+    z = hit[pixels] * directions[pixels, 2]
+    along = hit[pixels] + noise_per_z2 * z**2 * rng.standard_normal(len(pixels))
+    return directions[pixels] * along[:, None], pixels, width
 
 
 def far_side_contacts(
