@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from handover_drake.apps.cloud import registration_case
 from handover_drake.errors import UserInputError
@@ -14,8 +15,19 @@ from handover_drake.perception.registration import (
     register_hand,
 )
 from handover_drake.perception.results import CloudResult
-from handover_drake.perception.synthetic import HAND, OBJECT_RGB, hand_and_box_scene
+from handover_drake.perception.synthetic import (
+    HAND,
+    HAND_RGB,
+    OBJECT_RGB,
+    TOY_HAND_GRASP,
+    hand_and_box_scene,
+    sample_surface,
+    toy_hand,
+)
 from handover_drake.scenario import NoiseConfig, load_scenario
+
+WIDE = HandRegistrationConfig(start_reach=3, max_shift=0.08)
+"""The icub profile's reach (experiments/icub.scenario.yaml)."""
 
 OFFSET = np.array([0.006, -0.004, 0.007])
 """How far the simulated calibration error moves the cloud off the hand (m)."""
@@ -102,6 +114,55 @@ class TestRegisterCloud:
         config = dataclasses.replace(HandRegistrationConfig(), **{field: value})
         with pytest.raises(UserInputError, match=f"registration.{field}"):
             config.validate()
+
+
+def rigid_error() -> np.ndarray:
+    """A rigid calibration error of the cloud (4x4): 5 deg about a tilted axis through a
+    point 0.35 m ahead of the hand (the camera's), then 40 mm."""
+    R = Rotation.from_rotvec(np.radians(5.0) * np.array([1.0, 1.0, 0.5]) / 1.5).as_matrix()
+    c = np.array([0.0, -0.1, 0.35])
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = R, c - R @ c + np.array([0.03, -0.02, 0.02])
+    return X
+
+
+class TestRegisterCloudRigid:
+    """A centimetre calibration error with a rotation (the icub profile's): the rotation
+    fit puts the hand back and the object's points with it."""
+
+    @staticmethod
+    def registered(rotation: bool) -> tuple[np.ndarray, np.ndarray, CloudResult]:
+        hand = toy_hand(TOY_HAND_GRASP)
+        truth = sample_surface(hand, 0.005, np.random.default_rng(3))
+        X_E = rigid_error()
+        points = truth @ X_E[:3, :3].T + X_E[:3, 3]
+        cloud = CloudResult(ok=True, reason="", frame="H1", points=points,
+                            colors=np.tile(np.array(HAND_RGB, dtype=np.uint8), (len(points), 1)))
+        config = dataclasses.replace(WIDE, rotation=rotation)
+        return truth, points, register_cloud(cloud, hand, config)
+
+    def test_the_points_return_to_the_hand(self):
+        truth, points, registered = self.registered(rotation=True)
+        assert registered.registration_note == ""
+        np.testing.assert_allclose(
+            registered.points, points @ registered.hand_rotation.T + registered.hand_shift)
+        assert np.max(np.linalg.norm(registered.points - truth, axis=1)) < 0.001
+        angle = np.degrees(Rotation.from_matrix(registered.hand_rotation).magnitude())
+        assert abs(angle - 5.0) < 0.3
+
+    def test_a_point_10_cm_from_the_hand_returns_too(self):
+        """Where the held object's points are: the inverse error applied to them."""
+        _, _, registered = self.registered(rotation=True)
+        X_E = rigid_error()
+        p = np.array([0.0, 0.0, 0.1])
+        seen = X_E[:3, :3] @ p + X_E[:3, 3]
+        back = registered.hand_rotation @ seen + registered.hand_shift
+        assert np.linalg.norm(back - p) < 0.0015
+
+    def test_a_translation_alone_leaves_the_lever_arm(self):
+        truth, _, registered = self.registered(rotation=False)
+        np.testing.assert_array_equal(registered.hand_rotation, np.eye(3))
+        assert np.max(np.linalg.norm(registered.points - truth, axis=1)) > 0.003
 
 
 class TestOnStation:

@@ -30,3 +30,10 @@ noise:
 perception:
   cloud_filter:
     method: kinematic
+  # The hand registration reaches the profile's calibration error at the hand (centimetres,
+  # as the look at both hands' first fit) and fits its rotation too (docs/results.md,
+  # "In-hand localization under the icub profile").
+  registration:
+    start_reach: 3
+    max_shift: 0.08
+    rotation: true

@@ -76,10 +76,11 @@ def finger_reach(hand: HandConfig, side: str) -> float:
 def camera_origin(cloud: CloudResult, X_WC: RigidTransform, X_WH1: RigidTransform) -> np.ndarray:
     """The camera's origin (3,) in the cloud's frame (m), moved as its points were: p_H1C of
     the X_WC and X_WH1 that acquisition expressed them with (perception.acquisition), the
-    origin for a cloud still in C, plus the registration's hand_shift; so the rays from it to
-    the points are the camera's rays, whatever the calibration error."""
+    origin for a cloud still in C, moved by the registration's hand_rotation and hand_shift;
+    so the rays from it to the points are the camera's rays, whatever the calibration error."""
     p_FC = (X_WH1.inverse() @ X_WC).translation() if cloud.frame == "H1" else np.zeros(3)
-    return p_FC + np.asarray(cloud.hand_shift, dtype=float)
+    return np.asarray(cloud.hand_rotation, dtype=float) @ p_FC + np.asarray(cloud.hand_shift,
+                                                                           dtype=float)
 
 
 class CloudPoints(LeafSystem):

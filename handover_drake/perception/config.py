@@ -190,6 +190,9 @@ class HandRegistrationConfig:
     max_saturation: only the points of at most this saturation (Eq. 2's measure, 0-170) are
     fitted, the hand's grey ones; 25 is the colour filter's mu. 170 fits every point (an
     object as grey as the hand).
+    rotation: the translation's fit goes on to a rigid motion (refine_rigid), so that the
+    calibration's rotation, which a translation leaves as a lever arm from the hand to the
+    object, cancels too.
     """
 
     enabled: bool = True
@@ -206,6 +209,7 @@ class HandRegistrationConfig:
     screen_points: int = 100
     screen_sample: int = 1000
     refine: int = 2
+    rotation: bool = False
 
     def validate(self) -> None:
         checks = {

@@ -27,6 +27,7 @@ would otherwise pull the fit towards the object.
 import dataclasses
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from handover_drake.perception.color import saturation
 from handover_drake.perception.config import HandRegistrationConfig
@@ -150,20 +151,62 @@ def _gauss_newton(
     return t, inliers
 
 
+def refine_rigid(points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig,
+                 shift: np.ndarray) -> np.ndarray:
+    """The rigid motion X (4x4) that best puts the points on the shapes, from the translation
+    `shift`: damped Gauss-Newton on a small rotation w about the centroid c of the points
+    within bands[1] (bands[0] if alone) and a translation, over bands[1:], on the Huber loss
+    of the signed distances. A point p moved to p + w x (p - c) + dt changes its distance by
+    J = [(p - c) x g, g] . (w, dt) for the surface gradient g."""
+    X = np.eye(4)
+    X[:3, 3] = shift
+    moved = np.asarray(points, dtype=float) + shift
+    first_band = config.bands[min(1, len(config.bands) - 1)]
+    fitted = moved[np.abs(shapes.signed_distance(moved)) < first_band]
+    fitted = fitted[:: max(1, -(-len(fitted) // config.max_points))]
+    if len(fitted) < 6:
+        return X
+    centre = fitted.mean(axis=0)
+    # The rotation's columns in length units (per radius of the points): the damping, scaled
+    # by the largest eigenvalue, would otherwise all but freeze the rotation.
+    radius = float(np.sqrt(np.mean(np.sum((fitted - centre) ** 2, axis=1))))
+    for band in config.bands[1:]:
+        for _ in range(config.iterations):
+            distance = shapes.signed_distance(fitted)
+            near = np.abs(distance) < band
+            if near.sum() < 6:
+                break
+            g = shapes.gradient(fitted[near])
+            J = np.hstack([np.cross(fitted[near] - centre, g) / radius, g])
+            step = -huber_step(J, distance[near], config.huber, config.damping)
+            step[:3] /= radius
+            R = Rotation.from_rotvec(step[:3]).as_matrix()
+            U = np.eye(4)
+            U[:3, :3], U[:3, 3] = R, centre - R @ centre + step[3:]
+            fitted = fitted @ R.T + U[:3, 3]
+            X = U @ X
+    return X
+
+
 def register_cloud(
     cloud: CloudResult, shapes: HandShapes, config: HandRegistrationConfig
 ) -> CloudResult:
-    """The cloud with :func:`register_hand`'s shift added to every point (`hand_shift`), or
-    as it came when the fit fails (`registration_note` says why), is disabled or the cloud
-    is a failure. `shapes`: the hand's exact geometry in the cloud's frame. Only the points of
-    saturation at most config.max_saturation are fitted."""
+    """The cloud moved by :func:`register_hand`'s shift (`hand_shift`), and with
+    config.rotation by the rigid motion :func:`refine_rigid` continues it to (`hand_rotation`
+    too), or as it came when the fit fails (`registration_note` says why), is disabled or
+    the cloud is a failure. `shapes`: the hand's exact geometry in the cloud's frame. Only
+    the points of saturation at most config.max_saturation are fitted."""
     if not config.enabled or not cloud.ok:
         return cloud
     grey = saturation(cloud.colors) <= config.max_saturation
     fit = register_hand(cloud.points[grey], shapes, config)
+    X = np.eye(4)
+    X[:3, 3] = fit.shift
+    if fit.ok and config.rotation:
+        X = refine_rigid(cloud.points[grey], shapes, config, fit.shift)
     result = dataclasses.replace(
-        cloud, points=cloud.points + fit.shift, counts=dict(cloud.counts),
-        hand_shift=fit.shift, registration_note=fit.reason,
+        cloud, points=cloud.points @ X[:3, :3].T + X[:3, 3], counts=dict(cloud.counts),
+        hand_shift=X[:3, 3], hand_rotation=X[:3, :3], registration_note=fit.reason,
     )
     result.counts["registration"] = fit.inliers
     return result

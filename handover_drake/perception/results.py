@@ -28,7 +28,9 @@ class CloudResult:
     `counts` records how many points survived each stage, in order (e.g.
     {"valid": ..., "blob": ...} or {"input": ..., "coarse": ..., "hand": ...}).
     A failed result keeps the points of the last stage reached, for display.
-    hand_shift: the hand registration's correction, already added to the points (m);
+    hand_shift, hand_rotation: the hand registration's correction, already applied to the
+    points: each point p was moved to hand_rotation p + hand_shift (m; identity without a
+    rotation fit);
     registration_note: why the registration left the points as acquired ("" otherwise).
     """
 
@@ -40,6 +42,7 @@ class CloudResult:
     counts: dict[str, int] = dataclasses.field(default_factory=dict)
     indices: np.ndarray = dataclasses.field(default_factory=_no_indices)
     hand_shift: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    hand_rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
     registration_note: str = ""
 
     def __post_init__(self) -> None:

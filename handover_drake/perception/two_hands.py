@@ -8,19 +8,18 @@ and the second hand's fit, started from the cloud already corrected by it, measu
 what the kinematics got wrong between the hands. A translation alone does not cancel the
 calibration's rotation: it leaves (I - R) times the vector between the hands, 15 mm for 5
 deg at 17 cm, as large as the error sought. So the first fit goes on to a rigid motion
-(:func:`refine_rigid`, rotation about the fitted points' centroid) and the second hand is
-fitted in the cloud moved by it (see docs/decisions.md, "Both hands registered before the
-final approach").
+(perception.registration.refine_rigid, rotation about the fitted points' centroid) and the
+second hand is fitted in the cloud moved by it (see docs/decisions.md, "Both hands
+registered before the final approach").
 """
 
 import dataclasses
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from handover_drake.perception.color import saturation
 from handover_drake.perception.config import HandRegistrationConfig
-from handover_drake.perception.registration import HandFit, huber_step, register_hand
+from handover_drake.perception.registration import HandFit, refine_rigid, register_hand
 from handover_drake.station.hand_shapes import HandShapes
 
 
@@ -53,43 +52,6 @@ class TwoHandFit:
         if not self.first.ok:
             return f"first hand: {self.first.reason}"
         return "" if self.second.ok else f"second hand: {self.second.reason}"
-
-
-def refine_rigid(points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig,
-                 shift: np.ndarray) -> np.ndarray:
-    """The rigid motion X (4x4) that best puts the points on the shapes, from the translation
-    `shift`: damped Gauss-Newton on a small rotation w about the centroid c of the points
-    within bands[1] (bands[0] if alone) and a translation, over bands[1:], on the Huber loss
-    of the signed distances. A point p moved to p + w x (p - c) + dt changes its distance by
-    J = [(p - c) x g, g] . (w, dt) for the surface gradient g."""
-    X = np.eye(4)
-    X[:3, 3] = shift
-    moved = np.asarray(points, dtype=float) + shift
-    first_band = config.bands[min(1, len(config.bands) - 1)]
-    fitted = moved[np.abs(shapes.signed_distance(moved)) < first_band]
-    fitted = fitted[:: max(1, -(-len(fitted) // config.max_points))]
-    if len(fitted) < 6:
-        return X
-    centre = fitted.mean(axis=0)
-    # The rotation's columns in length units (per radius of the points): the damping, scaled
-    # by the largest eigenvalue, would otherwise all but freeze the rotation.
-    radius = float(np.sqrt(np.mean(np.sum((fitted - centre) ** 2, axis=1))))
-    for band in config.bands[1:]:
-        for _ in range(config.iterations):
-            distance = shapes.signed_distance(fitted)
-            near = np.abs(distance) < band
-            if near.sum() < 6:
-                break
-            g = shapes.gradient(fitted[near])
-            J = np.hstack([np.cross(fitted[near] - centre, g) / radius, g])
-            step = -huber_step(J, distance[near], config.huber, config.damping)
-            step[:3] /= radius
-            R = Rotation.from_rotvec(step[:3]).as_matrix()
-            U = np.eye(4)
-            U[:3, :3], U[:3, 3] = R, centre - R @ centre + step[3:]
-            fitted = fitted @ R.T + U[:3, 3]
-            X = U @ X
-    return X
 
 
 def register_two_hands(
