@@ -11,7 +11,7 @@ error is split in two, each as ADD-S (mm):
   the points (the part a localization can fix; ADD-S is the same in the camera frame);
 - H1: the estimate against the simulator's X_H1O, the figure the campaigns report; it adds
   what the camera calibration left after the registration (frame: that part alone, the
-  cloud's truth against the simulator's).
+  cloud's truth against the simulator's; its rotation, and its offset at the hand's origin).
 
 The gate's verdict is the supervisor's (handover.system), and the confusion counts good
 (H1 error at most --good mm) and bad (more than --bad mm) estimates accepted or rejected.
@@ -21,8 +21,10 @@ The gate's verdict is the supervisor's (handover.system), and the confusion coun
 """
 
 import argparse
+import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -81,7 +83,9 @@ def replay(path: Path, scenario_path: Path | None = None) -> dict:
     samples = surface_samples(mesh)
     cloud = acquire(data["xyzs"].T, data["rgbs"].T, data["X_WC"], data["X_WH1"],
                     perception.acquisition)
+    clock = time.process_time()
     cloud = register_cloud(cloud, shapes("registration_shapes"), perception.registration)
+    registration_cpu = time.process_time() - clock
     cloud = filter_cloud(cloud, perception.cloud_filter, scenario.first_hand,
                          shapes("filter_shapes"))
     if not cloud.ok:
@@ -118,8 +122,10 @@ def replay(path: Path, scenario_path: Path | None = None) -> dict:
         "points": len(points),
         "shift_mm": 1000 * np.linalg.norm(cloud.hand_shift),
         "registered": not cloud.registration_note,
+        "registration_cpu": registration_cpu,
         "note": cloud.registration_note,
-        "rotation_deg": float(np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1)))),
+        "rotation_deg": float(np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2,
+                                                           -1.0, 1.0)))),
         "at_hand_mm": 1000 * float(np.linalg.norm(E[:3, 3])),
     }
 
@@ -156,19 +162,23 @@ def main() -> None:
             results.append(r)
             note = "" if r["registered"] else " (failed)"
             line = (f"| {name} | {seed} | {r['points']} | {r['shift_mm']:.1f}{note} | "
-                    f"{1000 * r['cloud']:.2f} | {1000 * r['frame']:.2f} | {1000 * r['h1']:.2f} | "
+                    f"{r['registration_cpu']:.2f} | {1000 * r['cloud']:.2f} | "
+                    f"{1000 * r['frame']:.2f} | {r['rotation_deg']:.1f} | {r['at_hand_mm']:.1f} | "
+                    f"{1000 * r['h1']:.2f} | "
                     f"{1000 * r['mean_distance']:.2f} | {1000 * r['fit']:.2f} | "
                     f"{1000 * r['noise']:.2f} | {1000 * r['limit']:.2f} | "
                     f"{'accept' if r['accepted'] else 'reject'} |")
             rows.append(line)
-            print(line, f"rot {r['rotation_deg']:.1f} deg, at hand {r['at_hand_mm']:.1f} mm",
-                  r["note"], flush=True)
+            print(line, r["note"], flush=True)
     h1 = np.array([r["h1"] for r in results]) * 1000
     accepted = np.array([r["accepted"] for r in results])
     good, bad = h1 <= args.good, h1 > args.bad
     summary = [
-        f"| **median** | | | | {1000 * np.median([r['cloud'] for r in results]):.2f} | "
-        f"{1000 * np.median([r['frame'] for r in results]):.2f} | {np.median(h1):.2f} | "
+        f"| **median** | | | | {np.median([r['registration_cpu'] for r in results]):.2f} | "
+        f"{1000 * np.median([r['cloud'] for r in results]):.2f} | "
+        f"{1000 * np.median([r['frame'] for r in results]):.2f} | "
+        f"{np.median([r['rotation_deg'] for r in results]):.1f} | "
+        f"{np.median([r['at_hand_mm'] for r in results]):.1f} | {np.median(h1):.2f} | "
         f"{1000 * np.median([r['mean_distance'] for r in results]):.2f} | "
         f"{1000 * np.median([r['fit'] for r in results]):.2f} | "
         f"{1000 * np.median([r['noise'] for r in results]):.2f} | | "
@@ -182,12 +192,15 @@ def main() -> None:
         f"| {int((~accepted & good).sum())} | {int((~accepted & bad).sum())} |",
     ]
     table = "\n".join([
-        f"Scenario {args.scenario.name}, seeds {' '.join(map(str, args.seeds))}. ADD-S mm.",
+        f"Captures of {args.scenario.name}, replayed with "
+        f"{(args.replay_scenario or args.scenario).name}; seeds "
+        f"{' '.join(map(str, args.seeds))}; ADD-S mm; load average {os.getloadavg()[0]:.1f}.",
         "",
-        "| object | seed | cloud points | hand shift mm | error in the cloud | frame error "
+        "| object | seed | cloud points | hand shift mm | registration CPU s "
+        "| error in the cloud | frame error | frame rotation deg | frame offset at hand mm "
         "| error in H1 | localizer mean distance mm | gate fit mm | cloud noise mm "
         "| gate limit mm | verdict |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         *rows, *summary, "", *confusion])
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(table + "\n")
