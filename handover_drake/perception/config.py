@@ -184,8 +184,9 @@ class HandRegistrationConfig:
     last screened band to the last band, on max_points (two for margin over the one that
     sufficed on the clouds measured).
     min_points: fewer points in the last band leave the cloud unregistered. max_shift: a
-    longer correction is refused as a bad fit (iCub eye-hand calibration errors are about 1
-    cm). max_points: each fit uses at most this many of the points near the hand, every
+    longer correction is refused as a bad fit (the realistic profile's calibration moves the
+    hand about 1 cm; the icub profile's several, and its scenario widens start_reach and
+    max_shift). max_points: each fit uses at most this many of the points near the hand, every
     k-th, for speed.
     max_saturation: only the points of at most this saturation (Eq. 2's measure, 0-170) are
     fitted, the hand's grey ones; 25 is the colour filter's mu. 170 fits every point (an
