@@ -152,7 +152,8 @@ class HandRegistration(_CloudStage):
 
     Input "cloud": CloudResult in H1; input "hand_shapes": the hand's exact geometry in H1
     (evaluated only when the config is enabled). Output "cloud": the CloudResult with the
-    correction added to its points (`hand_shift`), or as it came.
+    correction applied to its points (`hand_shift`, and `hand_rotation` with
+    config.rotation), or as it came.
     """
 
     def __init__(self, config: HandRegistrationConfig):
