@@ -32,6 +32,14 @@ class CorrectionConfig:
     pose (corrections.recentre_offset along `touch_axes`, unit rows in the second hand's
     frame, bounded by `touch_max_correction`, m) before the hand closes. `touch_travel` (m)
     is the longest slow move the timing budgets for: a longer one goes faster to keep it.
+
+    guarded_approach: the second hand's approach from the waypoint is watched in the same way
+    at its usual pace: the open hand is planned clear of the object, so a fingertip reading
+    above `contact_force` before the grasp is the hands' kinematic error putting the object
+    in its path. The contacts then re-centre the rest of the approach as above, and its first
+    step takes the touching fingertips a further `touch_clearance` (m) off the surface they
+    met, fading to none at the grasp pose, so that the hand passes the object instead of
+    dragging it along in the first hand.
     """
 
     second_hand_look: bool = False
@@ -53,10 +61,16 @@ class CorrectionConfig:
     """All three hand axes: only the contacts' normals are corrected along anyway."""
     touch_max_correction: float = 0.02
     touch_travel: float = 0.04
+    guarded_approach: bool = True
+    touch_clearance: float = 0.003
+    """pose_selection.avoidance.margin's 3 mm."""
 
     def validate(self) -> None:
         self.first_registration.validate()
         self.second_registration.validate()
+        if not self.touch_clearance >= 0.0:
+            raise UserInputError(f"supervisor.corrections.touch_clearance = "
+                                 f"{self.touch_clearance}: must be >= 0; give 0 or more (m)")
         for name in ("touch_speed", "touch_travel", "touch_max_correction"):
             if not getattr(self, name) > 0.0:
                 raise UserInputError(f"supervisor.corrections.{name} = {getattr(self, name)}: "
@@ -125,6 +139,8 @@ class SupervisorConfig:
             arrive += self.final_duration + self.corrections.look_settle
         if self.corrections.tactile_second_grasp:  # the slow move, and the re-centring's
             arrive += 2.0 * self.corrections.touch_duration(self.corrections.touch_travel)
+        elif self.corrections.guarded_approach:  # the slow rest after a contact
+            arrive += self.corrections.touch_duration(self.corrections.touch_travel)
         back_home = self.final_duration + self.approach_duration
         hand_over = self.release_duration + self.retreat_duration + self.check_duration
         attempt = look + arrive + self.second_grasp_timeout

@@ -5,7 +5,8 @@ with its orientation kept: a few Gauss-Newton steps of the differential kinemati
 look's offsets being centimetres, where one linearization is off by a fraction of a
 millimetre. :func:`shifted_plan` applies it to the approach's via points and final target.
 :func:`recentre_offset` is the tactile-guided second grasp's measure: where the second hand's
-first contacts put the object relative to its planned pose.
+first contacts put the object relative to its planned pose; :func:`off_surface`, the way off
+the surface they met.
 """
 
 import dataclasses
@@ -94,3 +95,17 @@ def recentre_offset(points_H: np.ndarray, planned_H: np.ndarray, normals_H: np.n
     offset = axes.T @ coefficients
     norm = float(np.linalg.norm(offset))
     return offset * (max_correction / norm) if norm > max_correction else offset
+
+
+def off_surface(normals_H: np.ndarray, touching: np.ndarray) -> np.ndarray:
+    """The unit direction (3,) that takes the touching fingertips off the surface they met:
+    the mean of their planned outward normals (n, 3), the object's surface pointing at the
+    hand; zero when none touches with a finite normal or the normals cancel (a pinch from
+    both sides, where no step clears both)."""
+    normals = np.asarray(normals_H, dtype=float)
+    kept = np.asarray(touching, dtype=bool) & np.all(np.isfinite(normals), axis=1)
+    if not kept.any():
+        return np.zeros(3)
+    mean = normals[kept].mean(axis=0)
+    norm = float(np.linalg.norm(mean))
+    return mean / norm if norm > 1e-6 else np.zeros(3)

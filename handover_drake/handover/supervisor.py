@@ -167,10 +167,12 @@ class Services(Protocol):
         encoders' kinematics): the slow final approach's length
         (config.corrections.tactile_second_grasp)."""
 
-    def recentre(self, plan: Plan, q_now: np.ndarray, second: Touch) -> tuple[Plan, dict]:
-        """The plan with its grasp pose moved by the second hand's first contacts, and what
-        they measured (called at the first contact of the slow final approach, the arms
-        commanded at q_now)."""
+    def recentre(self, plan: Plan, q_now: np.ndarray, second: Touch
+                 ) -> tuple[Plan, np.ndarray, dict]:
+        """The plan with its grasp pose moved by the second hand's first contacts; q_from,
+        q_now with the second hand moved the same and corrections.touch_clearance further
+        off the surface the contacts met; and what they measured (called at the first
+        contact of the watched final approach, the arms commanded at q_now)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -200,8 +202,8 @@ class SupervisorState:
     """APPROACH stops at its last via point for the look (corrections.second_hand_look): the
     rest of the approach is planned once the look has corrected it."""
     touching: bool = False
-    """The last segment is the slow final approach, watched for the second hand's first
-    contact (corrections.tactile_second_grasp)."""
+    """The last segment is the final approach, watched for the second hand's first contact
+    (corrections.guarded_approach, corrections.tactile_second_grasp)."""
 
     @property
     def finished(self) -> bool:
@@ -349,22 +351,24 @@ class Supervisor:
     def _final(self, state: SupervisorState, t: float, plan: Plan, services: Services,
                via: tuple[np.ndarray, ...] = ()) -> SupervisorState:
         """The last segment, from where the arms were last sent to the grasp pose: in
-        final_duration, or slowly and watched for the first contact with
-        corrections.tactile_second_grasp."""
+        final_duration (watched for the first contact with corrections.guarded_approach), or
+        slowly and watched with corrections.tactile_second_grasp."""
         q_start = self._reference(state)
         corrections = self.config.corrections
         if not corrections.tactile_second_grasp:
             final = Segment(t, t + self.config.final_duration, q_start, plan.q_final, via)
-            return dataclasses.replace(state, segments=state.segments + (final,))
+            return dataclasses.replace(state, segments=state.segments + (final,),
+                                       touching=corrections.guarded_approach)
         duration = corrections.touch_duration(services.hand_travel(q_start, plan.q_final))
         final = Segment(t, t + duration, q_start, plan.q_final)
         return dataclasses.replace(state, segments=state.segments + (final,), touching=True)
 
     def _watch_touch(self, state: SupervisorState, t: float, second: Touch,
                      services: Services) -> SupervisorState:
-        """During the slow final approach: at the second hand's first contact, the rest of
-        the approach goes from where the arms are commanded now to the grasp pose the
-        contacts re-centred, at the same speed; at the planned end without one, nothing."""
+        """During the watched final approach: at the second hand's first contact, the rest of
+        the approach goes from where the arms are commanded now, through the step off the
+        surface (Services.recentre's q_from), to the grasp pose the contacts re-centred, at
+        corrections.touch_speed; at the planned end without one, nothing."""
         corrections = self.config.corrections
         final = state.segments[-1]
         if t < final.t_start:  # still on the way to the approach's last via point
@@ -373,16 +377,19 @@ class Supervisor:
         if not touched.any():
             if t < final.t_end:
                 return state
+            if not corrections.tactile_second_grasp:
+                return dataclasses.replace(state, touching=False)
             record = dict(state.perception.record, tactile_second_grasp={"contact": False})
             return dataclasses.replace(state, touching=False, perception=dataclasses.replace(
                 state.perception, record=record))
         q_now, _ = evaluate(state.segments, self.q_home, t)
-        plan, measured = services.recentre(state.perception.plan, q_now, second)
+        plan, q_from, measured = services.recentre(state.perception.plan, q_now, second)
         measured = dict(measured, contact=True, t=t, touched=touched.tolist())
         record = dict(state.perception.record, tactile_second_grasp=measured)
         perception = dataclasses.replace(state.perception, plan=plan, record=record)
-        duration = corrections.touch_duration(services.hand_travel(q_now, plan.q_final))
-        rest = Segment(t, t + duration, q_now, plan.q_final)
+        duration = corrections.touch_duration(services.hand_travel(q_now, q_from)
+                                              + services.hand_travel(q_from, plan.q_final))
+        rest = Segment(t, t + duration, q_now, plan.q_final, (q_from,))
         return dataclasses.replace(state, perception=perception, touching=False,
                                    segments=state.segments + (rest,))
 

@@ -50,7 +50,12 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 
 from handover_drake.grasp.stabilizer import GraspMode
 from handover_drake.handover.config import PerceptionGate
-from handover_drake.handover.corrections import recentre_offset, shift_hand, shifted_plan
+from handover_drake.handover.corrections import (
+    off_surface,
+    recentre_offset,
+    shift_hand,
+    shifted_plan,
+)
 from handover_drake.handover.supervisor import (
     PerceptionResult,
     Plan,
@@ -122,7 +127,8 @@ class _Services:
     def hand_travel(self, q_start: np.ndarray, q_end: np.ndarray) -> float:
         return self.system.hand_travel(q_start, q_end)
 
-    def recentre(self, plan: Plan, q_now: np.ndarray, second: Touch) -> tuple[Plan, dict]:
+    def recentre(self, plan: Plan, q_now: np.ndarray, second: Touch
+                 ) -> tuple[Plan, np.ndarray, dict]:
         return self.system.recentre(self.context, plan, q_now, second)
 
 
@@ -384,16 +390,20 @@ class HandoverSupervisor(LeafSystem):
         return np.linalg.inv(X_WH2) @ X_WH1 @ X_H1O.GetAsMatrix4()
 
     def recentre(self, context: Context, plan: Plan, q_now: np.ndarray, second: Touch
-                 ) -> tuple[Plan, dict]:
+                 ) -> tuple[Plan, np.ndarray, dict]:
         """The grasp pose moved by the second hand's first contacts: the planned object (the
         estimate X_H1O carried by the model's hands at q_final, seen from the second hand
         at q_now) against the sensed contact points (corrections.recentre_offset), never
-        the simulator's object. The record: the offset (m, second hand frame at the grasp
-        pose), where the plan put the object in that frame before the move ("intended", m),
-        each touching fingertip's distance outside the planned surface."""
+        the simulator's object; and q_from, q_now with the hand moved by that offset plus
+        corrections.touch_clearance along the touching fingertips' mean planned normal (off
+        the surface). The record: the offset (m, second hand frame at the grasp pose), the
+        step (m, the same frame), where the plan put the object in that frame before the
+        move ("intended", m), each touching fingertip's distance outside the planned
+        surface."""
         corrections = self._supervisor.config.corrections
         if self._distances is None:
-            return plan, {"offset": [0.0, 0.0, 0.0], "reason": "no object distance model"}
+            return plan, q_now, {"offset": [0.0, 0.0, 0.0],
+                                 "reason": "no object distance model"}
         start = time.perf_counter()
         estimate = self.state(context).perception.record["estimate"]
         X_H2O = self.planned_object(plan, estimate.X_H1O, q_now)
@@ -410,19 +420,27 @@ class HandoverSupervisor(LeafSystem):
         offset_H2 = recentre_offset(points_H2, planned_H2, normals_H2, touching,
                                     np.asarray(corrections.touch_axes),
                                     corrections.touch_max_correction)
-        delta_W = X_WH2_final[:3, :3] @ offset_H2
+        step_H2 = offset_H2 + corrections.touch_clearance * off_surface(normals_H2, touching)
         q_base = np.array(plan.q_final, dtype=float)
         arm = self._supervisor.second_arm
-        applied = shifted_plan(plan, arm, lambda q_arm: shift_hand(
-            q_arm, delta_W, lambda q: self._second_hand_pose(q_base, arm, q),
-            lambda q: self._second_hand_jacobian(q_base, arm, q), *self._second_arm_limits))
+
+        def shift(q_arm: np.ndarray, offset: np.ndarray) -> np.ndarray:
+            return shift_hand(q_arm, X_WH2_final[:3, :3] @ offset,
+                              lambda q: self._second_hand_pose(q_base, arm, q),
+                              lambda q: self._second_hand_jacobian(q_base, arm, q),
+                              *self._second_arm_limits)
+
+        applied = shifted_plan(plan, arm, lambda q_arm: shift(q_arm, offset_H2))
+        q_from = np.array(q_now, dtype=float)
+        q_from[arm] = shift(q_from[arm], step_H2)
         outside = np.einsum("ij,ij->i", normals_H2, points_H2 - planned_H2)
         intended = self.planned_object(plan, estimate.X_H1O, plan.q_final)[:3, 3]
-        record = {"offset": offset_H2.tolist(), "intended": intended.tolist(),
+        record = {"offset": offset_H2.tolist(), "step": step_H2.tolist(),
+                  "intended": intended.tolist(),
                   "outside_mm": [round(1000 * float(d), 2) if hit else None
                                  for d, hit in zip(outside, touching, strict=True)],
                   "seconds": time.perf_counter() - start}
-        return applied, record
+        return applied, q_from, record
 
     def _second_hand_pose(self, q_base: np.ndarray, arm: np.ndarray, q_arm: np.ndarray
                           ) -> np.ndarray:
