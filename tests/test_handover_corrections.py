@@ -8,7 +8,12 @@ from scipy.spatial.transform import Rotation
 
 from handover_drake.grasp.stabilizer import GraspCommand
 from handover_drake.handover.config import CorrectionConfig, SupervisorConfig
-from handover_drake.handover.corrections import recentre_offset, shift_hand, shifted_plan
+from handover_drake.handover.corrections import (
+    off_surface,
+    recentre_offset,
+    shift_hand,
+    shifted_plan,
+)
 from handover_drake.handover.supervisor import (
     PerceptionResult,
     Plan,
@@ -164,6 +169,9 @@ def holding(step: int) -> Touch:
                  forces=(2.0 + drift, 1.0 + drift, 1.0 + drift))
 
 
+OPEN_HAND = Touch(False, (False, False, False), (0.0, 0.0, 0.0))
+
+
 class LookServices:
     """Perceive returns PLAN; correct moves the second arm's final target by 0.05 rad."""
 
@@ -188,7 +196,7 @@ class TestSupervisorLook:
         services, state, step = LookServices(), sup.initial(), 0
         t = 0.0
         while state.stage not in (Stage.SECOND_GRASP, Stage.ABORTED) and t < 20.0:
-            state = sup.step(state, t, holding(step), holding(step), services)
+            state = sup.step(state, t, holding(step), OPEN_HAND, services)
             step += 1
             t = round(step * 0.01, 10)
         return state, services, t
@@ -353,7 +361,8 @@ passes this (rad); PLAN's approach runs 0.15 -> 0.2 on its last segment."""
 
 class TouchServices(LookServices):
     """hand_travel: 0.1 m per rad of the second arm's first joint; recentre moves the grasp
-    target by -0.01 rad, recording where it was called."""
+    target by -0.01 rad and steps the arm from where it is by -0.005 rad (off the object),
+    recording where it was called."""
 
     def __init__(self):
         super().__init__()
@@ -364,7 +373,10 @@ class TouchServices(LookServices):
 
     def recentre(self, plan: Plan, q_now: np.ndarray, second: Touch) -> tuple[Plan, dict]:
         self.recentred.append((q_now.copy(), second))
-        return shifted_plan(plan, SECOND_ARM, lambda q: q - 0.01), {"offset": [0.0, 0.0, 0.0]}
+        q_from = q_now.copy()
+        q_from[SECOND_ARM] -= 0.005
+        return (shifted_plan(plan, SECOND_ARM, lambda q: q - 0.01), q_from,
+                {"offset": [0.0, 0.0, 0.0]})
 
 
 class TestSupervisorTactileSecondGrasp:
@@ -408,10 +420,13 @@ class TestSupervisorTactileSecondGrasp:
         np.testing.assert_array_equal(rest.q_start, q_now)
         assert q_now[SECOND_ARM[0]] == trace[first][1]
         assert trace[first - 1][1] < TOUCH_AT
+        # Off the surface first, then to the re-centred grasp pose.
+        (q_from,) = rest.via
+        np.testing.assert_allclose(q_from[SECOND_ARM], q_now[SECOND_ARM] - 0.005)
         np.testing.assert_allclose(rest.q_end[SECOND_ARM], 0.19)
         np.testing.assert_allclose(state.perception.plan.q_final[SECOND_ARM], 0.19)
         assert rest.t_end - rest.t_start == pytest.approx(
-            0.1 * abs(0.19 - q_now[SECOND_ARM[0]]) / speed)
+            0.1 * (0.005 + abs(0.19 - q_from[SECOND_ARM[0]])) / speed)
         assert state.perception.record["tactile_second_grasp"]["contact"] is True
         assert state.perception.record["tactile_second_grasp"]["touched"] == [
             True, False, False]
@@ -443,9 +458,97 @@ class TestSupervisorTactileSecondGrasp:
 
     def test_the_longest_run_budgets_the_slow_moves(self):
         on = SupervisorConfig(corrections=CorrectionConfig(tactile_second_grasp=True))
+        off = SupervisorConfig(corrections=CorrectionConfig(guarded_approach=False))
         c = on.corrections
-        assert on.longest_run() - SupervisorConfig().longest_run() == pytest.approx(
+        assert on.longest_run() - off.longest_run() == pytest.approx(
             on.max_attempts * 2.0 * c.touch_travel / c.touch_speed)
+
+
+class TestSupervisorGuardedApproach:
+    """The default approach (corrections.guarded_approach): at its usual pace, watched for the
+    second hand's first contact."""
+
+    def run(self, touches: bool, guarded: bool = True):
+        """Step until SECOND_GRASP; the thumb reads 0.3 N while the commanded arm is past
+        TOUCH_AT (the first contact on the way, as a hand the kinematic error puts into
+        the object's path)."""
+        config = SupervisorConfig(corrections=CorrectionConfig(guarded_approach=guarded))
+        sup = Supervisor(config, np.zeros(20), FIRST_ARM, SECOND_ARM)
+        services, state, step = TouchServices(), sup.initial(), 0
+        t, trace = 0.0, []
+        while state.stage not in (Stage.SECOND_GRASP, Stage.ABORTED) and t < 30.0:
+            q, _ = evaluate(state.segments, np.zeros(20), t)
+            reached = state.stage == Stage.APPROACH and touches and q[SECOND_ARM[0]] >= TOUCH_AT
+            second = (Touch(False, (True, False, False), (0.3 + 1e-9 * step, 0.0, 0.0))
+                      if reached else OPEN_HAND)
+            state = sup.step(state, t, holding(step), second, services)
+            trace.append((t, q[SECOND_ARM[0]], state))
+            step += 1
+            t = round(step * 0.01, 10)
+        return state, services, trace
+
+    def test_a_contact_on_the_way_steps_off_and_goes_to_the_recentred_pose(self):
+        state, services, trace = self.run(touches=True)
+        assert state.stage == Stage.SECOND_GRASP
+        assert len(services.recentred) == 1
+        final, rest = state.segments[-2:]
+        # The usual approach from the waypoint, through its via point, in final_duration...
+        np.testing.assert_array_equal(final.q_start, PLAN.q_waypoint)
+        assert len(final.via) == 1
+        np.testing.assert_array_equal(final.via[0], PLAN.approach[0])
+        assert final.t_end - final.t_start == pytest.approx(SupervisorConfig().final_duration)
+        # ...stopped at the first contact: off the surface, then to the re-centred pose.
+        first = next(i for i, (_, q, _) in enumerate(trace) if q >= TOUCH_AT)
+        q_now, _ = services.recentred[0]
+        assert rest.t_start == trace[first][0] < final.t_end
+        np.testing.assert_array_equal(rest.q_start, q_now)
+        np.testing.assert_allclose(rest.via[0][SECOND_ARM], q_now[SECOND_ARM] - 0.005)
+        np.testing.assert_allclose(rest.q_end[SECOND_ARM], 0.19)
+        speed = CorrectionConfig().touch_speed
+        assert rest.t_end - rest.t_start == pytest.approx(
+            0.1 * (0.005 + abs(0.19 - rest.via[0][SECOND_ARM[0]])) / speed)
+        assert state.perception.record["tactile_second_grasp"]["touched"] == [
+            True, False, False]
+        assert not state.touching
+
+    def test_without_contact_it_arrives_as_planned_and_records_nothing(self):
+        state, services, _ = self.run(touches=False)
+        assert state.stage == Stage.SECOND_GRASP
+        assert services.recentred == []
+        np.testing.assert_array_equal(state.segments[-1].q_end, PLAN.q_final)
+        assert "tactile_second_grasp" not in state.perception.record
+
+    def test_unguarded_a_contact_does_not_stop_it(self):
+        state, services, _ = self.run(touches=True, guarded=False)
+        assert state.stage == Stage.SECOND_GRASP
+        assert services.recentred == []
+        np.testing.assert_array_equal(state.segments[-1].q_end, PLAN.q_final)
+
+    def test_the_longest_run_budgets_one_slow_rest_per_attempt(self):
+        on, off = SupervisorConfig(), SupervisorConfig(
+            corrections=CorrectionConfig(guarded_approach=False))
+        c = on.corrections
+        assert on.longest_run() - off.longest_run() == pytest.approx(
+            on.max_attempts * c.touch_travel / c.touch_speed)
+
+    def test_a_negative_clearance_names_the_field(self):
+        from handover_drake.errors import UserInputError
+        with pytest.raises(UserInputError,
+                           match=r"corrections.touch_clearance = -0.001: must be >= 0"):
+            CorrectionConfig(touch_clearance=-0.001).validate()
+
+
+class TestOffSurface:
+    def test_the_touching_fingertips_mean_normal(self):
+        normals = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+        np.testing.assert_allclose(off_surface(normals, np.array([True, True, False])),
+                                   np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0))
+
+    def test_opposite_contacts_or_none_give_no_step(self):
+        normals = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [np.nan, 0.0, 0.0]])
+        np.testing.assert_array_equal(off_surface(normals, np.array([True, True, True])),
+                                      np.zeros(3))
+        np.testing.assert_array_equal(off_surface(normals, np.zeros(3, bool)), np.zeros(3))
 
 
 class TestRecentreOnTheModel:
@@ -481,8 +584,10 @@ class TestRecentreOnTheModel:
         points[:3] = touch_H2  # the palm frame is welded to H2 with no offset
         system.GetInputPort("second_contact_points").FixValue(context, points)
         thumb = Touch(False, (True, False, False), (0.5, 0.0, 0.0))
-        moved, record = system.recentre(context, plan, q, thumb)
+        moved, q_from, record = system.recentre(context, plan, q, thumb)
         np.testing.assert_allclose(record["offset"], 0.006 * normal_H2, atol=1e-6)
+        clearance = CorrectionConfig().touch_clearance
+        np.testing.assert_allclose(record["step"], (0.006 + clearance) * normal_H2, atol=1e-6)
         assert record["outside_mm"][0] == pytest.approx(6.0, abs=1e-3)
         np.testing.assert_allclose(record["intended"], X_H2O[:3, 3], atol=1e-12)
         X_WH2 = system._second_hand_pose(q, core.second_arm, q[core.second_arm])
@@ -490,3 +595,8 @@ class TestRecentreOnTheModel:
                                                 moved.q_final[core.second_arm])
         np.testing.assert_allclose(X_WH2_moved[:3, 3] - X_WH2[:3, 3],
                                    X_WH2[:3, :3] @ (0.006 * normal_H2), atol=2e-4)
+        # The rest of the approach starts by stepping the hand that much and the clearance
+        # more along the normal: off the surface the thumb met.
+        X_WH2_from = system._second_hand_pose(q_from, core.second_arm, q_from[core.second_arm])
+        np.testing.assert_allclose(X_WH2_from[:3, 3] - X_WH2[:3, 3],
+                                   X_WH2[:3, :3] @ ((0.006 + clearance) * normal_H2), atol=2e-4)

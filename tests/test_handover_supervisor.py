@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from handover_drake.grasp.stabilizer import GraspCommand
+from handover_drake.handover.config import CorrectionConfig
 from handover_drake.handover.supervisor import (
     PerceptionResult,
     Plan,
@@ -47,6 +48,7 @@ class FakeServices:
     def __init__(self, perceive: Callable[[int], PerceptionResult]):
         self._perceive = perceive
         self.gazes = 0
+        self.recentred = []
 
     def gaze(self, q_reference: np.ndarray) -> np.ndarray:
         self.gazes += 1
@@ -56,6 +58,15 @@ class FakeServices:
 
     def perceive(self, attempt: int) -> PerceptionResult:
         return self._perceive(attempt)
+
+    def hand_travel(self, q_start: np.ndarray, q_end: np.ndarray) -> float:
+        return 0.1 * float(np.linalg.norm(q_end - q_start))
+
+    def recentre(self, plan: Plan, q_now: np.ndarray, second: Touch
+                 ) -> tuple[Plan, np.ndarray, dict]:
+        """The guarded approach's contact: the plan as it was, the step where the arms are."""
+        self.recentred.append(q_now.copy())
+        return plan, q_now, {"offset": [0.0, 0.0, 0.0]}
 
 
 def live(touch: Touch, t: float) -> Touch:
@@ -296,9 +307,12 @@ class TestReleaseSafety:
 
     def test_random_touch_never_opens_the_first_hand_unsafely(self) -> None:
         """Touch switching at random: in each of 20 runs the first hand opens once, and only
-        after the second has held for stable_duration (0.3 s: 31 steps, both ends in)."""
+        after the second has held for stable_duration (0.3 s: 31 steps, both ends in). The
+        approach is not guarded, so that a touch on the way does not slow it and every run
+        reaches the grasp within the 20 s of switches."""
         rng = np.random.default_rng(7)
-        sup = supervisor(stable_duration=0.3)
+        sup = supervisor(stable_duration=0.3,
+                         corrections=CorrectionConfig(guarded_approach=False))
         for _ in range(20):
             switches = np.sort(rng.uniform(0.0, 20.0, size=40))
 
@@ -321,7 +335,7 @@ class TestLongestRun:
     """SupervisorConfig.longest_run bounds a run that takes every timeout and retry."""
 
     def test_the_slowest_success_ends_just_within_it(self) -> None:
-        config = SupervisorConfig()
+        config = SupervisorConfig(corrections=CorrectionConfig(guarded_approach=False))
         q_retreat = PLAN.q_final.copy()
         q_retreat[FIRST_ARM] = 0.3
         plan = Plan(PLAN.q_waypoint, PLAN.q_final, q_retreat=q_retreat)
