@@ -10,9 +10,10 @@ Stages, on simulation time (no sleeps):
    3.2-3.4). This is one call to the `perceive` service, which returns a
    plan or a failure with its reason.
 4. APPROACH: both arms move to the selected configuration q_j*, the second
-   hand passing its approach waypoint (Sec. 3.5). With corrections.tactile_second_grasp
-   the last segment is slow and stops at the second hand's first fingertip contact; the
-   contacts re-centre the grasp pose before the hand closes.
+   hand passing its approach waypoint (Sec. 3.5). The last segment stops at the second
+   hand's first fingertip contact (corrections.guarded_approach; slowly with
+   corrections.tactile_second_grasp); the contacts re-centre the grasp pose, and the hand
+   steps off the surface they met before it goes on and closes.
 5. SECOND_GRASP: the second hand grasps, with the grip strength the plan
    asks for the selected pose; it must hold by touch for `stable_duration`
    seconds and then grip with `min_grip_fraction` of that strength.

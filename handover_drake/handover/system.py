@@ -395,11 +395,11 @@ class HandoverSupervisor(LeafSystem):
         estimate X_H1O carried by the model's hands at q_final, seen from the second hand
         at q_now) against the sensed contact points (corrections.recentre_offset), never
         the simulator's object; and q_from, q_now with the hand moved by that offset plus
-        corrections.touch_clearance along the touching fingertips' mean planned normal (off
-        the surface). The record: the offset (m, second hand frame at the grasp pose), the
-        step (m, the same frame), where the plan put the object in that frame before the
-        move ("intended", m), each touching fingertip's distance outside the planned
-        surface."""
+        corrections.touch_clearance along the mean planned normal (off the surface) of the
+        touching fingertips the offset believes (within touch_max_correction of the plan).
+        The record: the offset and the step (m, second hand frame at the grasp pose), where
+        the plan put the object in that frame before the move ("intended", m), each touching
+        fingertip's distance outside the planned surface."""
         corrections = self._supervisor.config.corrections
         if self._distances is None:
             return plan, q_now, {"offset": [0.0, 0.0, 0.0],
@@ -420,7 +420,10 @@ class HandoverSupervisor(LeafSystem):
         offset_H2 = recentre_offset(points_H2, planned_H2, normals_H2, touching,
                                     np.asarray(corrections.touch_axes),
                                     corrections.touch_max_correction)
-        step_H2 = offset_H2 + corrections.touch_clearance * off_surface(normals_H2, touching)
+        outside = np.einsum("ij,ij->i", normals_H2, points_H2 - planned_H2)
+        believed = touching & (np.abs(np.nan_to_num(outside, nan=np.inf))
+                               <= corrections.touch_max_correction)
+        step_H2 = offset_H2 + corrections.touch_clearance * off_surface(normals_H2, believed)
         q_base = np.array(plan.q_final, dtype=float)
         arm = self._supervisor.second_arm
 
@@ -433,7 +436,6 @@ class HandoverSupervisor(LeafSystem):
         applied = shifted_plan(plan, arm, lambda q_arm: shift(q_arm, offset_H2))
         q_from = np.array(q_now, dtype=float)
         q_from[arm] = shift(q_from[arm], step_H2)
-        outside = np.einsum("ij,ij->i", normals_H2, points_H2 - planned_H2)
         intended = self.planned_object(plan, estimate.X_H1O, plan.q_final)[:3, 3]
         record = {"offset": offset_H2.tolist(), "step": step_H2.tolist(),
                   "intended": intended.tolist(),
