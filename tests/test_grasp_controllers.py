@@ -378,15 +378,49 @@ class TestHoldingMatrix:
 
 
 class FixedTarget:
-    """A stand-in GMM predicting one alpha_o target and open non-proximal joints."""
+    """A stand-in GMM predicting one alpha_o target and fixed non-proximal joints [rad]."""
 
     n_outputs = 4
 
-    def __init__(self, alpha_target: float):
+    def __init__(self, alpha_target: float, non_proximal=(0.0, 0.0, 0.0)):
         self.alpha_target = alpha_target
+        self.non_proximal = np.asarray(non_proximal, dtype=float)
 
     def predict(self, edges: np.ndarray) -> tuple[float, np.ndarray]:
-        return self.alpha_target, np.zeros(3)
+        return self.alpha_target, self.non_proximal.copy()
+
+
+class TestNonProximalTargets:
+    """The GMM's non-proximal targets are reached at the fingers' closing speed, not in a step
+    that would pull the fingertips off the object."""
+
+    points = TestGraspStateMachine.points
+    config = GraspStabilizerConfig(open_non_proximal=[0.3, 0.3, 0.3])
+
+    def run(self, predicted, periods: int) -> list[np.ndarray]:
+        machine = GraspStateMachine(self.config, FixedTarget(1.5, predicted))
+        s = dataclasses.replace(machine.initial_state(), mode=GraspMode.STABILIZE,
+                                q_grasp=np.full(3, math.nan))
+        targets = []
+        for _ in range(periods):
+            s = machine.step(s, grasp=True, q=np.full(3, 0.3), forces=np.ones(3),
+                             points=self.points, in_contact=np.ones(3, dtype=bool))
+            targets.append(s.non_proximal)
+        return targets
+
+    def test_one_period_moves_at_the_closing_speed(self):
+        step = self.config.approach.speed * self.config.period
+        first = self.run([0.05, 0.3 + 0.5 * step, 0.9], periods=1)[0]
+        np.testing.assert_allclose(first, [0.3 - step, 0.3 + 0.5 * step, 0.3 + step],
+                                   rtol=0, atol=1e-12)
+
+    def test_reaches_the_prediction_without_overshoot(self):
+        predicted = np.array([0.05, 0.3, 0.5])
+        targets = np.array(self.run(predicted, periods=40))
+        np.testing.assert_allclose(targets[-1], predicted, rtol=0, atol=1e-12)
+        assert np.all(targets[:, 0] >= predicted[0])
+        assert np.all(targets[:, 2] <= predicted[2])
+        assert not np.allclose(targets[25], predicted)
 
 
 class TestSpringRests:

@@ -147,7 +147,10 @@ class GraspStabilizerConfig:
     effort_limit: saturation of the proximal efforts [N m].
     open_proximal: proximal angles of the open hand [rad] (thumb, index, middle).
     open_non_proximal: non-proximal joint targets [rad] outside stabilization;
-      its length is the number of non-proximal joints.
+      its length is the number of non-proximal joints. In stabilization the targets move
+      towards the GMM's at most at approach.speed, the fingers' closing speed: a step of
+      the distal joints pulls the fingertips off the object faster than the force loops
+      can follow.
     thumb_base, middle_base: the points A and B of Fig. 3 [m], in the frame of
       the contact points (the hand frame when the TactileSensor has one).
     """

@@ -192,7 +192,10 @@ class GraspStateMachine:
             alpha = object_position_alpha(*points, c.thumb_base, c.middle_base)
             alpha_target, non_proximal = s.alpha_target, s.non_proximal
             if self.gmm is not None and not hold_alpha:
-                alpha_target, non_proximal = self.gmm.predict(triangle_edges(points))
+                alpha_target, predicted = self.gmm.predict(triangle_edges(points))
+                step = c.approach.speed * dt
+                non_proximal = s.non_proximal + np.clip(
+                    np.asarray(predicted) - s.non_proximal, -step, step)
             elif math.isnan(alpha_target):
                 alpha_target = alpha
             position, f_ref, _ = self.position.update(s.position, alpha_target, alpha, dt, g)
