@@ -23,6 +23,7 @@ from handover_drake.station.icub import (
     icub_urdf,
     urdf_pose,
 )
+from handover_drake.station.noise import draw_noise
 from handover_drake.station.sim import simulate_station
 
 REPO = Path(__file__).resolve().parent.parent
@@ -59,6 +60,34 @@ class TestBuild:
             "camera.X_WC",
         ):
             assert port in outputs
+
+
+class TestStartAtRest:
+    """With encoder offsets the joints start where their servos hold the home command, and the
+    object sits in that true hand: the reading is the command, and nothing moves at the
+    start."""
+
+    def test_joints_object_and_reading(self) -> None:
+        scenario = load_scenario("handover_drake/experiments/icub.scenario.yaml", seed=7)
+        station = build_station(scenario)
+        offsets = draw_noise(scenario.noise, scenario.seed, controlled_joints()).encoder_offsets
+        assert np.abs(offsets).max() > 0.01
+        context = station.diagram.CreateDefaultContext()
+        plant_context = station.plant.GetMyContextFromRoot(context)
+        n = len(controlled_joints())
+        command = station.home_desired_state[:n]
+        true = [station.plant.GetJointByName(name).get_angle(plant_context)
+                for name in controlled_joints()]
+        np.testing.assert_allclose(true, command - offsets, rtol=0, atol=1e-12)
+        reading = station.diagram.GetOutputPort("icub.state").Eval(context)
+        starts = list(station.plant.GetPositionsFromArray(
+            station.icub, np.arange(station.plant.num_positions(), dtype=float)))
+        local = [starts.index(station.plant.GetJointByName(name, station.icub).position_start())
+                 for name in controlled_joints()]
+        np.testing.assert_allclose(reading[local], command, rtol=0, atol=1e-12)
+        X_WH = station.diagram.GetOutputPort(f"{scenario.first_hand}_hand.X_WH").Eval(context)
+        X_WO = station.diagram.GetOutputPort("object.X_WO").Eval(context)
+        assert (X_WH.inverse() @ X_WO).IsNearlyEqualTo(station.X_H1O_start, 1e-12)
 
 
 class TestIcubModel:

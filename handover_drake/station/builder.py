@@ -108,19 +108,32 @@ def _filter_robot_collisions(
     )
 
 
-def _set_home(station: Station) -> None:
-    """Default positions: home arms, gaze on the first hand, fingers on the object."""
+def _set_home(station: Station, encoder_offsets: np.ndarray) -> None:
+    """Default positions: home arms, gaze on the first hand, fingers on the object.
+
+    The home posture is the command; each controlled joint starts where its servo holds it,
+    `encoder_offsets` [rad] (reading minus truth) short of the command, and the object is
+    placed in that true hand, so that nothing moves at the start (a robot at rest before the
+    object is put in its hand)."""
     plant, scenario = station.plant, station.scenario
     context = plant.CreateDefaultContext()
     for side in SIDES:
         role = "first" if side == scenario.first_hand else "second"
         for name, angle in zip(arm_joints(side), HOME_ARM[role], strict=True):
             plant.GetJointByName(name).set_angle(context, angle)
-    X_WH = plant.GetFrameByName(hand_frame(scenario.first_hand)).CalcPoseInWorld(context)
+    hand = plant.GetFrameByName(hand_frame(scenario.first_hand))
     X_HO = start_pose(station.object_model, scenario.hand, scenario.first_hand, scenario.grasp,
                       scenario.initial_tilt, scenario.in_hand_pose)
     station.X_H1O_start = X_HO
-    gaze_neck_angles(plant, context, (X_WH @ X_HO).translation(), scenario.camera)
+    gaze_neck_angles(plant, context, (hand.CalcPoseInWorld(context) @ X_HO).translation(),
+                     scenario.camera)
+    q_controlled = [plant.GetJointByName(n).get_angle(context) for n in controlled_joints()]
+    station.home_desired_state[:] = np.concatenate([q_controlled, np.zeros(len(q_controlled))])
+    if len(encoder_offsets):
+        for name, angle, offset in zip(controlled_joints(), q_controlled, encoder_offsets,
+                                       strict=True):
+            plant.GetJointByName(name).set_angle(context, angle - offset)
+    X_WH = hand.CalcPoseInWorld(context)
     icub_q = plant.GetPositions(context, station.icub)
     plant.SetDefaultPositions(station.icub, icub_q)
     for side in station.hands:
@@ -139,8 +152,6 @@ def _set_home(station: Station) -> None:
             plant.GetJointByName(name).set_default_angle(float(angle))
     body = plant.GetBodyByName(station.object_model.name, station.object_instance)
     plant.SetDefaultFloatingBaseBodyPose(body, X_WH @ X_HO)
-    q_controlled = [plant.GetJointByName(n).get_angle(context) for n in controlled_joints()]
-    station.home_desired_state[:] = np.concatenate([q_controlled, np.zeros(len(q_controlled))])
 
 
 def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
@@ -271,7 +282,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
         home_desired_state=np.zeros(2 * len(controlled_joints())),
         meshcat=meshcat,
     )
-    _set_home(station)
+    _set_home(station, draws.encoder_offsets)
     return station
 
 
