@@ -13,6 +13,7 @@ from handover_drake.localization.euler import (
     euler_zyz_to_matrix,
     matrix_to_euler_zyz,
     random_rotations,
+    rotate_zyz,
 )
 from handover_drake.localization.model import (
     CORNERS,
@@ -23,9 +24,12 @@ from handover_drake.localization.model import (
 from handover_drake.localization.mupf import (
     AXIS_PERMUTATIONS,
     MemoryUnscentedParticleFilter,
+    SeenDepth,
     _cross,
     _gauss_newton_step,
+    _inverse_symmetric_3x3,
     _log_gaussian,
+    _log_gaussian_draws,
     downsample,
     isolated,
     log_proximity,
@@ -527,3 +531,56 @@ class TestLookFastPaths:
         def log_likelihood(r):
             return -0.5 * (r[3] * ((r[0] - r[2]) ** 2).sum(-1)).sum(-1)
         np.testing.assert_allclose(log_likelihood(rows), log_likelihood(full), rtol=1e-12)
+
+    def test_planar_rotations_are_the_matrices(self):
+        rng = np.random.default_rng(10)
+        angles, vectors = rng.uniform(-4, 4, (3, 50)), rng.normal(size=(3, 50))
+        rotations = euler_zyz_to_matrix(angles.T)
+        cos, sin = np.cos(angles), np.sin(angles)
+        np.testing.assert_allclose(rotate_zyz(cos, sin, vectors),
+                                   np.einsum("kij,jk->ik", rotations, vectors), atol=1e-15)
+        np.testing.assert_allclose(rotate_zyz(cos, sin, vectors, inverse=True),
+                                   np.einsum("kji,jk->ik", rotations, vectors), atol=1e-15)
+
+    def test_inverse_and_density_of_draws(self):
+        rng = np.random.default_rng(11)
+        factors = rng.normal(size=(40, 3, 5))
+        matrices = factors @ np.swapaxes(factors, 1, 2) + 1e-3 * np.eye(3)
+        np.testing.assert_allclose(_inverse_symmetric_3x3(matrices), np.linalg.inv(matrices),
+                                   rtol=1e-9, atol=0)
+        factors = rng.normal(size=(40, 6, 8))
+        roots = np.linalg.cholesky(factors @ np.swapaxes(factors, 1, 2))
+        noise = rng.normal(size=(40, 6))
+        np.testing.assert_allclose(_log_gaussian_draws(noise, roots),
+                                   _log_gaussian((roots @ noise[..., None])[..., 0], roots),
+                                   rtol=1e-12)
+
+    def test_the_choice_poses_few_and_picks_the_argmax(self, monkeypatch):
+        """The refinement's choice picks what the line-of-sight term on every candidate picks,
+        posing the samples of only some of them (the term is at most 0)."""
+        box = trimesh.creation.box([0.1, 0.06, 0.04])
+        mupf = MemoryUnscentedParticleFilter(MeshDistanceModel(box))
+        rng = np.random.default_rng(12)
+        X_CO = random_pose(rng)
+        cloud = render_view(box, X_CO, rng)
+        seen = SeenDepth(cloud, np.zeros(3))
+        true = np.r_[X_CO[:3, 3], matrix_to_euler_zyz(X_CO[:3, :3])]
+        candidates = true + rng.normal(scale=[0.01] * 3 + [0.3] * 3, size=(40, 6))
+        variances = np.full(len(cloud), mupf.config.measurement_noise)
+        distance, hand = mupf._evidence(candidates, cloud, None)
+        posed = []
+        in_front = SeenDepth.in_front
+        monkeypatch.setattr(
+            SeenDepth, "in_front", lambda self, p: posed.append(len(p)) or in_front(self, p))
+        by_fit, best = mupf._choose(candidates, distance, hand, variances, seen, {})
+        score, scale = mupf._choice_score(distance, variances)
+        transforms = state_to_transform(candidates)
+        ahead = in_front(seen, mupf._samples_O @ np.swapaxes(transforms[:, :3, :3], 1, 2)
+                         + transforms[:, None, :3, 3])
+        c = mupf.config
+        cost = log_proximity(np.maximum(ahead - 3 * scale, 0.0), scale**2,
+                             c.refine_outlier_share, c.outlier_range)[0]
+        cost -= log_proximity(np.zeros(1), scale**2, c.refine_outlier_share, c.outlier_range)[0]
+        sight = cost.sum(-1) * len(cloud) / ahead.shape[1]
+        assert (by_fit, best) == (np.argmax(score), np.argmax(score + sight))
+        assert sum(posed) < len(candidates) / 2

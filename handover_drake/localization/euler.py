@@ -50,3 +50,20 @@ def random_rotations(count: int, rng: np.random.Generator) -> np.ndarray:
         ],
         axis=1,
     )
+
+
+def rotate_zyz(
+    cos: np.ndarray, sin: np.ndarray, vectors: np.ndarray, inverse: bool = False
+) -> np.ndarray:
+    """R v, or R^T v when `inverse`, for the cosines and sines (3, K) of ZYZ angles and
+    vectors (3, K), coordinates first: three planar rotations (R = Rz(phi) Ry(theta)
+    Rz(psi)), a third of the products of euler_zyz_to_matrix's matrices and none of their
+    temporaries."""
+    x, y, z = vectors
+    for axis in (0, 1, 2) if inverse else (2, 1, 0):
+        c, s = cos[axis], (-sin[axis] if inverse else sin[axis])
+        if axis == 1:
+            x, z = c * x + s * z, c * z - s * x
+        else:
+            x, y = c * x - s * y, s * x + c * y
+    return np.stack([x, y, z])

@@ -19,6 +19,7 @@ import open3d as o3d
 import trimesh
 
 from handover_drake.cache import cache_dir, written_as
+from handover_drake.station.mesh_queries import MeshQueries
 
 
 def surface_samples(mesh: trimesh.Trimesh, count: int = 2000) -> np.ndarray:
@@ -44,40 +45,27 @@ class MeshDistanceModel:
         self.faces = faces
         self.mesh = trimesh.Trimesh(vertices, faces)
         """The (decimated) mesh whose faces the distances are to."""
-        self._scene = o3d.t.geometry.RaycastingScene()
-        self._scene.add_triangles(
-            o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(faces.astype(np.uint32))
-        )
+        self._queries = MeshQueries(vertices, faces)
         hull = self.mesh.convex_hull.vertices
         self.diameter = float(np.max(np.linalg.norm(hull[:, None] - hull[None], axis=-1)))
 
     def closest_points(self, p_O: np.ndarray) -> np.ndarray:
         """Closest surface points (..., 3) to the points p_O (..., 3), both in frame O."""
-        query = np.ascontiguousarray(p_O.reshape(-1, 3), dtype=np.float32)
-        closest = self._scene.compute_closest_points(o3d.core.Tensor(query))["points"].numpy()
-        return closest.astype(np.float64).reshape(p_O.shape)
+        return self._queries.closest(p_O)[0]
 
     def closest_points_and_normals(self, p_O: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Closest surface points (..., 3) to p_O (..., 3) and the unit normals of their faces."""
-        query = np.ascontiguousarray(p_O.reshape(-1, 3), dtype=np.float32)
-        answer = self._scene.compute_closest_points(o3d.core.Tensor(query))
-        closest = answer["points"].numpy().astype(np.float64).reshape(p_O.shape)
-        normals = answer["primitive_normals"].numpy().astype(np.float64).reshape(p_O.shape)
-        return closest, normals
+        return self._queries.closest(p_O)
 
     def distances(self, p_O: np.ndarray) -> np.ndarray:
         """Unsigned distances (...) of the points p_O (..., 3) to the surface: min_i d_i (Eq. 7)."""
-        query = np.ascontiguousarray(p_O.reshape(-1, 3), dtype=np.float32)
-        distance = self._scene.compute_distance(o3d.core.Tensor(query)).numpy()
-        return distance.astype(np.float64).reshape(p_O.shape[:-1])
+        return self._queries.distance(p_O)
 
     def signed_distances(self, p_O: np.ndarray) -> np.ndarray:
         """Signed distances (...) of p_O (..., 3), negative inside; for a watertight mesh only.
         The side is the majority of three rays' crossing parities, since one ray through an
         edge or a vertex can count a crossing twice."""
-        query = np.ascontiguousarray(p_O.reshape(-1, 3), dtype=np.float32)
-        distance = self._scene.compute_signed_distance(o3d.core.Tensor(query), nsamples=3)
-        return distance.numpy().astype(np.float64).reshape(p_O.shape[:-1])
+        return self._queries.signed_distance(p_O, rays=3)
 
 
 GRID_FORMAT = 1
@@ -126,8 +114,8 @@ class DistanceGrid:
         """The signed distances (m) at the nodes, flat (x the slowest), float32."""
         self._strides = np.array([self.shape[1] * self.shape[2], self.shape[2], 1])
         self._corners = (CORNERS @ self._strides)[:, None]
-        self._lower = lower[:, None]
-        self._last_cell = np.array(self.shape, dtype=np.float64)[:, None] - 2.0
+        self._lower = lower[:, None].astype(np.float32)
+        self._last_cell = np.array(self.shape, dtype=np.float32)[:, None] - 2.0
 
     def nodes(self) -> np.ndarray:
         """The grid's nodes (nx ny nz, 3) in frame O, x the slowest."""
@@ -152,12 +140,13 @@ class DistanceGrid:
     def _cells(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For points p (M, 3): the values at their cells' corners (8, M), the positions in
         the cells (3, M, in cells) and the mask (M,) of the points outside the grid (their
-        cell is the nearest one, to be ignored). Coordinates first, for contiguous rows."""
-        u = np.ascontiguousarray(p.T)
-        u -= self._lower
-        u *= 1.0 / self.spacing
+        cell is the nearest one, to be ignored). Coordinates first, for contiguous rows, and
+        in float32 like the values: a position of at most a few hundred cells is within 1e-4
+        of a cell (0.2 um at 1.5 mm), and the interpolation runs at twice the float64 rate."""
+        u = np.subtract(p.T, self._lower, dtype=np.float32, order="C")
+        u *= np.float32(1.0 / self.spacing)
         cell = np.floor(u)
-        clipped = np.minimum(np.maximum(cell, 0.0), self._last_cell)
+        clipped = np.minimum(np.maximum(cell, np.float32(0.0)), self._last_cell)
         outside = (cell[0] != clipped[0]) | (cell[1] != clipped[1]) | (cell[2] != clipped[2])
         u -= clipped
         index = clipped.astype(np.intp)
@@ -170,7 +159,7 @@ class DistanceGrid:
         v, t, outside = self._cells(p)
         a = v[0:4] + t[0] * (v[4:8] - v[0:4])
         b = a[0:2] + t[1] * (a[2:4] - a[0:2])
-        signed = b[0] + t[2] * (b[1] - b[0])
+        signed = (b[0] + t[2] * (b[1] - b[0])).astype(np.float64)
         signed[outside] = np.nan
         return signed.reshape(p_O.shape[:-1])
 
@@ -199,14 +188,15 @@ class DistanceGrid:
         b = a[0:2] + t[1] * along_y
         along_z = b[1] - b[0]
         signed = b[0] + t[2] * along_z
-        gradient = np.empty((3, len(p)))
+        gradient = np.empty((3, len(p)), dtype=np.float32)
         x = along_x[0:2] + t[1] * (along_x[2:4] - along_x[0:2])
         gradient[0] = x[0] + t[2] * (x[1] - x[0])
         gradient[1] = along_y[0] + t[2] * (along_y[1] - along_y[0])
         gradient[2] = along_z
         length = np.sqrt(gradient[0] ** 2 + gradient[1] ** 2 + gradient[2] ** 2)
         exact = outside | (length < 0.5 * self.spacing)
-        normals = (gradient / np.maximum(length, 1e-30)).T
+        gradient /= np.maximum(length, np.float32(1e-30))
+        normals = gradient.T.astype(np.float64)
         closest = p - signed[:, None] * normals
         if exact.any():
             closest[exact], normals[exact] = self.model.closest_points_and_normals(p[exact])

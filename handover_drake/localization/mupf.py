@@ -78,6 +78,7 @@ from handover_drake.localization.euler import (
     euler_zyz_to_matrix,
     matrix_to_euler_zyz,
     random_rotations,
+    rotate_zyz,
     wrap_angle,
 )
 from handover_drake.localization.model import DistanceGrid, MeshDistanceModel, surface_samples
@@ -194,7 +195,7 @@ def _sqrt_psd(covariance: np.ndarray) -> np.ndarray:
 def _log_gaussian(delta: np.ndarray, chol: np.ndarray) -> np.ndarray:
     """log N(delta; 0, L L^T) for a batch of deviations (..., 6) and lower factors (..., 6,
     6). L z = delta by forward substitution over the 6 rows: a general solve's pivoted LU
-    costs ten times more on the posterior's 80 x 80 pairs."""
+    costs ten times more on the posterior's N x N pairs."""
     z = np.empty(np.broadcast_shapes(delta.shape, chol.shape[:-1]))
     for i in range(STATE_DIM):
         remainder = delta[..., i].copy()
@@ -203,6 +204,27 @@ def _log_gaussian(delta: np.ndarray, chol: np.ndarray) -> np.ndarray:
         z[..., i] = remainder / chol[..., i, i]
     log_det = np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(-1)
     return -0.5 * (z * z).sum(-1) - log_det - 0.5 * STATE_DIM * math.log(2 * math.pi)
+
+
+def _log_gaussian_draws(noise: np.ndarray, chol: np.ndarray) -> np.ndarray:
+    """log N(L z; 0, L L^T) of draws L z (..., 6) from standard normal z = `noise` and lower
+    factors L (..., 6, 6): _log_gaussian's value without the substitution, which only
+    returns z."""
+    log_det = np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(-1)
+    return -0.5 * (noise * noise).sum(-1) - log_det - 0.5 * STATE_DIM * math.log(2 * math.pi)
+
+
+def _inverse_symmetric_3x3(matrix: np.ndarray) -> np.ndarray:
+    """Inverses of a batch of symmetric positive definite 3x3 matrices (..., 3, 3) by their
+    cofactors: np.linalg.inv's values at a fraction of its cost on the filter's N per step."""
+    a, b, c = matrix[..., 0, 0], matrix[..., 0, 1], matrix[..., 0, 2]
+    d, e, f = matrix[..., 1, 1], matrix[..., 1, 2], matrix[..., 2, 2]
+    cofactors = [d * f - e * e, c * e - b * f, b * e - c * d]
+    cofactors += [cofactors[1], a * f - c * c, b * c - a * e]
+    cofactors += [cofactors[2], cofactors[5], a * d - b * b]
+    inverse = np.stack(cofactors, axis=-1).reshape(matrix.shape)
+    inverse /= (a * cofactors[0] + b * cofactors[1] + c * cofactors[2])[..., None, None]
+    return inverse
 
 
 def _state_delta(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -263,6 +285,9 @@ def _gauss_newton_step(
     return delta @ transforms
 
 
+CHOICE_BATCH = 4
+"""How many candidates the refinement's choice poses at a time for the line-of-sight term
+(see MemoryUnscentedParticleFilter._choose): the best by the fit usually settles it."""
 MAX_SEEN_BINS = 1000
 """The most bins a side of :class:`SeenDepth`'s grid, so that a cloud of repeated points (a
 median spacing of 0) gets a grid of bounded size."""
@@ -341,6 +366,7 @@ class MemoryUnscentedParticleFilter:
         self._wm[0] = lam / self._spread
         self._wc = self._wm.copy()
         self._wc[0] += 1.0 - c.alpha**2 + c.beta
+        self._process_noise = np.diag(c.process_noise)
         self._samples_O = surface_samples(model.mesh, c.hand_samples)
         self._samples_columns_O = np.ascontiguousarray(self._samples_O.T)
         """The samples coordinates first (3, S): R @ them is one product per pose, about ten
@@ -379,11 +405,16 @@ class MemoryUnscentedParticleFilter:
         return log_proximity(distance, variances, c.outlier_share, c.outlier_range)[0].sum(-1)
 
     def _predicted_measurements(self, sigma: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Closest points of the mesh posed at each sigma point (N, S, 6) to y, in C."""
-        rotation = euler_zyz_to_matrix(sigma[..., 3:])
-        p_O = np.einsum("...j,...jk->...k", y - sigma[..., :3], rotation)
-        closest_O = self._steps.closest_points(p_O)
-        return np.einsum("...kj,...j->...k", rotation, closest_O) + sigma[..., :3]
+        """Closest points (N, S, 3) in C of the mesh posed at each sigma point (N, S, 6) to y.
+        The rotations' cosines and sines are taken in float32, six times cheaper than in
+        float64 and within 1e-7 of them: 1e-8 m at a 0.1 m lever, far below the grid's error."""
+        columns = sigma.reshape(-1, STATE_DIM).T
+        angles = columns[3:].astype(np.float32)
+        cos, sin = np.cos(angles), np.sin(angles)
+        p_O = rotate_zyz(cos, sin, y[:, None] - columns[:3], inverse=True)
+        closest_O = self._steps.closest_points(p_O.T)
+        closest_C = rotate_zyz(cos, sin, closest_O.T) + columns[:3]
+        return closest_C.T.reshape(sigma.shape[:-1] + (3,))
 
     def _initial_particles(
         self, centre: np.ndarray, rng: np.random.Generator
@@ -438,15 +469,23 @@ class MemoryUnscentedParticleFilter:
             )
             corrected_root = _sqrt_psd(corrected_cov)
             noise = rng.standard_normal((c.num_particles, STATE_DIM))
-            proposed = corrected + (corrected_root @ noise[..., None])[..., 0]
+            step = (corrected_root @ noise[..., None])[..., 0]
+            proposed = corrected + step
             proposed[:, 3:] = wrap_angle(proposed[:, 3:])
             recent = 0 if c.memory is None else max(0, t + 1 - c.memory)
-            window = np.r_[0 : min(recent, len(contacts)), recent : t + 1]
+            window = np.concatenate(
+                [np.arange(min(recent, len(contacts))), np.arange(recent, t + 1)]
+            )
             new_memory = self._log_likelihood(
                 self._steps, proposed, measurements[window], variances[window]
             )
             log_prior = _log_gaussian(_state_delta(proposed, states), prior_root)
-            log_proposal = _log_gaussian(_state_delta(proposed, corrected), corrected_root)
+            log_proposal = _log_gaussian_draws(noise, corrected_root)
+            wrapped = np.abs(step[:, 3:]).max(axis=1) >= math.pi
+            if wrapped.any():
+                log_proposal[wrapped] = _log_gaussian(
+                    _state_delta(proposed[wrapped], corrected[wrapped]), corrected_root[wrapped]
+                )
             previous = (states, log_weights, prior_root)
             log_weights = log_weights + new_memory - log_memory + log_prior - log_proposal
             log_weights -= np.logaddexp.reduce(log_weights)
@@ -479,7 +518,7 @@ class MemoryUnscentedParticleFilter:
         r is divided by y's inlier probability under the outlier mixture (its distance from
         the predicted measurement against r), so that a point off the surface barely moves a
         particle."""
-        predicted_cov = covariances + np.diag(self.config.process_noise)
+        predicted_cov = covariances + self._process_noise
         root = _sqrt_psd(self._spread * predicted_cov)
         offsets = np.concatenate(
             [
@@ -494,16 +533,18 @@ class MemoryUnscentedParticleFilter:
         dy = y_hat - y_mean[:, None]
         weighted_dy = self._wc[:, None] * dy
         c = self.config
-        inlier = log_proximity(
-            np.linalg.norm(y - y_mean, axis=-1), r, c.outlier_share, c.outlier_range
-        )[1]
-        p_yy = np.swapaxes(weighted_dy, 1, 2) @ dy + (r / np.maximum(inlier, 1e-6))[
-            :, None, None
-        ] * np.eye(3)
+        noise = np.full(len(states), r)
+        if c.outlier_share > 0.0:
+            inlier = log_proximity(
+                np.linalg.norm(y - y_mean, axis=-1), r, c.outlier_share, c.outlier_range
+            )[1]
+            noise /= np.maximum(inlier, 1e-6)
+        p_yy = np.swapaxes(weighted_dy, 1, 2) @ dy
+        p_yy[:, [0, 1, 2], [0, 1, 2]] += noise[:, None]
         p_xy = np.swapaxes(offsets, 1, 2) @ weighted_dy
-        gain = p_xy @ np.linalg.inv(p_yy)
+        gain = p_xy @ _inverse_symmetric_3x3(p_yy)
         corrected = states + (gain @ (y - y_mean)[..., None])[..., 0]
-        corrected_cov = predicted_cov - gain @ p_yy @ np.swapaxes(gain, 1, 2)
+        corrected_cov = predicted_cov - p_xy @ np.swapaxes(gain, 1, 2)
         return corrected, corrected_cov, root / math.sqrt(self._spread)
 
     def _log_posterior(
@@ -568,7 +609,7 @@ class MemoryUnscentedParticleFilter:
         turned by the 24 rotations that permute the object's axes (the discrete modes a
         partial view leaves open: a bottle upside down, a box with two similar sides
         swapped); the best by the fit and the best by the fit and line of sight (see
-        :meth:`_scores`) are each moved by +-refine_slide along their axes and refined again
+        :meth:`_choose`) are each moved by +-refine_slide along their axes and refined again
         (a face that slid along the view's surface onto a nearby local minimum), and the best
         of all the candidates by both is the result. Without refinement, the MAP particle
         (Eq. 8)."""
@@ -583,20 +624,21 @@ class MemoryUnscentedParticleFilter:
         ).reshape(-1, 3, 3)
         refined = self._iterate(transforms, points, variances, hand_C)
         candidates = np.vstack([ranked[:1], _transform_to_state(refined)])
-        evidence = self._evidence(candidates, points, hand_C, seen)
-        fit, sight = self._scores(evidence, variances)
+        distance, hand = self._evidence(candidates, points, hand_C)
+        ahead: dict[int, np.ndarray] = {}
+        by_fit, best = self._choose(candidates, distance, hand, variances, seen, ahead)
         if c.refine_slide > 0.0:
-            picks = np.unique([np.argmax(fit), np.argmax(fit + sight)])
-            chosen = state_to_transform(candidates[picks])
+            chosen = state_to_transform(candidates[np.unique([by_fit, best])])
             axes = np.swapaxes(chosen[:, :3, :3], 1, 2)
             slides = np.repeat(chosen, 6, axis=0)
             slides[:, :3, 3] += c.refine_slide * np.concatenate([axes, -axes], 1).reshape(-1, 3)
             slid = _transform_to_state(self._iterate(slides, points, variances, hand_C))
-            more = self._evidence(slid, points, hand_C, seen)
+            more_distance, more_hand = self._evidence(slid, points, hand_C)
             candidates = np.vstack([candidates, slid])
-            evidence = tuple(np.concatenate(p) for p in zip(evidence, more, strict=True))
-            fit, sight = self._scores(evidence, variances)
-        return candidates[int(np.argmax(fit + sight))]
+            distance = np.vstack([distance, more_distance])
+            hand = np.concatenate([hand, more_hand])
+            best = self._choose(candidates, distance, hand, variances, seen, ahead)[1]
+        return candidates[best]
 
     def _iterate(
         self,
@@ -662,41 +704,57 @@ class MemoryUnscentedParticleFilter:
         return score.sum(-1), scale
 
     def _evidence(
+        self, candidates: np.ndarray, points: np.ndarray, hand_C: HandShapes | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The fit's evidence of the candidate states (K, 6): the measurements' exact
+        distances (K, M) and the free-space log likelihood (K,) (0 without `hand_C`)."""
+        distance = self.model.distances(self._to_object(candidates, points))
+        return distance, self._hand_log_likelihood(candidates, hand_C)
+
+    def _choose(
         self,
         candidates: np.ndarray,
-        points: np.ndarray,
-        hand_C: HandShapes | None,
+        distance: np.ndarray,
+        hand: np.ndarray,
+        variances: np.ndarray,
         seen: SeenDepth | None,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """What the choice scores the candidate states (K, 6) on: the measurements' exact
-        distances (K, M), the free-space log likelihood (K,) (0 without `hand_C`) and how
-        far (m) each object surface sample lies in front of the seen range of its bin
-        (K, S) (S = 0 without `seen`)."""
-        distance = self.model.distances(self._to_object(candidates, points))
-        hand = self._hand_log_likelihood(candidates, hand_C)
-        if seen is None:
-            return distance, hand, np.zeros((len(candidates), 0))
-        X_CO = state_to_transform(candidates)
-        samples_C = self._samples_O @ np.swapaxes(X_CO[:, :3, :3], 1, 2)
-        return distance, hand, seen.in_front(samples_C + X_CO[:, None, :3, 3])
-
-    def _scores(
-        self, evidence: tuple[np.ndarray, np.ndarray, np.ndarray], variances: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The refinement's choice scores (log likelihoods, (K,) each) from the evidence of
-        :meth:`_evidence`: the fit, i.e. :meth:`_choice_score` plus the free-space term, and
-        the line-of-sight term: each object surface sample more than 3 noise scales in front
-        of the seen range of its bin is a measurement that far off (the same mixture and
-        scale), the samples together weighing as much as the measurements."""
+        ahead: dict[int, np.ndarray],
+    ) -> tuple[int, int]:
+        """The indices of the candidates (K, 6) best by the fit (:meth:`_choice_score` of
+        their `distance` plus the free-space term `hand`) and best by the fit and the
+        line-of-sight term (the first of equals, as argmax). The line-of-sight term: each
+        object surface sample more than 3 noise scales in front of the seen range of its bin
+        (`seen`) is a measurement that far off (the same mixture and scale), the samples
+        together weighing as much as the measurements. It is at most 0, so the candidates
+        are taken in the order of their fit, CHOICE_BATCH at a time, until the next fit is
+        below the best total: the others' samples are never posed. `ahead` keeps the
+        candidates' depths in front of the seen range (m, (S,) by index) across calls."""
         c = self.config
-        distance, hand, in_front = evidence
         score, scale = self._choice_score(distance, variances)
-        if in_front.shape[1] == 0:
-            return score + hand, np.zeros(len(score))
-        ahead = np.maximum(in_front - 3 * scale, 0.0)
-        cost = log_proximity(ahead, scale**2, c.refine_outlier_share, c.outlier_range)[0]
-        cost -= log_proximity(np.zeros(1), scale**2, c.refine_outlier_share, c.outlier_range)[0]
-        return score + hand, cost.sum(-1) * distance.shape[1] / in_front.shape[1]
+        fit = score + hand
+        order = np.argsort(-fit, kind="stable")
+        if seen is None:
+            return int(order[0]), int(order[0])
+        floor = log_proximity(np.zeros(1), scale**2, c.refine_outlier_share, c.outlier_range)[0]
+        best, best_total = int(order[0]), -np.inf
+        for start in range(0, len(order), CHOICE_BATCH):
+            batch = order[start : start + CHOICE_BATCH]
+            batch = batch[fit[batch] >= best_total]
+            if len(batch) == 0:
+                break
+            missing = [int(k) for k in batch if int(k) not in ahead]
+            if missing:
+                X_CO = state_to_transform(candidates[missing])
+                samples_C = self._samples_O @ np.swapaxes(X_CO[:, :3, :3], 1, 2)
+                depths = seen.in_front(samples_C + X_CO[:, None, :3, 3])
+                ahead.update(zip(missing, depths, strict=True))
+            beyond = np.maximum(np.stack([ahead[int(k)] for k in batch]) - 3 * scale, 0.0)
+            cost = log_proximity(beyond, scale**2, c.refine_outlier_share, c.outlier_range)[0]
+            total = fit[batch] + (cost - floor).sum(-1) * distance.shape[1] / beyond.shape[1]
+            for k, value in zip(batch, total, strict=True):
+                if value > best_total or (value == best_total and k < best):
+                    best, best_total = int(k), float(value)
+        return int(order[0]), best
 
 
 def _transform_to_state(transforms: np.ndarray) -> np.ndarray:

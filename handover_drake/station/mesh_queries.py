@@ -28,11 +28,20 @@ class MeshQueries:
         return (hit["t_hit"].numpy().reshape(shape).astype(float),
                 hit["primitive_normals"].numpy().reshape(*shape, 3).astype(float))
 
-    def signed_distance(self, points: np.ndarray) -> np.ndarray:
-        """Signed distance (m, negative inside) of points (..., 3)."""
+    def signed_distance(self, points: np.ndarray, rays: int = 1) -> np.ndarray:
+        """Signed distance (m, negative inside) of points (..., 3); the side is the majority
+        of `rays` rays' crossing parities (odd: one ray through an edge or a vertex can
+        count a crossing twice)."""
         shape = points.shape[:-1]
         query = self._tensor(points.reshape(-1, 3))
-        return self.scene.compute_signed_distance(query).numpy().reshape(shape).astype(float)
+        distance = self.scene.compute_signed_distance(query, nsamples=rays)
+        return distance.numpy().reshape(shape).astype(float)
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """Unsigned distance (m) of points (..., 3) to the surface."""
+        shape = points.shape[:-1]
+        query = self._tensor(points.reshape(-1, 3))
+        return self.scene.compute_distance(query).numpy().reshape(shape).astype(float)
 
     def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The closest surface points (..., 3) and their triangles' normals (..., 3)."""
