@@ -24,14 +24,25 @@ error is ADD for the asymmetric shapes, ADD-S for the others. The views' seeds a
 Fourth table: the time of one look on a campaign cloud of the pipeline, by cloud size and
 with parts of the localizer switched off.
 
+With `--baseline REV` the shipped and stress sections also localize every view with ours
+(the defaults, given the camera's position) on the package of git revision REV (`git
+archive` into a temporary directory, a child process with it on PYTHONPATH, which waits
+while this one runs): old and new on the same clouds in one run, as the row "MUPF (ours)
+at REV".
+
 Run: .venv/bin/python scripts/bench_localization.py [--runs 20] [--stress-runs 2]
-     [--sections shipped faces stress pipeline] [--stress-seed S]
+     [--sections shipped faces stress pipeline] [--stress-seed S] [--baseline REV]
      [--out out/bench_localization.md]
 """
 
 import argparse
 import dataclasses
 import itertools
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -103,6 +114,66 @@ class Open3DBaseline:
             registration.TransformationEstimationPointToPlane(),
         )
         return np.asarray(icp.transformation)
+
+
+class Baseline:
+    """Ours with the defaults on another package, in a child process (this script with
+    --serve): one view per request, the pose and the child's own wall and CPU seconds back."""
+
+    def __init__(self, tree: str) -> None:
+        command = [sys.executable, str(Path(__file__).resolve()), "--serve"]
+        self.child = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                      text=True, cwd=tree, env=dict(os.environ, PYTHONPATH=tree))
+
+    def localize(self, mesh: str, cloud: np.ndarray, seed: int) -> tuple[np.ndarray, float, float]:
+        """(X_CO, wall s, CPU s) of the view `cloud` of the shipped object or stress shape
+        named `mesh`, localized with np.random.default_rng(seed)."""
+        self.child.stdin.write(json.dumps({"mesh": mesh, "cloud": cloud.tolist(), "seed": seed})
+                               + "\n")
+        self.child.stdin.flush()
+        answer = json.loads(self.child.stdout.readline())
+        return np.asarray(answer["X_CO"]), answer["wall"], answer["cpu"]
+
+    def close(self) -> None:
+        self.child.stdin.close()
+        self.child.wait()
+
+
+def serve() -> None:
+    """For --baseline: localize one view per JSON line on stdin, one JSON line out."""
+    shapes, filters = stress_shapes(), {}
+    for line in sys.stdin:
+        request = json.loads(line)
+        name = request["mesh"]
+        if name not in filters:
+            mesh = shapes[name][1] if name in shapes else load_object(name).mesh
+            filters[name] = MemoryUnscentedParticleFilter(MeshDistanceModel(mesh))
+        cloud = np.asarray(request["cloud"])
+        start, clock = time.perf_counter(), time.process_time()
+        X_CO = filters[name].localize(
+            cloud, np.random.default_rng(request["seed"]), viewpoint_C=CAMERA_C
+        ).X_CO
+        wall, cpu = time.perf_counter() - start, time.process_time() - clock
+        print(json.dumps({"X_CO": X_CO.tolist(), "wall": wall, "cpu": cpu}), flush=True)
+
+
+def clocked(estimate):
+    """The estimator (cloud, seed) -> X_CO as one that returns (X_CO, wall s, CPU s)."""
+
+    def run(cloud: np.ndarray, seed: int) -> tuple[np.ndarray, float, float]:
+        start, clock = time.perf_counter(), time.process_time()
+        X_CO = estimate(cloud, seed)
+        return X_CO, time.perf_counter() - start, time.process_time() - clock
+
+    return run
+
+
+def with_baseline(estimators: dict, baseline: Baseline | None, label: str, name: str) -> dict:
+    """The estimators clocked, after ours on the baseline's package when there is one."""
+    clocked_ones = {method: clocked(estimate) for method, estimate in estimators.items()}
+    if baseline is None:
+        return clocked_ones
+    return {label: lambda c, s: baseline.localize(name, c, s), **clocked_ones}
 
 
 def single_face_pose(rng: np.random.Generator) -> np.ndarray:
@@ -213,7 +284,7 @@ STRESS_HEADER = [
 ]
 
 
-def stress_section(args: argparse.Namespace) -> list[str]:
+def stress_section(args: argparse.Namespace, baseline: Baseline | None) -> list[str]:
     """The stress set's tables: per shape class and residual share, per noise and share, and
     per shape at the goal share."""
     methods = ["MUPF (ours)", "MUPF, no camera position", "Open3D RANSAC+ICP"]
@@ -222,23 +293,21 @@ def stress_section(args: argparse.Namespace) -> list[str]:
         model = MeshDistanceModel(mesh)
         samples = surface_samples(mesh)
         ours = MemoryUnscentedParticleFilter(model)
-        baseline = Open3DBaseline(mesh)
-        estimators = {
+        open3d = Open3DBaseline(mesh)
+        estimators = with_baseline({
             methods[0]: lambda c, s, f=ours: f.localize(
                 c, np.random.default_rng(s), viewpoint_C=CAMERA_C
             ).X_CO,
             methods[1]: lambda c, s, f=ours: f.localize(c, np.random.default_rng(s)).X_CO,
-            methods[2]: lambda c, s, b=baseline: b.localize(c),
-        }
+            methods[2]: lambda c, s, b=open3d: b.localize(c),
+        }, baseline, f"MUPF (ours) at {args.baseline}", name)
         views = itertools.product(args.shares, args.noises, range(args.stress_runs))
         for share, noise, run in views:
             rng = np.random.default_rng([args.stress_seed, 2000 + run, index,
                                          int(1e3 * share), int(1e4 * noise)])
             cloud, X_true = stress_view(mesh, rng, noise, share)
             for method, estimate in estimators.items():
-                start, clock = time.perf_counter(), time.process_time()
-                X_est = estimate(cloud, run)
-                seconds, cpu = time.perf_counter() - start, time.process_time() - clock
+                X_est, seconds, cpu = estimate(cloud, run)
                 error = (
                     add(samples, X_est, X_true) if kind == "asymmetric"
                     else add_s(model, samples, X_est, X_true)
@@ -335,10 +404,12 @@ def pipeline_section(args: argparse.Namespace) -> list[str]:
     ]
 
 
-def shipped_section(args: argparse.Namespace) -> list[str]:
+def shipped_section(args: argparse.Namespace, baseline: Baseline | None) -> list[str]:
     """The five shipped objects' clean views (and, with "faces", single-face views)."""
     o3d.utility.random.seed(args.seed)
-    methods = ["MUPF (ours)", "MUPF, no refinement", "MUPF, paper parameters", "Open3D RANSAC+ICP"]
+    local = ["MUPF (ours)", "MUPF, no refinement", "MUPF, paper parameters", "Open3D RANSAC+ICP"]
+    label = f"MUPF (ours) at {args.baseline}"
+    methods = ([label] if baseline is not None else []) + local
     rows, totals = [], {m: {"t": [], "e": [], "d": []} for m in methods}
     face_rows, face_totals = [], {"vision": ([], []), "vision + contacts": ([], [])}
     for name in args.objects:
@@ -350,27 +421,26 @@ def shipped_section(args: argparse.Namespace) -> list[str]:
             model, dataclasses.replace(MupfConfig.robust(), refine_candidates=0)
         )
         paper = MemoryUnscentedParticleFilter(model, MupfConfig.paper())
-        baseline = Open3DBaseline(obj.mesh)
-        estimators = {
-            methods[0]: lambda c, s, f=ours: f.localize(
+        open3d = Open3DBaseline(obj.mesh)
+        estimators = with_baseline({
+            local[0]: lambda c, s, f=ours: f.localize(
                 c, np.random.default_rng(s), viewpoint_C=CAMERA_C
             ).X_CO,
-            methods[1]: lambda c, s, f=plain: f.localize(c, np.random.default_rng(s)).X_CO,
-            methods[2]: lambda c, s, f=paper: f.localize(c, np.random.default_rng(s)).X_CO,
-            methods[3]: lambda c, s, b=baseline: b.localize(c),
-        }
+            local[1]: lambda c, s, f=plain: f.localize(c, np.random.default_rng(s)).X_CO,
+            local[2]: lambda c, s, f=paper: f.localize(c, np.random.default_rng(s)).X_CO,
+            local[3]: lambda c, s, b=open3d: b.localize(c),
+        }, baseline, label, name)
         stats = {m: {"t": [], "c": [], "e": []} for m in methods}
         for run in range(args.runs):
             rng = np.random.default_rng([args.seed, run, len(name)])
             X_true = random_pose(rng)
             cloud = render_view(obj.mesh, X_true, rng)
             for method, estimate in estimators.items():
-                if method == methods[2] and run >= args.paper_runs:
+                if method == local[2] and run >= args.paper_runs:
                     continue
-                start, cpu = time.perf_counter(), time.process_time()
-                X_est = estimate(cloud, run)
-                stats[method]["t"].append(time.perf_counter() - start)
-                stats[method]["c"].append(time.process_time() - cpu)
+                X_est, seconds, cpu = estimate(cloud, run)
+                stats[method]["t"].append(seconds)
+                stats[method]["c"].append(cpu)
                 stats[method]["e"].append(add_s(model, samples, X_est, X_true))
         for method in methods:
             s = stats[method]
@@ -461,16 +531,33 @@ def main() -> None:
         "--stress-seed", type=int, default=None,
         help="seed of the stress set's views (default: --seed); Open3D's stream stays --seed",
     )
+    parser.add_argument("--baseline", help="also localize with ours on this git revision")
+    parser.add_argument("--serve", action="store_true",
+                        help="(for --baseline) localize one view per stdin line, as JSON")
     parser.add_argument("--out", type=Path, default=Path("out/bench_localization.md"))
     args = parser.parse_args()
+    if args.serve:
+        serve()
+        return
     args.stress_seed = args.seed if args.stress_seed is None else args.stress_seed
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     lines = []
-    if "shipped" in args.sections:
-        lines += shipped_section(args) + [""]
-    if "stress" in args.sections:
-        o3d.utility.random.seed(args.seed)
-        lines += stress_section(args) + [""]
+    with tempfile.TemporaryDirectory() as tree:
+        baseline = None
+        if args.baseline:
+            root = Path(__file__).resolve().parent.parent
+            archive = subprocess.run(["git", "-C", str(root), "archive", args.baseline,
+                                      "handover_drake", "models"],
+                                     check=True, capture_output=True).stdout
+            subprocess.run(["tar", "-x", "-C", tree], input=archive, check=True)
+            baseline = Baseline(tree)
+        if "shipped" in args.sections:
+            lines += shipped_section(args, baseline) + [""]
+        if "stress" in args.sections:
+            o3d.utility.random.seed(args.seed)
+            lines += stress_section(args, baseline) + [""]
+        if baseline is not None:
+            baseline.close()
     if "pipeline" in args.sections:
         lines += pipeline_section(args)
     table = "\n".join(lines)
