@@ -132,11 +132,9 @@ class MupfConfig:
     below sigma_p), five to ten times cheaper than the exact query; None, or a mesh that is
     not watertight: the exact query. So do the refinement's first iterations (see
     refine_exact_iterations); the choice of the result always uses the exact query."""
-    grid_margin: float = 0.04
+    grid_margin: float = 0.02
     """Ours: how far (m) the grid reaches beyond the mesh's bounding box; points farther out
-    get the exact query. The filter's first steps, whose particles spread over the search
-    region, put many sigma points more than 2 cm off the box, and their exact queries cost
-    up to a tenth of a look; at 4 cm a grid has about twice the nodes (cached once)."""
+    get the exact query (a few per cent of the filter's, in the pipeline's looks)."""
 
     def validate(self) -> None:
         """Raise UserInputError unless the free-space term has a positive variance and samples,
