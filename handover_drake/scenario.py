@@ -151,6 +151,7 @@ class Scenario:
         for index, fault in enumerate(self.faults):
             fault.validate(index)
         self.supervisor.corrections.validate()
+        self.perception_gate.validate()
 
 
 def load_scenario(path: str | Path | None = None, **overrides: object) -> Scenario:

@@ -1,13 +1,18 @@
 """The likelihood gate: a limit relative to the cloud's own noise, on stereo-like views."""
 
+import math
+
 import numpy as np
 import pytest
 
+from handover_drake.errors import UserInputError
+from handover_drake.handover.config import PerceptionGate
 from handover_drake.localization.gate import cloud_noise, judge
 from handover_drake.localization.model import MeshDistanceModel, surface_samples
 from handover_drake.localization.mupf import MemoryUnscentedParticleFilter
 from handover_drake.localization.views import add_s, random_pose, render_stereo_view
 from handover_drake.objects import load_object
+from handover_drake.scenario import load_scenario
 
 ABSOLUTE = 0.006
 """The gate's absolute limit (m), PerceptionGate.max_mean_distance's default."""
@@ -94,3 +99,27 @@ class TestGateOnAQuietView:
         verdict = judge(0.007, points, np.eye(4), None, ABSOLUTE, RATIO, pixels, 40)
         assert not verdict.ok
         assert verdict.reason == "low localization likelihood: mean distance 7.0 mm > 6.0 mm"
+
+
+class TestGateConfig:
+    """PerceptionGate's values are checked with the scenario: a bad one is a one-line error."""
+
+    def test_the_defaults_are_the_tests_limits(self):
+        PerceptionGate().validate()
+        assert (PerceptionGate().max_mean_distance, PerceptionGate().noise_ratio) == (
+            ABSOLUTE, RATIO)
+
+    @pytest.mark.parametrize("ratio", [-1.0, math.inf, math.nan])
+    def test_a_negative_or_infinite_ratio_names_the_field(self, ratio):
+        with pytest.raises(UserInputError, match=r"^perception_gate.noise_ratio = .*: must be"):
+            PerceptionGate(noise_ratio=ratio).validate()
+
+    @pytest.mark.parametrize("limit", [0.0, math.inf])
+    def test_a_limit_of_zero_or_infinity_names_the_field(self, limit):
+        with pytest.raises(UserInputError,
+                           match=r"^perception_gate.max_mean_distance = .*: must be"):
+            PerceptionGate(max_mean_distance=limit).validate()
+
+    def test_the_scenario_checks_its_gate(self):
+        with pytest.raises(UserInputError, match=r"^perception_gate.noise_ratio = inf"):
+            load_scenario(perception_gate=PerceptionGate(noise_ratio=math.inf))

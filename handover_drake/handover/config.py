@@ -163,3 +163,13 @@ class PerceptionGate:
     .cloud_noise): the points of a right pose lie about 0.8 noise scales from the surface
     on average, so a noisier camera's view is not rejected for its noise alone; 0: the
     absolute limit only."""
+
+    def validate(self) -> None:
+        """Raise UserInputError unless the absolute limit is positive and the ratio finite and
+        at least 0: an infinite ratio would accept every estimate without a word."""
+        if not 0.0 < self.max_mean_distance < float("inf"):
+            raise UserInputError(f"perception_gate.max_mean_distance = {self.max_mean_distance}"
+                                 ": must be a positive finite distance; give it in m")
+        if not 0.0 <= self.noise_ratio < float("inf"):
+            raise UserInputError(f"perception_gate.noise_ratio = {self.noise_ratio}: must be "
+                                 "finite and >= 0; give 0 for the absolute limit only")
