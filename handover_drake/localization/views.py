@@ -10,11 +10,11 @@ hidden from a view, and residual hand points scattered around the object.
 """
 
 import numpy as np
-import open3d as o3d
 import trimesh
 
 from handover_drake.localization.euler import random_rotations
 from handover_drake.localization.model import MeshDistanceModel
+from handover_drake.station.mesh_queries import MeshQueries
 
 
 def random_pose(
@@ -34,19 +34,13 @@ def _cast(
     where they miss) and the grid's width W: a square grid of rays `spacing` apart at the
     object's distance, wide enough to see all of the mesh posed at X_CO."""
     posed = mesh.copy().apply_transform(X_CO)
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(
-        o3d.core.Tensor(np.asarray(posed.vertices, np.float32)),
-        o3d.core.Tensor(np.asarray(posed.faces, np.uint32)),
-    )
     depth = X_CO[2, 3]
     radius = np.linalg.norm(posed.vertices[:, :2] - X_CO[:2, 3], axis=1).max()
     steps = np.arange(-radius, radius + spacing, spacing) / depth
     u, v = np.meshgrid(steps + X_CO[0, 3] / depth, steps + X_CO[1, 3] / depth)
     directions = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], axis=1)
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
-    rays = np.hstack([np.zeros_like(directions), directions]).astype(np.float32)
-    hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().astype(np.float64)
+    hit, _ = MeshQueries(posed.vertices, posed.faces).cast(np.zeros_like(directions), directions)
     return directions, hit, len(steps)
 
 
