@@ -547,9 +547,11 @@ def main() -> None:
         if args.baseline:
             root = Path(__file__).resolve().parent.parent
             archive = subprocess.run(["git", "-C", str(root), "archive", args.baseline,
-                                      "handover_drake", "models"],
-                                     check=True, capture_output=True).stdout
-            subprocess.run(["tar", "-x", "-C", tree], input=archive, check=True)
+                                      "handover_drake", "models"], capture_output=True)
+            if archive.returncode:
+                parser.error(f"--baseline {args.baseline}: git archive failed; give a commit "
+                             "or branch of this repository")
+            subprocess.run(["tar", "-x", "-C", tree], input=archive.stdout, check=True)
             baseline = Baseline(tree)
         if "shipped" in args.sections:
             lines += shipped_section(args, baseline) + [""]
