@@ -5,11 +5,11 @@ stabilization, on the campaign's trial seeds (TrialSpec.seed of object, grasp, p
 index and --base-seed), once per condition: the same seed draws the same noise in every
 condition, so the conditions are paired. Conditions: "none" (no correction) and "look"
 (supervisor.corrections.second_hand_look) and "look_translation" (the same with
-first_rotation off: translations only), "tactile" (supervisor.corrections.tactile_second_grasp)
-and "look+tactile" (both). The look's measured offset is compared with the
-truth: where the encoders' kinematics put the second hand relative to the first at the look,
-minus where the true joint angles (reading minus the drawn offsets) put it, in H1, scored
-here only, never used by the run.
+first_registration.rotation off: translations only), "tactile"
+(supervisor.corrections.tactile_second_grasp) and "look+tactile" (both). The look's measured
+offset is compared with the truth: where the encoders' kinematics put the second hand
+relative to the first at the look, minus where the true joint angles (reading minus the
+drawn offsets) put it, in H1, scored here only, never used by the run.
 
 Usage: python scripts/icub_ablation.py [--objects ...] [--trials N] [--first-trial K]
        [--base-seed S] [--conditions none look ...] [--scenario YAML] [--max-time S]
@@ -37,17 +37,28 @@ from handover_drake.station.noise import draw_noise
 
 SCENARIO = Path(__file__).resolve().parent.parent / "handover_drake/experiments/icub.scenario.yaml"
 CONDITIONS = {"none": {}, "look": {"second_hand_look": True},
-              "look_translation": {"second_hand_look": True, "first_rotation": False},
+              "look_translation": {"second_hand_look": True,
+                                   "first_registration.rotation": False},
               "tactile": {"tactile_second_grasp": True},
               "look+tactile": {"second_hand_look": True, "tactile_second_grasp": True}}
-"""Each condition's corrections (supervisor.corrections fields switched on)."""
+"""Each condition's corrections (supervisor.corrections fields, a dot into a nested one)."""
+
+
+def replaced(config: object, overrides: dict) -> object:
+    """The dataclass `config` with the `overrides` (field name: value; "a.b" for the field b
+    of the field a)."""
+    for key, value in overrides.items():
+        head, _, rest = key.partition(".")
+        value = replaced(getattr(config, head), {rest: value}) if rest else value
+        config = dataclasses.replace(config, **{head: value})
+    return config
 
 
 def scenario_for(spec: TrialSpec, condition: str, path: Path) -> Scenario:
     scenario = load_scenario(path, object=spec.object, grasp=spec.grasp,
                              initial_pose=spec.initial_pose, stabilization=True,
                              seed=spec.seed)
-    corrections = dataclasses.replace(scenario.supervisor.corrections, **CONDITIONS[condition])
+    corrections = replaced(scenario.supervisor.corrections, CONDITIONS[condition])
     scenario.supervisor = dataclasses.replace(scenario.supervisor, corrections=corrections)
     return scenario
 

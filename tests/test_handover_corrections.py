@@ -64,6 +64,16 @@ CONFIGS = (CorrectionConfig().first_registration, CorrectionConfig().second_regi
 
 
 class TestRegisterTwoHands:
+    def test_the_first_fit_is_rigid_and_the_second_a_translation(self):
+        """The first hand's rotation is its registration config's (on by default); the
+        second's offset is a translation, so its rotation switch is refused."""
+        assert (CONFIGS[0].rotation, CONFIGS[1].rotation) == (True, False)
+        from handover_drake.errors import UserInputError
+        rigid = dataclasses.replace(CONFIGS[1], rotation=True)
+        with pytest.raises(UserInputError,
+                           match=r"^supervisor.corrections.second_registration.rotation = true"):
+            CorrectionConfig(second_registration=rigid).validate()
+
     def test_the_offset_undoes_the_kinematic_error_despite_the_calibration(self):
         points, colors, first, second = two_hand_scene()
         fit = register_two_hands(points, colors, first, second, *CONFIGS)
@@ -76,7 +86,8 @@ class TestRegisterTwoHands:
     def test_translations_alone_leave_the_rotations_lever_arm(self):
         """Without the rotation the 5 deg at 17 cm stays in the offset (about 15 mm)."""
         points, colors, first, second = two_hand_scene()
-        fit = register_two_hands(points, colors, first, second, *CONFIGS, rotation=False)
+        translation = dataclasses.replace(CONFIGS[0], rotation=False)
+        fit = register_two_hands(points, colors, first, second, translation, CONFIGS[1])
         assert fit.ok, fit.reason
         assert np.linalg.norm(fit.offset + KINEMATIC_ERROR) > 0.008
 

@@ -8,8 +8,9 @@ from handover_drake.perception.config import HandRegistrationConfig
 
 def _wide_registration() -> HandRegistrationConfig:
     """The first hand's fit at the look: its shift is the whole calibration error
-    near the hand (the icub profile's reaches 5-7 cm), so a wider start grid and limit."""
-    return HandRegistrationConfig(start_reach=3, max_shift=0.08)
+    near the hand (the icub profile's reaches 5-7 cm), so a wider start grid and limit, and
+    a rigid motion, so that the calibration's rotation cancels too."""
+    return HandRegistrationConfig(start_reach=3, max_shift=0.08, rotation=True)
 
 
 @dataclasses.dataclass
@@ -22,8 +23,8 @@ class CorrectionConfig:
     approach is moved by the second hand's offset relative to the first, unless the fits
     fail or the offset exceeds `max_correction` (m). first_registration and
     second_registration: the two fits' knobs (the second's shift is the kinematic error
-    between the hands, about 1.4 cm RMS on the icub profile). first_rotation: the first
-    hand's fit goes on to a rigid motion, so that the calibration's rotation cancels too.
+    between the hands, about 1.4 cm RMS on the icub profile); the first's rotation (on by
+    default) fits the calibration's rotation too, the second's is a translation only.
 
     tactile_second_grasp: the second hand's last approach segment (from the approach's last
     via point to the grasp pose) moves at `touch_speed` (m/s, the second hand's mean speed
@@ -49,7 +50,6 @@ class CorrectionConfig:
         default_factory=_wide_registration)
     second_registration: HandRegistrationConfig = dataclasses.field(
         default_factory=lambda: HandRegistrationConfig(start_reach=2, max_shift=0.04))
-    first_rotation: bool = True
     tactile_second_grasp: bool = False
     touch_speed: float = 0.02
     contact_force: float = 0.1
@@ -68,6 +68,9 @@ class CorrectionConfig:
     def validate(self) -> None:
         self.first_registration.validate()
         self.second_registration.validate()
+        if self.second_registration.rotation:
+            raise UserInputError("supervisor.corrections.second_registration.rotation = true: "
+                                 "the second hand's offset is a translation; give false")
         if not self.touch_clearance >= 0.0:
             raise UserInputError(f"supervisor.corrections.touch_clearance = "
                                  f"{self.touch_clearance}: must be >= 0; give 0 or more (m)")

@@ -318,8 +318,7 @@ def _add_two_hand_look(builder: DiagramBuilder, st: Diagram, station: Station,
     corrections = scenario.supervisor.corrections
     look = builder.AddSystem(TwoHandLook(scenario.perception.acquisition,
                                          corrections.first_registration,
-                                         corrections.second_registration,
-                                         corrections.first_rotation))
+                                         corrections.second_registration))
     look.set_name("perception.two_hand_look")
     builder.Connect(st.GetOutputPort("camera.point_cloud"), look.GetInputPort("point_cloud"))
     builder.Connect(st.GetOutputPort("camera.X_WC"), look.GetInputPort("X_WC"))

@@ -188,22 +188,30 @@ def refine_rigid(points: np.ndarray, shapes: HandShapes, config: HandRegistratio
     return X
 
 
+def fitted_motion(points: np.ndarray, shapes: HandShapes, config: HandRegistrationConfig,
+                  fit: HandFit) -> np.ndarray:
+    """The registration's rigid motion X (4x4) of the points from their translation fit `fit`
+    (:func:`register_hand`): its shift, continued by :func:`refine_rigid` when config.rotation
+    and the fit succeeded, so that the calibration's rotation cancels too."""
+    if fit.ok and config.rotation:
+        return refine_rigid(points, shapes, config, fit.shift)
+    X = np.eye(4)
+    X[:3, 3] = fit.shift
+    return X
+
+
 def register_cloud(
     cloud: CloudResult, shapes: HandShapes, config: HandRegistrationConfig
 ) -> CloudResult:
-    """The cloud moved by :func:`register_hand`'s shift (`hand_shift`), and with
-    config.rotation by the rigid motion :func:`refine_rigid` continues it to (`hand_rotation`
-    too), or as it came when the fit fails (`registration_note` says why), is disabled or
-    the cloud is a failure. `shapes`: the hand's exact geometry in the cloud's frame. Only
-    the points of saturation at most config.max_saturation are fitted."""
+    """The cloud moved by :func:`fitted_motion` (`hand_shift`, and `hand_rotation` with
+    config.rotation), or as it came when the fit fails (`registration_note` says why), is
+    disabled or the cloud is a failure. `shapes`: the hand's exact geometry in the cloud's
+    frame. Only the points of saturation at most config.max_saturation are fitted."""
     if not config.enabled or not cloud.ok:
         return cloud
     grey = saturation(cloud.colors) <= config.max_saturation
     fit = register_hand(cloud.points[grey], shapes, config)
-    X = np.eye(4)
-    X[:3, 3] = fit.shift
-    if fit.ok and config.rotation:
-        X = refine_rigid(cloud.points[grey], shapes, config, fit.shift)
+    X = fitted_motion(cloud.points[grey], shapes, config, fit)
     result = dataclasses.replace(
         cloud, points=cloud.points @ X[:3, :3].T + X[:3, 3], counts=dict(cloud.counts),
         hand_shift=X[:3, 3], hand_rotation=X[:3, :3], registration_note=fit.reason,

@@ -19,7 +19,7 @@ import numpy as np
 
 from handover_drake.perception.color import saturation
 from handover_drake.perception.config import HandRegistrationConfig
-from handover_drake.perception.registration import HandFit, refine_rigid, register_hand
+from handover_drake.perception.registration import HandFit, fitted_motion, register_hand
 from handover_drake.station.hand_shapes import HandShapes
 
 
@@ -61,10 +61,10 @@ def register_two_hands(
     second: HandShapes,
     first_config: HandRegistrationConfig,
     second_config: HandRegistrationConfig,
-    rotation: bool = True,
 ) -> TwoHandFit:
-    """Fit the first hand's shapes (a translation, then with `rotation` a rigid motion), then
-    the second's on the cloud moved by the first fit.
+    """Fit the first hand's shapes (perception.registration.fitted_motion: a translation, then
+    with first_config.rotation a rigid motion), then the second's on the cloud moved by the
+    first fit.
 
     `points` (N, 3) and both shapes share one frame (the cloud's, H1); `colors` (N, 3) RGB;
     only the points of saturation at most first_config.max_saturation (the hands' grey) are
@@ -77,10 +77,6 @@ def register_two_hands(
     first_fit = register_hand(grey, first, first_config)
     if not first_fit.ok:
         return TwoHandFit(first_fit, HandFit(np.zeros(3), 0, False, "not fitted"))
-    if rotation:
-        X = refine_rigid(grey, first, first_config, first_fit.shift)
-    else:
-        X = np.eye(4)
-        X[:3, 3] = first_fit.shift
+    X = fitted_motion(grey, first, first_config, first_fit)
     moved = grey @ X[:3, :3].T + X[:3, 3]
     return TwoHandFit(first_fit, register_hand(moved, second, second_config), X)

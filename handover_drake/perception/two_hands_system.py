@@ -24,12 +24,10 @@ class TwoHandLook(LeafSystem):
     """Both hands registered in one camera cloud; see the module docstring for ports."""
 
     def __init__(self, acquisition: AcquisitionConfig, first: HandRegistrationConfig,
-                 second: HandRegistrationConfig, rotation: bool = True):
-        """`rotation`: the first hand's fit is a rigid motion (register_two_hands)."""
+                 second: HandRegistrationConfig):
         super().__init__()
         self._range = (acquisition.min_range, acquisition.max_range)
         self._configs = (first, second)
-        self._rotation = rotation
         self.DeclareAbstractInputPort("point_cloud", AbstractValue.Make(PointCloud()))
         for name in ("X_WC", "X_WH1"):
             self.DeclareAbstractInputPort(name, AbstractValue.Make(RigidTransform()))
@@ -50,4 +48,4 @@ class TwoHandLook(LeafSystem):
         points = points_C[valid] @ X_H1C[:3, :3].T + X_H1C[:3, 3]
         output.set_value(register_two_hands(
             points, colors[valid], self.GetInputPort("first_shapes").Eval(context),
-            self.GetInputPort("second_shapes").Eval(context), *self._configs, self._rotation))
+            self.GetInputPort("second_shapes").Eval(context), *self._configs))
