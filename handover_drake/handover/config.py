@@ -63,7 +63,9 @@ class CorrectionConfig:
     touch_travel: float = 0.04
     guarded_approach: bool = True
     touch_clearance: float = 0.003
-    """pose_selection.avoidance.margin's 3 mm."""
+    """How far (m) the first step after a contact takes the touching fingertips beyond the
+    surface they met: pose_selection.avoidance.margin's 3 mm, the clearance the open hand's
+    path was planned with."""
 
     def validate(self) -> None:
         self.first_registration.validate()
