@@ -1,6 +1,7 @@
 """The second hand's closed-loop corrections (issue 22) on synthetic cases with known offsets."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -542,11 +543,12 @@ class TestSupervisorGuardedApproach:
         assert on.longest_run() - off.longest_run() == pytest.approx(
             on.max_attempts * c.touch_travel / c.touch_speed)
 
-    def test_a_negative_clearance_names_the_field(self):
+    @pytest.mark.parametrize("clearance", [-0.001, math.inf, math.nan])
+    def test_a_negative_or_infinite_clearance_names_the_field(self, clearance):
         from handover_drake.errors import UserInputError
-        with pytest.raises(UserInputError,
-                           match=r"corrections.touch_clearance = -0.001: must be >= 0"):
-            CorrectionConfig(touch_clearance=-0.001).validate()
+        with pytest.raises(UserInputError, match=(
+                rf"corrections.touch_clearance = {clearance}: must be finite and >= 0")):
+            CorrectionConfig(touch_clearance=clearance).validate()
 
 
 class TestOffSurface:

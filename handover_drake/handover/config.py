@@ -73,9 +73,10 @@ class CorrectionConfig:
         if self.second_registration.rotation:
             raise UserInputError("supervisor.corrections.second_registration.rotation = true: "
                                  "the second hand's offset is a translation; give false")
-        if not self.touch_clearance >= 0.0:
+        if not 0.0 <= self.touch_clearance < float("inf"):
             raise UserInputError(f"supervisor.corrections.touch_clearance = "
-                                 f"{self.touch_clearance}: must be >= 0; give 0 or more (m)")
+                                 f"{self.touch_clearance}: must be finite and >= 0; give 0 or "
+                                 "more (m)")
         for name in ("touch_speed", "touch_travel", "touch_max_correction"):
             if not getattr(self, name) > 0.0:
                 raise UserInputError(f"supervisor.corrections.{name} = {getattr(self, name)}: "
