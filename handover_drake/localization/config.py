@@ -14,8 +14,8 @@ class MupfConfig:
 
     num_particles: int = 80
     """N. The paper uses 1200; a search region centred on the cloud and the refinement need
-    fewer, and the cost is linear in N. At 60 or 70 the stress set's hardest shape loses
-    views (docs/decisions.md, "The localizer's CPU time")."""
+    fewer, and the cost is linear in N; fewer still lose views of the hardest shapes
+    (docs/decisions.md, "The localizer's CPU time")."""
     num_measurements: int = 100
     """L, the cloud is down-sampled to L points (farthest-point sampling)."""
     memory: int | None = 15
