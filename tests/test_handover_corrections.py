@@ -1,6 +1,7 @@
 """The second hand's closed-loop corrections (issue 22) on synthetic cases with known offsets."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -64,6 +65,16 @@ CONFIGS = (CorrectionConfig().first_registration, CorrectionConfig().second_regi
 
 
 class TestRegisterTwoHands:
+    def test_the_first_fit_is_rigid_and_the_second_a_translation(self):
+        """The first hand's rotation is its registration config's (on by default); the
+        second's offset is a translation, so its rotation switch is refused."""
+        assert (CONFIGS[0].rotation, CONFIGS[1].rotation) == (True, False)
+        from handover_drake.errors import UserInputError
+        rigid = dataclasses.replace(CONFIGS[1], rotation=True)
+        with pytest.raises(UserInputError,
+                           match=r"^supervisor.corrections.second_registration.rotation = true"):
+            CorrectionConfig(second_registration=rigid).validate()
+
     def test_the_offset_undoes_the_kinematic_error_despite_the_calibration(self):
         points, colors, first, second = two_hand_scene()
         fit = register_two_hands(points, colors, first, second, *CONFIGS)
@@ -76,7 +87,8 @@ class TestRegisterTwoHands:
     def test_translations_alone_leave_the_rotations_lever_arm(self):
         """Without the rotation the 5 deg at 17 cm stays in the offset (about 15 mm)."""
         points, colors, first, second = two_hand_scene()
-        fit = register_two_hands(points, colors, first, second, *CONFIGS, rotation=False)
+        translation = dataclasses.replace(CONFIGS[0], rotation=False)
+        fit = register_two_hands(points, colors, first, second, translation, CONFIGS[1])
         assert fit.ok, fit.reason
         assert np.linalg.norm(fit.offset + KINEMATIC_ERROR) > 0.008
 
@@ -531,11 +543,12 @@ class TestSupervisorGuardedApproach:
         assert on.longest_run() - off.longest_run() == pytest.approx(
             on.max_attempts * c.touch_travel / c.touch_speed)
 
-    def test_a_negative_clearance_names_the_field(self):
+    @pytest.mark.parametrize("clearance", [-0.001, math.inf, math.nan])
+    def test_a_negative_or_infinite_clearance_names_the_field(self, clearance):
         from handover_drake.errors import UserInputError
-        with pytest.raises(UserInputError,
-                           match=r"corrections.touch_clearance = -0.001: must be >= 0"):
-            CorrectionConfig(touch_clearance=-0.001).validate()
+        with pytest.raises(UserInputError, match=(
+                rf"corrections.touch_clearance = {clearance}: must be finite and >= 0")):
+            CorrectionConfig(touch_clearance=clearance).validate()
 
 
 class TestOffSurface:
