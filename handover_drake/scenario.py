@@ -145,6 +145,7 @@ class Scenario:
         if self.squeeze_effort < 0:
             raise UserInputError(f"squeeze_effort must be >= 0, got {self.squeeze_effort}")
         self.noise.validate()
+        self.grasp_controller.validate()
         self.perception.validate()
         self.localization.validate()
         self.pose_selection.validate()

@@ -2,11 +2,13 @@
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
 from pydrake.common.yaml import yaml_load_typed
 
+from handover_drake.errors import UserInputError
 from handover_drake.grasp.controllers import (
     SQUEEZE_MODE,
     Approach,
@@ -27,6 +29,7 @@ from handover_drake.grasp.stabilizer import (
     GraspStabilizerConfig,
     GraspStateMachine,
 )
+from handover_drake.scenario import load_scenario
 
 PERIOD = 0.002
 EFFORT_LIMIT = 2.0
@@ -341,6 +344,35 @@ object_position: {grip_strength: 6.0}
         assert config.force.lever_arm == ForcePIConfig().lever_arm
         assert config.object_position.grip_strength == 6.0
         assert config.approach == ApproachConfig()
+
+
+class TestConfigValidation:
+    """A stabilizer config it cannot run with is refused in one line naming the field."""
+
+    def test_defaults_pass(self):
+        GraspStabilizerConfig().validate()
+
+    @pytest.mark.parametrize(("change", "field"), [
+        (lambda c: setattr(c.approach, "speed", 0.0), "grasp_controller.approach.speed"),
+        (lambda c: setattr(c, "period", math.inf), "grasp_controller.period"),
+        (lambda c: setattr(c.force, "holding_stiffness", -1.0),
+         "grasp_controller.force.holding_stiffness"),
+        (lambda c: setattr(c.object_position, "integral_gain", math.nan),
+         "grasp_controller.object_position.integral_gain"),
+        (lambda c: setattr(c, "open_proximal", [0.0, 0.0]), "grasp_controller.open_proximal"),
+    ])
+    def test_bad_field_named(self, change, field):
+        config = GraspStabilizerConfig()
+        change(config)
+        with pytest.raises(UserInputError, match=re.escape(field + " = ")) as error:
+            config.validate()
+        assert "\n" not in str(error.value)
+
+    def test_scenario_file(self, tmp_path):
+        path = tmp_path / "slow.scenario.yaml"
+        path.write_text("grasp_controller:\n  approach: {speed: 0.0}\n")
+        with pytest.raises(UserInputError, match="grasp_controller.approach.speed"):
+            load_scenario(path)
 
 
 class TestHoldingMatrix:

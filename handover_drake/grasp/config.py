@@ -6,6 +6,8 @@ SI units; gathered by :class:`handover_drake.scenario.Scenario`.
 import dataclasses
 import math
 
+from handover_drake.errors import UserInputError
+
 MAX_FIRST_GRIP = 15.0
 """N: the first hand's automatic grip strength is at most this, because a harder squeeze
 presses the object onto the palm until the palm's push slides it out of the pinch (see
@@ -167,6 +169,41 @@ class GraspStabilizerConfig:
     force: ForcePIConfig = dataclasses.field(default_factory=ForcePIConfig)
     object_position: ObjectPositionPIDConfig = dataclasses.field(
         default_factory=ObjectPositionPIDConfig)
+
+    def validate(self, prefix: str = "grasp_controller") -> None:
+        """Raise UserInputError naming the first field a stabilizer cannot run with: rates,
+        limits and speeds positive, gains and springs zero or more, all finite, and three
+        proximal angles and three-vector bases."""
+        positive = {
+            "period": self.period, "effort_limit": self.effort_limit,
+            "approach.speed": self.approach.speed,
+            "approach.force_threshold": self.approach.force_threshold,
+            "approach.position_gain": self.approach.position_gain,
+            "object_position.grip_strength": self.object_position.grip_strength,
+        }
+        at_least_zero = {
+            "approach.damping_compensation": self.approach.damping_compensation,
+            "force.lever_arm": self.force.lever_arm,
+            "force.proportional_gain": self.force.proportional_gain,
+            "force.integral_gain": self.force.integral_gain,
+            "force.centring_stiffness": self.force.centring_stiffness,
+            "force.holding_stiffness": self.force.holding_stiffness,
+            "force.holding_tolerance": self.force.holding_tolerance,
+            "object_position.min_force": self.object_position.min_force,
+            "object_position.proportional_gain": self.object_position.proportional_gain,
+            "object_position.integral_gain": self.object_position.integral_gain,
+            "object_position.derivative_gain": self.object_position.derivative_gain,
+        }
+        for name, value in positive.items():
+            if not (math.isfinite(value) and value > 0.0):
+                raise UserInputError(f"{prefix}.{name} = {value}: must be positive and finite")
+        for name, value in at_least_zero.items():
+            if not (math.isfinite(value) and value >= 0.0):
+                raise UserInputError(f"{prefix}.{name} = {value}: must be >= 0 and finite")
+        for name in ("open_proximal", "thumb_base", "middle_base"):
+            value = getattr(self, name)
+            if len(value) != 3 or not all(math.isfinite(v) for v in value):
+                raise UserInputError(f"{prefix}.{name} = {value}: needs 3 finite numbers")
 
 
 MODES = ("exact", "taxels")
