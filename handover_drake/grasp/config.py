@@ -172,17 +172,17 @@ class GraspStabilizerConfig:
 
     def validate(self, prefix: str = "grasp_controller") -> None:
         """Raise UserInputError naming the first field a stabilizer cannot run with: rates,
-        limits and speeds positive, gains and springs zero or more, all finite, and three
-        proximal angles and three-vector bases."""
+        limits and speeds positive, gains, springs and the grip strength (0: automatic) zero
+        or more, all finite, and three proximal angles and three-vector bases."""
         positive = {
             "period": self.period, "effort_limit": self.effort_limit,
             "approach.speed": self.approach.speed,
             "approach.force_threshold": self.approach.force_threshold,
             "approach.position_gain": self.approach.position_gain,
-            "object_position.grip_strength": self.object_position.grip_strength,
         }
         at_least_zero = {
             "approach.damping_compensation": self.approach.damping_compensation,
+            "object_position.grip_strength": self.object_position.grip_strength,
             "force.lever_arm": self.force.lever_arm,
             "force.proportional_gain": self.force.proportional_gain,
             "force.integral_gain": self.force.integral_gain,
