@@ -391,27 +391,34 @@ class TouchServices(LookServices):
                 {"offset": [0.0, 0.0, 0.0]})
 
 
+def run_to_second_grasp(config: SupervisorConfig, touches: bool, frozen: bool = False):
+    """Step a supervisor with `config` every 10 ms until SECOND_GRASP (or abort): the second
+    hand's thumb reads 0.3 N during APPROACH while the commanded arm is past TOUCH_AT
+    (drifting like a live sensor), or from the start of APPROACH repeating to the bit
+    (frozen). Returns the state, the services and the trace (t, commanded angle, state)."""
+    sup = Supervisor(config, np.zeros(20), FIRST_ARM, SECOND_ARM)
+    services, state, step = TouchServices(), sup.initial(), 0
+    t, trace = 0.0, []
+    while state.stage not in (Stage.SECOND_GRASP, Stage.ABORTED) and t < 30.0:
+        q, _ = evaluate(state.segments, np.zeros(20), t)
+        reached = state.stage == Stage.APPROACH and (
+            frozen or (touches and q[SECOND_ARM[0]] >= TOUCH_AT))
+        thumb = 0.3 + (0.0 if frozen else 1e-9 * step)
+        second = Touch(False, (True, False, False), (thumb, 0.0, 0.0)) if reached else OPEN_HAND
+        state = sup.step(state, t, holding(step), second, services)
+        trace.append((t, q[SECOND_ARM[0]], state))
+        step += 1
+        t = round(step * 0.01, 10)
+    return state, services, trace
+
+
 class TestSupervisorTactileSecondGrasp:
     def run(self, touches: bool, frozen: bool = False, look: bool = False):
         """Step until SECOND_GRASP; the second hand's thumb reads 0.3 N (drifting like a live
         sensor, or repeating to the bit: frozen) while the commanded arm is past TOUCH_AT."""
         config = SupervisorConfig(corrections=CorrectionConfig(
             tactile_second_grasp=True, second_hand_look=look))
-        sup = Supervisor(config, np.zeros(20), FIRST_ARM, SECOND_ARM)
-        services, state, step = TouchServices(), sup.initial(), 0
-        t, trace = 0.0, []
-        while state.stage not in (Stage.SECOND_GRASP, Stage.ABORTED) and t < 30.0:
-            q, _ = evaluate(state.segments, np.zeros(20), t)
-            reached = state.stage == Stage.APPROACH and (
-                frozen or (touches and q[SECOND_ARM[0]] >= TOUCH_AT))
-            thumb = 0.3 + (0.0 if frozen else 1e-9 * step)
-            second = (Touch(False, (True, False, False), (thumb, 0.0, 0.0)) if reached
-                      else Touch(False, (False, False, False), (0.0, 0.0, 0.0)))
-            state = sup.step(state, t, holding(step), second, services)
-            trace.append((t, q[SECOND_ARM[0]], state))
-            step += 1
-            t = round(step * 0.01, 10)
-        return state, services, trace
+        return run_to_second_grasp(config, touches, frozen)
 
     def test_the_last_segment_is_slow_and_stops_at_the_first_contact(self):
         state, services, trace = self.run(touches=True)
@@ -485,19 +492,7 @@ class TestSupervisorGuardedApproach:
         TOUCH_AT (the first contact on the way, as a hand the kinematic error puts into
         the object's path)."""
         config = SupervisorConfig(corrections=CorrectionConfig(guarded_approach=guarded))
-        sup = Supervisor(config, np.zeros(20), FIRST_ARM, SECOND_ARM)
-        services, state, step = TouchServices(), sup.initial(), 0
-        t, trace = 0.0, []
-        while state.stage not in (Stage.SECOND_GRASP, Stage.ABORTED) and t < 30.0:
-            q, _ = evaluate(state.segments, np.zeros(20), t)
-            reached = state.stage == Stage.APPROACH and touches and q[SECOND_ARM[0]] >= TOUCH_AT
-            second = (Touch(False, (True, False, False), (0.3 + 1e-9 * step, 0.0, 0.0))
-                      if reached else OPEN_HAND)
-            state = sup.step(state, t, holding(step), second, services)
-            trace.append((t, q[SECOND_ARM[0]], state))
-            step += 1
-            t = round(step * 0.01, 10)
-        return state, services, trace
+        return run_to_second_grasp(config, touches)
 
     def test_a_contact_on_the_way_steps_off_and_goes_to_the_recentred_pose(self):
         state, services, trace = self.run(touches=True)
