@@ -124,8 +124,7 @@ def replay(path: Path, scenario_path: Path | None = None) -> dict:
         "registered": not cloud.registration_note,
         "registration_cpu": registration_cpu,
         "note": cloud.registration_note,
-        "rotation_deg": float(np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2,
-                                                           -1.0, 1.0)))),
+        "rotation_deg": float(np.degrees(RotationMatrix(E[:3, :3]).ToAngleAxis().angle())),
         "at_hand_mm": 1000 * float(np.linalg.norm(E[:3, 3])),
     }
 
@@ -146,6 +145,10 @@ def main() -> None:
     from handover_drake.objects import registered_objects
 
     names = args.objects or registered_objects()
+    unknown = sorted(set(names) - set(registered_objects()))
+    if unknown:
+        parser.error(f"--objects: unknown {', '.join(unknown)}; give registered names "
+                     f"({', '.join(registered_objects())})")
     rows, results = [], []
     for name in names:
         for seed in args.seeds:
@@ -170,6 +173,8 @@ def main() -> None:
                     f"{'accept' if r['accepted'] else 'reject'} |")
             rows.append(line)
             print(line, r["note"], flush=True)
+    if not results:
+        sys.exit("no look was localized (every handover's first grasp failed or gave no cloud)")
     h1 = np.array([r["h1"] for r in results]) * 1000
     accepted = np.array([r["accepted"] for r in results])
     good, bad = h1 <= args.good, h1 > args.bad
