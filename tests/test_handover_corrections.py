@@ -247,12 +247,14 @@ class TestConfig:
     def test_a_bad_registration_knob_names_the_field(self):
         from handover_drake.errors import UserInputError
         config = CorrectionConfig(second_registration=HandRegistrationConfig(max_shift=0.0))
-        try:
+        with pytest.raises(UserInputError, match=r"^supervisor\.corrections\."
+                           r"second_registration\.max_shift = 0\.0: must be positive"):
             config.validate()
-        except UserInputError as error:
-            assert "registration.max_shift = 0.0" in str(error)
-        else:
-            raise AssertionError("validate accepted max_shift = 0")
+
+    def test_the_cameras_registration_names_its_own_block(self):
+        from handover_drake.errors import UserInputError
+        with pytest.raises(UserInputError, match=r"^perception\.registration\.refine = 0:"):
+            HandRegistrationConfig(refine=0).validate()
 
     def test_a_non_positive_touch_speed_names_the_field(self):
         from handover_drake.errors import UserInputError

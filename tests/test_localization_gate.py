@@ -18,6 +18,7 @@ ABSOLUTE = 0.006
 """The gate's absolute limit (m), PerceptionGate.max_mean_distance's default."""
 RATIO = 2.0
 """PerceptionGate.noise_ratio's default."""
+ICUB = "handover_drake/experiments/icub.scenario.yaml"
 
 
 def plane_view(sigma: float, width: int = 40) -> tuple[np.ndarray, np.ndarray]:
@@ -44,13 +45,14 @@ class TestCloudNoise:
 
 @pytest.fixture(scope="module")
 def stereo_case():
-    """The sugar box 0.45 m ahead of a stereo-like camera (the icub profile's 0.033 z^2 of
-    independent depth error, about 6.7 mm there), localized given the camera's position."""
+    """The sugar box 0.45 m ahead of a stereo-like camera with the icub profile's independent
+    depth error (0.033 z^2, about 6.7 mm there), localized given the camera's position."""
+    noise_per_z2 = load_scenario(ICUB).noise.depth_std_per_z2
     mesh = load_object("sugar_box").mesh
     model = MeshDistanceModel(mesh)
     rng = np.random.default_rng(1)
     X_CO = random_pose(rng, distance=0.45, spread=0.0)
-    points, pixels, width = render_stereo_view(mesh, X_CO, rng, spacing=0.003)
+    points, pixels, width = render_stereo_view(mesh, X_CO, rng, noise_per_z2, spacing=0.003)
     found = MemoryUnscentedParticleFilter(model).localize(
         points, np.random.default_rng(0), viewpoint_C=np.zeros(3))
     return model, surface_samples(mesh), X_CO, points, pixels, width, found

@@ -68,8 +68,8 @@ class CorrectionConfig:
     path was planned with."""
 
     def validate(self) -> None:
-        self.first_registration.validate()
-        self.second_registration.validate()
+        self.first_registration.validate("supervisor.corrections.first_registration")
+        self.second_registration.validate("supervisor.corrections.second_registration")
         if self.second_registration.rotation:
             raise UserInputError("supervisor.corrections.second_registration.rotation = true: "
                                  "the second hand's offset is a translation; give false")

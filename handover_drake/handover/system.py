@@ -330,8 +330,8 @@ class HandoverSupervisor(LeafSystem):
         record = {
             "ok": fit.ok, "reason": fit.reason, "offset": offset.tolist(),
             "first_shift": fit.first.shift.tolist(),
-            "first_rotation_deg": float(np.degrees(np.arccos(np.clip(
-                (np.trace(fit.X_first[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))),
+            "first_rotation_deg": float(np.degrees(
+                RigidTransform(fit.X_first).rotation().ToAngleAxis().angle())),
             "inliers": [fit.first.inliers, fit.second.inliers],
             "q_look": np.asarray(look_point(plan), dtype=float).tolist(),
         }

@@ -62,12 +62,13 @@ def render_stereo_view(
     mesh: trimesh.Trimesh,
     X_CO: np.ndarray,
     rng: np.random.Generator,
-    noise_per_z2: float = 0.033,
+    noise_per_z2: float,
     spacing: float = 0.002,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """A stereo-like view of the mesh posed at X_CO: the ray-cast points (N, 3) in C, each
-    moved along its ray by N(0, (noise_per_z2 z^2)^2) (z its depth, m; the icub profile's
-    independent depth error), their pixels (N, row-major) and the grid's width."""
+    moved along its ray by N(0, (noise_per_z2 z^2)^2) (z its depth, m; noise_per_z2 in 1/m,
+    a profile's NoiseConfig.depth_std_per_z2), their pixels (N, row-major) and the grid's
+    width."""
     directions, hit, width = _cast(mesh, X_CO, spacing)
     pixels = np.flatnonzero(np.isfinite(hit))
     z = hit[pixels] * directions[pixels, 2]

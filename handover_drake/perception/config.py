@@ -212,7 +212,8 @@ class HandRegistrationConfig:
     refine: int = 2
     rotation: bool = False
 
-    def validate(self) -> None:
+    def validate(self, where: str = "perception.registration") -> None:
+        """Raise naming the field under `where`, the block's path in the scenario."""
         checks = {
             "bands": bool(self.bands) and all(b > 0 for b in self.bands),
             "iterations": self.iterations > 0, "huber": self.huber > 0,
@@ -226,7 +227,7 @@ class HandRegistrationConfig:
         for name, good in checks.items():
             if not good:
                 raise UserInputError(
-                    f"registration.{name} = {getattr(self, name)}: must be positive "
+                    f"{where}.{name} = {getattr(self, name)}: must be positive "
                     "(damping: >= 0; bands: a non-empty list of positive widths; "
                     "screen_bands: at most len(bands)); fix it")
 

@@ -85,6 +85,7 @@ from handover_drake.pose_selection.synthesis import second_hand_candidates
 from handover_drake.pose_selection.worker import SolverWorker
 from handover_drake.station.config import GRAVITY
 from handover_drake.station.hands import FINGERS, HandDirections
+from handover_drake.station.mesh_queries import MeshQueries
 from handover_drake.station.placement import (
     CONTACT_DEPTH,
     fingertip_centers,
@@ -189,7 +190,7 @@ class PoseSelectionEngine:
             SolverWorker(first_hand, self.config.ik) if self.config.workers > 1 else None
         )
         # The second hand closed on the object: touching angles depend on X_OH2 only.
-        self._scene = None
+        self._queries: MeshQueries | None = None
         self.second_proximal = np.full((len(X_OOj), 3), np.nan)
         self.moment_arm = np.full(len(X_OOj), np.nan)
         self.finger_spread = np.full(len(X_OOj), np.nan)
@@ -730,14 +731,8 @@ class PoseSelectionEngine:
 
     def _second_touching_angles(self, X_OH2: RigidTransform) -> np.ndarray | None:
         """placement.touching_angles of the second hand on a scene built once (None: no reach)."""
-        import open3d as o3d
-
-        if self._scene is None:
-            self._scene = o3d.t.geometry.RaycastingScene()
-            self._scene.add_triangles(
-                o3d.core.Tensor(self.model.mesh.vertices, dtype=o3d.core.float32),
-                o3d.core.Tensor(self.model.mesh.faces, dtype=o3d.core.uint32),
-            )
+        if self._queries is None:
+            self._queries = MeshQueries(self.model.mesh.vertices, self.model.mesh.faces)
             hand = self.config.hand
             angles = np.linspace(hand.joint_lower, hand.joint_upper, TOUCH_SAMPLES)
             self._touch_angles = angles
@@ -769,11 +764,7 @@ class PoseSelectionEngine:
             fine, np.argmax(reach_fine, axis=1)[:, None], axis=1)[:, 0]]
 
     def _distance(self, points_O: np.ndarray) -> np.ndarray:
-        import open3d as o3d
-
-        shape = points_O.shape[:-1]
-        query = o3d.core.Tensor(points_O.reshape(-1, 3), dtype=o3d.core.float32)
-        return self._scene.compute_signed_distance(query).numpy().reshape(shape)
+        return self._queries.signed_distance(points_O)
 
     def _closed_hand_check(self, X_H1O: RigidTransform, boxes_H1, q: np.ndarray) -> str:
         """Why the second hand, closed at the IK pose q, fails ('' when it grasps).

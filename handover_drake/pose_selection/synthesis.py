@@ -60,6 +60,7 @@ from handover_drake.pose_selection.candidates import (
     back_off_n,
 )
 from handover_drake.pose_selection.config import AvoidanceConfig
+from handover_drake.pose_selection.kinematics import rotation_vectors
 from handover_drake.station.hands import FINGERS, HandConfig, HandDirections
 from handover_drake.station.mesh_queries import MeshQueries
 from handover_drake.station.placement import (
@@ -295,8 +296,9 @@ def _in_hand(X_OH: np.ndarray, points_O: np.ndarray) -> np.ndarray:
 def _orbit_distance(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Translation distance (m) and rotation angle (rad) between poses X (..., 4, 4) and Y."""
     distance = np.linalg.norm(X[..., :3, 3] - Y[..., :3, 3], axis=-1)
-    trace = np.einsum("...ij,...ij->...", X[..., :3, :3], Y[..., :3, :3])
-    return distance, np.arccos(np.clip(0.5 * (trace - 1.0), -1.0, 1.0))
+    R = np.swapaxes(X[..., :3, :3], -1, -2) @ Y[..., :3, :3]
+    angle = np.linalg.norm(rotation_vectors(R.reshape(-1, 3, 3)), axis=1)
+    return distance, angle.reshape(R.shape[:-2])
 
 
 def _symmetry_transforms(model: ObjectModel) -> np.ndarray:
