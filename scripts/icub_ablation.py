@@ -3,15 +3,20 @@
 Each trial is one `handover run` of handover_drake/experiments/icub.scenario.yaml, with
 stabilization, on the campaign's trial seeds (TrialSpec.seed of object, grasp, pose a, trial
 index and --base-seed), once per condition: the same seed draws the same noise in every
-condition, so the conditions are paired. Conditions: "none" (no correction) and "look"
+condition, so the conditions are paired. Conditions: "none" (the scenario's corrections as
+they are: no look, the guarded approach on) and "look"
 (supervisor.corrections.second_hand_look) and "look_translation" (the same with
 first_registration.rotation off: translations only), "tactile"
-(supervisor.corrections.tactile_second_grasp) and "look+tactile" (both). The look's measured
+(supervisor.corrections.tactile_second_grasp) and "look+tactile" (both); "no_guard" (the
+guarded approach off) and "near_registration" (the camera's hand registration with its
+defaults, as on the realistic profile: a translation within 2 cm instead of the icub
+profile's rigid fit reaching 8 cm). The look's measured
 offset is compared with the truth: where the encoders' kinematics put the second hand
 relative to the first at the look, minus where the true joint angles (reading minus the
 drawn offsets) put it, in H1, scored here only, never used by the run.
 
-Usage: python scripts/icub_ablation.py [--objects ...] [--trials N] [--first-trial K]
+Usage: python scripts/icub_ablation.py [--objects ...] [--grasp G|paper] [--trials N]
+       [--first-trial K]
        [--base-seed S] [--conditions none look ...] [--scenario YAML] [--max-time S]
        --out DIR
 Runs sequentially (one simulation at a time), appends one JSON line per run to
@@ -27,21 +32,25 @@ from pathlib import Path
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 
-from handover_drake.experiments.campaign import TrialSpec
+from handover_drake.experiments.campaign import PAPER_GRASPS, TrialSpec
 from handover_drake.experiments.stats import wilson_interval
 from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
 from handover_drake.handover.pipeline import run_handover
+from handover_drake.perception.config import HandRegistrationConfig
 from handover_drake.scenario import Scenario, load_scenario
 from handover_drake.station.icub import IcubConfig, add_icub, controlled_joints, hand_frame
 from handover_drake.station.noise import draw_noise
 
 SCENARIO = Path(__file__).resolve().parent.parent / "handover_drake/experiments/icub.scenario.yaml"
-CONDITIONS = {"none": {}, "look": {"second_hand_look": True},
-              "look_translation": {"second_hand_look": True,
-                                   "first_registration.rotation": False},
-              "tactile": {"tactile_second_grasp": True},
-              "look+tactile": {"second_hand_look": True, "tactile_second_grasp": True}}
-"""Each condition's corrections (supervisor.corrections fields, a dot into a nested one)."""
+LOOK = "supervisor.corrections.second_hand_look"
+CONDITIONS = {"none": {}, "look": {LOOK: True},
+              "look_translation": {
+                  LOOK: True, "supervisor.corrections.first_registration.rotation": False},
+              "tactile": {"supervisor.corrections.tactile_second_grasp": True},
+              "look+tactile": {LOOK: True, "supervisor.corrections.tactile_second_grasp": True},
+              "no_guard": {"supervisor.corrections.guarded_approach": False},
+              "near_registration": {"perception.registration": HandRegistrationConfig()}}
+"""Each condition's changes to the scenario (field paths, a dot into a nested field)."""
 
 
 def replaced(config: object, overrides: dict) -> object:
@@ -58,9 +67,7 @@ def scenario_for(spec: TrialSpec, condition: str, path: Path) -> Scenario:
     scenario = load_scenario(path, object=spec.object, grasp=spec.grasp,
                              initial_pose=spec.initial_pose, stabilization=True,
                              seed=spec.seed)
-    corrections = replaced(scenario.supervisor.corrections, CONDITIONS[condition])
-    scenario.supervisor = dataclasses.replace(scenario.supervisor, corrections=corrections)
-    return scenario
+    return replaced(scenario, CONDITIONS[condition])
 
 
 def true_offset(scenario: Scenario, q_look: np.ndarray) -> np.ndarray:
@@ -153,7 +160,8 @@ def look_table(rows: list[dict]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", nargs="+", default=["sugar_box", "little_cup"])
-    parser.add_argument("--grasp", default="lateral")
+    parser.add_argument("--grasp", default="lateral",
+                        help="the in-hand grasp, or 'paper': each object's Table 3 grasps")
     parser.add_argument("--trials", type=int, default=2)
     parser.add_argument("--first-trial", type=int, default=0)
     parser.add_argument("--base-seed", type=int, default=22)
@@ -168,13 +176,16 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "runs.jsonl"
     rows = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
-    done = {(r["object"], r["trial"], r["condition"]) for r in rows}
+    done = {(r["object"], r["grasp"], r["trial"], r["condition"]) for r in rows}
     gmm = GraspGMM.load(DEFAULT_GMM) if DEFAULT_GMM.is_file() else None
+    cells = [(obj, grasp) for obj in args.objects
+             for grasp in (PAPER_GRASPS.get(obj, ("lateral",)) if args.grasp == "paper"
+                           else (args.grasp,))]
     for trial in range(args.first_trial, args.first_trial + args.trials):
-        for obj in args.objects:
-            spec = TrialSpec(obj, args.grasp, "a", True, trial, args.base_seed)
+        for obj, grasp in cells:
+            spec = TrialSpec(obj, grasp, "a", True, trial, args.base_seed)
             for condition in args.conditions:
-                if (obj, trial, condition) in done:
+                if (obj, grasp, trial, condition) in done:
                     continue
                 row = run(spec, condition, gmm, args.scenario, args.max_time)
                 print(json.dumps(row), flush=True)
