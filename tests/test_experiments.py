@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+import trimesh
 from matplotlib.image import imread
 
 from handover_drake.cli import main
@@ -67,6 +68,13 @@ def sugar_specs(trials: int, stabilization: str = "on") -> list[TrialSpec]:
     return trial_specs(["sugar_box"], ["lateral"], ["a"], trials, stabilization)
 
 
+def box_file(folder, extents: list[float]) -> str:
+    """An object YAML file (0.2 kg) of a box mesh with these extents (m), as a user gives."""
+    trimesh.creation.box(extents).export(folder / "box.stl")
+    (folder / "box.yaml").write_text("name: box\nmesh: box.stl\nmass: 0.2\n")
+    return str(folder / "box.yaml")
+
+
 def campaign(tmp_path, specs, **kwargs):
     return run_campaign(specs, tmp_path, trial_fn=kwargs.pop("trial_fn", fake_trial),
                         progress=kwargs.pop("progress", False), **kwargs)
@@ -83,6 +91,11 @@ class TestTrialSpecs:
         ]
         assert {(s.object, s.grasp) for s in specs} == {
             ("sugar_box", "lateral"), ("sugar_box", "top"), ("little_cup", "lateral")}
+
+    def test_an_object_file_gets_grasp_auto_and_paper_objects_their_grasps(self, tmp_path):
+        path = box_file(tmp_path, [0.04, 0.06, 0.1])
+        specs = trial_specs([path, "chips_can"], None, ["a"], 1, "on")
+        assert [(s.object, s.grasp) for s in specs] == [(path, "auto"), ("chips_can", "lateral")]
 
     def test_seeds_fixed_paired_and_distinct(self):
         on, off = sugar_specs(1, "both")
@@ -267,6 +280,36 @@ class TestCli:
         assert "--max-time must be positive, got 0.0" in capsys.readouterr().err
         assert main(["run", "--max-time", "-1"]) == 2
         assert "--max-time must be positive, got -1.0" in capsys.readouterr().err
+
+
+class TestUserObjects:
+    def test_the_check_is_the_grasp_the_campaign_runs(self, tmp_path, capsys):
+        # 10 cm across x_O: too wide for a named grasp, narrow enough across y_O for auto.
+        path = box_file(tmp_path, [0.10, 0.05, 0.06])
+        out = str(tmp_path / "out")
+        assert main(["experiments", "--objects", path, "--grasps", "lateral", "--out", out,
+                     "--report-only"]) == 2
+        assert capsys.readouterr().err.endswith("or use --grasp auto\n")
+        assert main(["experiments", "--objects", path, "--out", out, "--report-only"]) == 2
+        assert capsys.readouterr().err.endswith("has no trials; run a campaign first\n")
+
+    def test_grasp_auto_with_a_tilted_pose_exits_2_before_any_trial(self, tmp_path, capsys):
+        path = box_file(tmp_path, [0.04, 0.06, 0.1])
+        assert main(["experiments", "--objects", path, "--initial-poses", "b",
+                     "--out", str(tmp_path / "out")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1
+        assert "grasp auto takes a tilt-free initial pose (a or d)" in err
+        assert not (tmp_path / "out" / RESULTS).exists()
+
+    def test_a_trial_of_grasp_auto_starts_from_the_synthesized_grasp(self, tmp_path):
+        # Unresolved, grasp auto has no in-hand pose and the station refuses to build.
+        spec = TrialSpec(box_file(tmp_path, [0.04, 0.06, 0.1]), "auto", "a", True, 0)
+        settings = CampaignSettings(scenario=str(SCENARIOS_DIR / "default.scenario.yaml"),
+                                    max_time=0.1)
+        result = handover_trial(spec, settings)
+        assert result["simulated_seconds"] == pytest.approx(0.1)
+        assert result["last_stage"] != "ABORTED"
 
 
 class TestRealTrial:

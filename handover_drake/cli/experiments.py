@@ -18,8 +18,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--objects", nargs="+",
                         help="registered object names or object YAML files "
                              "(default: the paper's five)")
-    parser.add_argument("--grasps", nargs="+", choices=["lateral", "top", "bottom"],
-                        help="in-hand grasps (default: each object's of Tables 1 and 3)")
+    parser.add_argument("--grasps", nargs="+", choices=["lateral", "top", "bottom", "auto"],
+                        help="in-hand grasps: lateral, top, bottom (Table 3) or auto "
+                             "(synthesized from the mesh); default each object's of Tables 1 "
+                             "and 3, auto for an object YAML file")
     parser.add_argument("--initial-poses", nargs="+", choices=INITIAL_POSES, default=["a"],
                         help="initial poses of Table 5 (default: a)")
     parser.add_argument("--trials", type=int, default=20,
@@ -84,13 +86,15 @@ def run(args: argparse.Namespace) -> int:
                                 grasp_model=str(args.grasp_model or ""))
     if args.scenario:
         settings.scenario = args.scenario
-    hand = load_scenario(settings.scenario).hand
+    base = load_scenario(settings.scenario)
     objects = args.objects or list(PAPER_OBJECTS)
-    for obj in objects:
-        checked_object(obj, hand)
+    specs = trial_specs(objects, args.grasps, args.initial_poses, args.trials,
+                        stabilization, args.seed, faults)
+    for grasp, pose in dict.fromkeys((spec.grasp, spec.initial_pose) for spec in specs):
+        load_scenario(settings.scenario, grasp=grasp, initial_pose=pose)  # validates the pair
+    for obj, grasp in dict.fromkeys((spec.object, spec.grasp) for spec in specs):
+        checked_object(obj, base.hand, grasp, base.second_hand)
     if not args.report_only:
-        specs = trial_specs(objects, args.grasps, args.initial_poses, args.trials,
-                            stabilization, args.seed, faults)
         summary = run_campaign(specs, args.out, settings, args.workers, args.backend,
                                args.address)
         print(f"{summary.ran} trials run, {summary.skipped} already in "

@@ -38,6 +38,7 @@ from typing import TextIO
 
 from handover_drake.errors import UserInputError
 from handover_drake.experiments.classifier import classify, outcome
+from handover_drake.pose_selection.grasp_choice import default_grasp, resolve_auto_grasp
 from handover_drake.station.config import FaultConfig
 
 PAPER_OBJECTS = ("sugar_box", "chocolate_pudding_box", "mustard_bottle", "chips_can", "little_cup")
@@ -49,7 +50,8 @@ PAPER_GRASPS = {
     "chips_can": ("lateral",),
     "little_cup": ("lateral",),
 }
-"""The in-hand grasps ("poses") of Tables 1 and 3 per object; other objects: lateral."""
+"""The in-hand grasps ("poses") of Tables 1 and 3 per object; other objects: their
+default_grasp (auto for an object YAML file)."""
 REALISTIC_SCENARIO = Path(__file__).resolve().parent / "realistic.scenario.yaml"
 """The campaigns' default scenario: the default handover under realistic noise."""
 BACKENDS = ("process", "ray")
@@ -186,7 +188,8 @@ def trial_specs(
     faults: Sequence[str] = (),
 ) -> list[TrialSpec]:
     """The campaign's trials, trial index outermost (an interrupted campaign has all
-    conditions equally far along). grasps None: each object's PAPER_GRASPS; faults: the
+    conditions equally far along). grasps None: each object's PAPER_GRASPS, else its
+    default_grasp (auto for an object YAML file); faults: the
     FAULT_PRESETS kinds each condition meets, one trial each (none: no fault)."""
     if trials < 1:
         raise UserInputError(f"--trials must be at least 1, got {trials}")
@@ -197,7 +200,7 @@ def trial_specs(
         TrialSpec(obj, grasp, pose, stab, index, base_seed, fault)
         for index in range(trials)
         for obj in objects
-        for grasp in (grasps or PAPER_GRASPS.get(obj, ("lateral",)))
+        for grasp in (grasps or PAPER_GRASPS.get(obj, (default_grasp(obj),)))
         for pose in initial_poses
         for stab in settings[stabilization]
         for fault in (faults or ("",))
@@ -208,6 +211,7 @@ def handover_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
     """One `handover run` of the spec's scenario (the default trial function)."""
     from handover_drake.grasp.gmm import DEFAULT_GMM, GraspGMM
     from handover_drake.handover.pipeline import run_handover
+    from handover_drake.objects import load_object
     from handover_drake.scenario import load_scenario
     from handover_drake.station.icub import controlled_joints
     from handover_drake.station.noise import draw_noise
@@ -216,6 +220,8 @@ def handover_trial(spec: TrialSpec, settings: CampaignSettings) -> dict:
         settings.scenario, object=spec.object, grasp=spec.grasp,
         initial_pose=spec.initial_pose, stabilization=spec.stabilization, seed=spec.seed,
     )
+    if scenario.grasp == "auto":
+        resolve_auto_grasp(scenario, load_object(scenario.object))
     if spec.fault:
         scenario.faults = [*scenario.faults, copy.deepcopy(FAULT_PRESETS[spec.fault])]
         scenario.validate()
