@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 from handover_drake.grasp.stabilizer import GraspCommand
 from handover_drake.handover.config import CorrectionConfig, SupervisorConfig
 from handover_drake.handover.corrections import (
+    deeper_by,
     off_surface,
     recentre_offset,
     shift_hand,
@@ -608,3 +609,76 @@ class TestRecentreOnTheModel:
         X_WH2_from = system._second_hand_pose(q_from, core.second_arm, q_from[core.second_arm])
         np.testing.assert_allclose(X_WH2_from[:3, 3] - X_WH2[:3, 3],
                                    X_WH2[:3, :3] @ ((0.006 + clearance) * normal_H2), atol=2e-4)
+
+
+class TestDeeperBy:
+    """corrections.deeper_by: the margin, less whatever would bring the palm nearer than it."""
+
+    @pytest.mark.parametrize(("room", "extra"), [
+        (0.03, 0.01), (0.02, 0.01), (0.015, 0.005), (0.01, 0.0), (0.004, 0.0), (-0.002, 0.0),
+        (math.inf, 0.0), (math.nan, 0.0)])
+    def test_the_palm_keeps_the_margin(self, room, extra):
+        assert deeper_by(room, 0.01) == pytest.approx(extra, abs=1e-15)
+
+    def test_a_negative_or_infinite_margin_names_the_field(self):
+        from handover_drake.errors import UserInputError
+        for margin in (-0.001, math.inf, math.nan):
+            with pytest.raises(UserInputError, match=(
+                    rf"corrections.depth_margin = {margin}: must be finite and >= 0")):
+                CorrectionConfig(depth_margin=margin).validate()
+
+
+class TestDeepenedOnTheModel:
+    """HandoverSupervisor.deepened on the built pipeline's supervisor (depth_margin 10 mm): the
+    sugar box estimated square in front of the second palm, its near face a known gap off
+    the palm's face; the grasp pose moves along the approach by deeper_by(gap), its
+    orientation kept."""
+
+    @pytest.fixture(scope="class")
+    @staticmethod
+    def setup():
+        from handover_drake.handover.pipeline import build_handover
+        from handover_drake.scenario import load_scenario
+
+        scenario = load_scenario()
+        scenario.supervisor.corrections.depth_margin = 0.01
+        return build_handover(scenario)
+
+    @staticmethod
+    def pose(system, q):
+        arm = system._supervisor.second_arm
+        return system._second_hand_pose(q, arm, q[arm])
+
+    def estimate(self, setup, q, gap: float):
+        """X_H1O with the box's 38 mm side along the second hand's n, its 175 mm side along
+        f (wider than the 90 mm palm) and its near face `gap` off the palm's face."""
+        from pydrake.math import RigidTransform
+
+        system = setup.supervisor
+        X_H2O = np.eye(4)
+        X_H2O[:3, :3] = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+        palm_face = setup.station.scenario.hand.palm_half_extents[2]
+        X_H2O[2, 3] = palm_face + gap + 0.019
+        system._set_posture(q)
+        X_WH1 = system._first_hand_frame.CalcPoseInWorld(system._plant_context).GetAsMatrix4()
+        return RigidTransform(np.linalg.inv(X_WH1) @ self.pose(system, q) @ X_H2O)
+
+    @pytest.mark.parametrize(("gap", "extra"), [(0.03, 0.01), (0.015, 0.005), (0.006, 0.0)])
+    def test_the_grasp_pose_goes_deeper_along_the_approach(self, setup, gap, extra):
+        system = setup.supervisor
+        core = system._supervisor
+        q = core.q_home.copy()
+        q_waypoint = q.copy()
+        q_waypoint[core.second_arm[3]] -= 0.1  # the elbow: the approach's direction
+        plan = Plan(q_waypoint=q_waypoint, q_final=q, q_retreat=q.copy())
+        deeper, moved = system.deepened(plan, self.estimate(setup, q, gap))
+        assert moved == pytest.approx(extra, abs=5e-4)
+        X_start, X_end = self.pose(system, q_waypoint), self.pose(system, q)
+        direction = X_end[:3, 3] - X_start[:3, 3]
+        X_deeper = self.pose(system, deeper.q_final)
+        np.testing.assert_allclose(X_deeper[:3, 3] - X_end[:3, 3],
+                                   moved * direction / np.linalg.norm(direction), atol=2e-4)
+        np.testing.assert_allclose(X_deeper[:3, :3], X_end[:3, :3], atol=1e-3)
+        np.testing.assert_array_equal(deeper.q_retreat[core.second_arm],
+                                      deeper.q_final[core.second_arm])
+        np.testing.assert_array_equal(deeper.q_waypoint, plan.q_waypoint)

@@ -6,7 +6,8 @@ look's offsets being centimetres, where one linearization is off by a fraction o
 millimetre. :func:`shifted_plan` applies it to the approach's via points and final target.
 :func:`recentre_offset` is the tactile-guided second grasp's measure: where the second hand's
 first contacts put the object relative to its planned pose; :func:`off_surface`, the way off
-the surface they met.
+the surface they met. :func:`deeper_by` is how much deeper the grasp pose goes along the
+approach (corrections.depth_margin).
 """
 
 import dataclasses
@@ -109,3 +110,13 @@ def off_surface(normals_H: np.ndarray, touching: np.ndarray) -> np.ndarray:
     mean = normals[kept].mean(axis=0)
     norm = float(np.linalg.norm(mean))
     return mean / norm if norm > 1e-6 else np.zeros(3)
+
+
+def deeper_by(room: float, margin: float) -> float:
+    """How much deeper (m) the grasp pose goes along its approach: `margin`, less whatever
+    would leave the palm nearer than `margin` to the estimated object (`room`, m, the palm's
+    clearance to it at the planned pose), never negative, so that an object `margin` nearer
+    than the estimate still clears the palm; 0 for a room that is not finite."""
+    if not np.isfinite(room):
+        return 0.0
+    return float(np.clip(room - margin, 0.0, margin))

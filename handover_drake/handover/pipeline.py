@@ -46,7 +46,7 @@ from handover_drake.pose_selection.system import PoseSelector
 from handover_drake.scenario import Scenario
 from handover_drake.station.builder import Station, build_station
 from handover_drake.station.config import HandConfig
-from handover_drake.station.hands import FINGERS, behind_palm, finger_base, model_name
+from handover_drake.station.hands import FINGERS, behind_palm, finger_base, model_name, palm_face
 from handover_drake.station.icub import arm_joints, controlled_joints, hand_frame
 from handover_drake.station.mesh_queries import MeshQueries
 from handover_drake.station.selectors import state_selector
@@ -247,6 +247,7 @@ def build_handover(
             else lambda arm, spread: automatic_grip_strength(model, "second", arm, spread)
         ),
         distances=MeshDistanceModel(model.mesh),
+        second_palm_H2=palm_face(scenario.hand, second),
     ))
     supervisor.set_name("supervisor")
     encoders = builder.AddSystem(MatrixGain(state_selector(plant, station.icub, names)))

@@ -51,6 +51,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 from handover_drake.grasp.stabilizer import GraspMode
 from handover_drake.handover.config import PerceptionGate
 from handover_drake.handover.corrections import (
+    deeper_by,
     off_surface,
     recentre_offset,
     shift_hand,
@@ -145,12 +146,16 @@ class HandoverSupervisor(LeafSystem):
         second_hand: str,
         second_grip: Callable[[float, float], float] | None = None,
         distances: MeshDistanceModel | None = None,
+        second_palm_H2: np.ndarray | None = None,
     ):
         """`second_grip(moment_arm, finger_spread)` gives the second hand's grip strength (N)
         for the selected candidate's pinch geometry; None leaves the stabilizer's own.
         `distances`: the object's distance model, to check the estimate against the cloud
-        (None: the localizer's own mean distance only)."""
+        (None: the localizer's own mean distance only). `second_palm_H2`: points (k, 3, m)
+        on the second palm's face in its hand frame, the palm's clearance for
+        corrections.depth_margin (None: the grasp pose never goes deeper)."""
         super().__init__()
+        self._second_palm = second_palm_H2
         self._distances = distances
         self._second_grip = second_grip
         self._supervisor = supervisor
@@ -310,6 +315,8 @@ class HandoverSupervisor(LeafSystem):
         plan = plan_from(
             selection, self._reference_posture(context), s.first_arm, s.second_arm, grip
         )
+        if s.config.corrections.depth_margin > 0.0:
+            plan, record["deeper"] = self.deepened(plan, estimate.X_H1O)
         record["second_grip_strength"] = grip
         return PerceptionResult(ok=True, plan=plan, record=record)
 
@@ -361,6 +368,38 @@ class HandoverSupervisor(LeafSystem):
         self._set_posture(q_end)
         p_end = self._second_hand_frame.CalcPoseInWorld(self._plant_context).translation()
         return float(np.linalg.norm(p_end - p_start))
+
+    def deepened(self, plan: Plan, X_H1O: RigidTransform) -> tuple[Plan, float]:
+        """The plan with the second hand's grasp pose (and the retreat posture's second arm)
+        moved corrections.deeper_by further along the straight line from its pose at the
+        approach's last via point (or the waypoint) to the grasp pose, its orientation kept;
+        the room is the least distance of the palm's face to the estimated object (the
+        estimate X_H1O carried by the encoders' model) at the grasp pose, a lower bound of
+        its clearance along any direction. Returns the plan and how much deeper (m)."""
+        margin = self._supervisor.config.corrections.depth_margin
+        if self._second_palm is None or self._distances is None:
+            return plan, 0.0
+        X_H2O = self.planned_object(plan, X_H1O, plan.q_final)
+        palm_O = (self._second_palm - X_H2O[:3, 3]) @ X_H2O[:3, :3]
+        extra = deeper_by(float(np.min(self._distances.distances(palm_O))), margin)
+        if extra <= 0.0:
+            return plan, 0.0
+        self._set_posture(look_point(plan))
+        p_start = self._second_hand_frame.CalcPoseInWorld(self._plant_context).translation()
+        self._set_posture(plan.q_final)
+        p_end = self._second_hand_frame.CalcPoseInWorld(self._plant_context).translation()
+        direction = (p_end - p_start) / np.linalg.norm(p_end - p_start)
+        q_base = np.array(plan.q_final, dtype=float)
+        arm = self._supervisor.second_arm
+        q_final = q_base.copy()
+        q_final[arm] = shift_hand(q_base[arm], extra * direction,
+                                  lambda q: self._second_hand_pose(q_base, arm, q),
+                                  lambda q: self._second_hand_jacobian(q_base, arm, q),
+                                  *self._second_arm_limits)
+        q_retreat = None if plan.q_retreat is None else np.array(plan.q_retreat, dtype=float)
+        if q_retreat is not None:
+            q_retreat[arm] = q_final[arm]
+        return dataclasses.replace(plan, q_final=q_final, q_retreat=q_retreat), extra
 
     def planned_object(self, plan: Plan, X_H1O: RigidTransform, q: np.ndarray) -> np.ndarray:
         """The object where the plan puts it, seen from the second hand at q (4x4 X_H2O, the

@@ -80,6 +80,15 @@ def finger_base(config: HandConfig, side: str, finger: str) -> np.ndarray:
     return d.to_H(config.finger_base_f, t, palm_top)
 
 
+def palm_face(config: HandConfig, side: str, count: int = 5) -> np.ndarray:
+    """Points (count^2, 3) on a count x count grid over the palm's face, the side the
+    fingers stand out of, in H (m): what meets an object first when the hand goes deeper."""
+    d = HandDirections.of(side)
+    half = config.palm_half_extents
+    f, t = np.meshgrid(np.linspace(-half[0], half[0], count), np.linspace(-half[1], half[1], count))
+    return np.array([d.to_H(a, b, half[2]) for a, b in zip(f.ravel(), t.ravel(), strict=True)])
+
+
 def pinch_aperture(config: HandConfig) -> float:
     """The widest object the fingertips pinch (m): the distance along f between the thumb's
     and the fingers' bases, from which the fingers close towards each other."""
