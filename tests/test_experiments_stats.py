@@ -1,10 +1,10 @@
-"""The Wilson score interval of the campaigns' success rates."""
+"""The Wilson score interval of the campaigns' success rates, and the paired sign test."""
 
 import math
 
 import pytest
 
-from handover_drake.experiments.stats import Z_95, wilson_interval
+from handover_drake.experiments.stats import Z_95, sign_test, wilson_interval
 
 
 @pytest.mark.parametrize(("wins", "trials", "low", "high"), [
@@ -43,3 +43,15 @@ def test_z_is_the_normal_quantile():
 def test_impossible_counts_raise(wins, trials):
     with pytest.raises(ValueError, match="successes <= trials"):
         wilson_interval(wins, trials)
+
+
+@pytest.mark.parametrize(("wins", "losses", "p"), [
+    (9, 4, 2 * 1093 / 8192), (4, 9, 2 * 1093 / 8192), (6, 0, 2 / 64), (0, 5, 2 / 32),
+    (3, 3, 1.0), (0, 0, 1.0), (1, 0, 1.0)])
+def test_the_sign_test_is_twice_the_smaller_binomial_tail(wins, losses, p):
+    assert sign_test(wins, losses) == pytest.approx(p, rel=1e-12)
+
+
+def test_negative_counts_raise():
+    with pytest.raises(ValueError, match="need wins, losses >= 0"):
+        sign_test(-1, 3)

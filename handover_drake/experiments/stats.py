@@ -20,3 +20,16 @@ def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float
     low = 0.0 if successes == 0 else centre - half
     high = 1.0 if successes == trials else centre + half
     return low, high
+
+
+def sign_test(wins: int, losses: int) -> float:
+    """The two-sided exact sign test's p-value of `wins` against `losses` paired trials that
+    changed (ties left out): twice the smaller binomial(n, 1/2) tail, at most 1; 1 when
+    nothing changed. It asks only whether a paired change goes one way more than chance."""
+    if wins < 0 or losses < 0:
+        raise ValueError(f"need wins, losses >= 0, got {wins}, {losses}")
+    n = wins + losses
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, k) for k in range(min(wins, losses) + 1)) / 2.0 ** n
+    return min(1.0, 2.0 * tail)
