@@ -375,7 +375,8 @@ class HandoverSupervisor(LeafSystem):
         approach's last via point (or the waypoint) to the grasp pose, its orientation kept;
         the room is the least distance of the palm's face to the estimated object (the
         estimate X_H1O carried by the encoders' model) at the grasp pose, a lower bound of
-        its clearance along any direction. Returns the plan and how much deeper (m)."""
+        its clearance along any direction (unsigned: the selection keeps the open hand
+        outside the estimate). Returns the plan and how much deeper (m)."""
         margin = self._supervisor.config.corrections.depth_margin
         if self._second_palm is None or self._distances is None:
             return plan, 0.0

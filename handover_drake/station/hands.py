@@ -86,7 +86,7 @@ def palm_face(config: HandConfig, side: str, count: int = 5) -> np.ndarray:
     d = HandDirections.of(side)
     half = config.palm_half_extents
     f, t = np.meshgrid(np.linspace(-half[0], half[0], count), np.linspace(-half[1], half[1], count))
-    return np.array([d.to_H(a, b, half[2]) for a, b in zip(f.ravel(), t.ravel(), strict=True)])
+    return f.reshape(-1, 1) * d.f + t.reshape(-1, 1) * d.t + half[2] * d.n
 
 
 def pinch_aperture(config: HandConfig) -> float:
