@@ -62,14 +62,14 @@ class CorrectionConfig:
     touch_max_correction: float = 0.02
     touch_travel: float = 0.04
     guarded_approach: bool = True
-    depth_margin: float = 0.0
+    depth_margin: float = 0.01
     """The second hand's grasp pose goes up to this much (m) deeper along its approach than
     the plan, as far as the palm stays this much clear of the estimated object there
     (corrections.deeper_by): the open fingertips straddle the object, so no touch on the way
     in measures the object's depth along the approach, and the second arm's own kinematic
     error (about 1 cm at the hand under the icub profile) can leave the object that much
     farther than planned, where the pinch closes on its edge; one closed that much deeper
-    holds. 0: off."""
+    holds (docs/decisions.md, "The second grasp closed deeper"). 0: off."""
     touch_clearance: float = 0.003
     """How far (m) the first step after a contact takes the touching fingertips beyond the
     surface they met: pose_selection.avoidance.margin's 3 mm, the clearance the open hand's
