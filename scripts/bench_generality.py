@@ -31,8 +31,17 @@ best of 3 selects after a first one) for the sugar box and the chips can held la
 the left hand, with the paper's candidates and with the synthesized set (goals: 0.1 s for
 the paper's 8, 0.3 s for the synthesized sets), with the 1-minute load average.
 
+With --save DIR, each handover run's JSON (selected candidate, second grasps, history) is
+written to DIR/OBJECT_HAND_NOISE.json for diagnosis. With --reuse DIR (the --save of another
+code base, same seed), a run that needed no retry there is first simulated for REUSE_UNTIL
+seconds here: when its pose selection picks the same candidate, the rest of the simulation
+is the same and the saved result is reused (marked in the table); else it runs whole.
+--runs-only skips the synthesis table (the objects that cannot be handed over are still
+refused first).
+
 Usage: .venv/bin/python scripts/bench_generality.py OUT_DIR [--seed 0] [--only OBJECT ...]
-       [--handover [--first-hands left right] [--noise none realistic]] [--selection-times]
+       [--runs-only] [--handover [--first-hands left right] [--noise none realistic]
+       [--save DIR] [--reuse DIR]] [--selection-times]
 """
 
 import argparse
@@ -184,12 +193,16 @@ def candidate_counts(model, first_hand: str) -> str:
     return f"{len(engine.candidates.candidates)} / {counts[index] if index >= 0 else '-'}"
 
 
-def run_handover(path: Path, first_hand: str, noise: str, seed: int) -> dict:
-    """One `handover run --json` in its own process (waited for): its JSON, or the exit code
-    and the last line of stderr when it printed none."""
+def run_handover(path: Path, first_hand: str, noise: str, seed: int,
+                 max_time: float | None = None) -> dict:
+    """One `handover run --json` in its own process (waited for), `max_time` simulated seconds
+    at most (None: the whole run): its JSON, or the exit code and the last line of stderr
+    when it printed none."""
     command = [sys.executable, "-m", "handover_drake.cli", "run", "--scenario",
                str(SCENARIOS[noise]), "--object", str(path), "--grasp", "auto",
                "--first-hand", first_hand, "--seed", str(seed), "--json"]
+    if max_time is not None:
+        command += ["--max-time", str(max_time)]
     start = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True, cwd=REPO)
     wall = time.perf_counter() - start
@@ -202,10 +215,34 @@ def run_handover(path: Path, first_hand: str, noise: str, seed: int) -> dict:
     return result
 
 
+REUSE_UNTIL = 3.0
+"""Simulated seconds a --reuse run is simulated to learn its first pose selection (the
+first look ends near 2.3 s)."""
+
+
+def reused_or_run(path: Path, first_hand: str, noise: str, seed: int,
+                  saved: Path | None) -> dict:
+    """The run's JSON: with a saved run of the same case in `saved` that needed no retry,
+    this code's first REUSE_UNTIL seconds, and when its selection picks the saved run's
+    candidate the rest is the same simulation, so the saved result stands ("reused": True);
+    otherwise (or without `saved`) the whole run."""
+    file = None if saved is None else saved / f"{path.stem}_{first_hand}_{noise}.json"
+    if file is not None and file.exists():
+        before = json.loads(file.read_text())
+        if not before.get("retries") and before.get("selected_candidate") is not None:
+            start = run_handover(path, first_hand, noise, seed, REUSE_UNTIL)
+            if start.get("selected_candidate") == before["selected_candidate"]:
+                return {**before, "reused": True, "bench_wall": start["bench_wall"]}
+    return run_handover(path, first_hand, noise, seed)
+
+
 def handovers(objects: list[tuple[Everyday, Path]], hands: list[str], noises: list[str],
-              seed: int, counted: dict[tuple[str, str], str]) -> None:
+              seed: int, counted: dict[tuple[str, str], str], save: Path | None = None,
+              reuse: Path | None = None) -> None:
     """The handover table and the success counts per noise (module docstring); `counted`:
-    :func:`candidate_counts` by object name and first hand."""
+    :func:`candidate_counts` by object name and first hand; each run's JSON into
+    save/OBJECT_HAND_NOISE.json when `save` is given, saved runs in `reuse` reused where
+    the pick is the same (:func:`reused_or_run`)."""
     print(f"\nload average (1 min) before the handovers: {os.getloadavg()[0]:.2f}")
     print("| object | first hand | noise | success | failure | candidates synthesized / "
           "screened | selection (s) | run wall (s) |")
@@ -215,14 +252,19 @@ def handovers(objects: list[tuple[Everyday, Path]], hands: list[str], noises: li
         for hand in hands:
             counts = counted[obj.name, hand]
             for noise in noises:
-                result = run_handover(path, hand, noise, seed + trial)
+                result = reused_or_run(path, hand, noise, seed + trial, reuse)
+                reused = " (same pick: reused)" if result.get("reused") else ""
+                if save is not None:
+                    save.mkdir(parents=True, exist_ok=True)
+                    (save / f"{obj.name}_{hand}_{noise}.json").write_text(json.dumps(result))
                 selection = (result.get("stage_seconds") or {}).get("pose_selection_wall")
                 tally[noise][0] += bool(result["success"])
                 tally[noise][1] += 1
                 print(f"| {obj.name} | {hand} | {noise} | {'yes' if result['success'] else 'no'}"
                       f" | {result['failure_reason'] or '-'} | {counts} | "
                       f"{'-' if selection is None else f'{selection:.2f}'} | "
-                      f"{result['bench_wall']:.0f} |", flush=True)
+                      f"{result['bench_wall']:.0f}{reused} |",
+                      flush=True)
     print("\n| noise | successes | Wilson 95 % |\n|---|---|---|")
     for noise, (wins, runs) in tally.items():
         low, high = wilson_interval(wins, runs)
@@ -260,6 +302,13 @@ def main() -> None:
     parser.add_argument("--first-hands", nargs="+", choices=("left", "right"),
                         default=["left", "right"])
     parser.add_argument("--noise", nargs="+", choices=tuple(SCENARIOS), default=["none"])
+    parser.add_argument("--save", type=Path, default=None,
+                        help="write each handover run's JSON into this directory")
+    parser.add_argument("--reuse", type=Path, default=None,
+                        help="a --save directory of another code base: a run picking the same "
+                             "candidate there reuses its result")
+    parser.add_argument("--runs-only", action="store_true",
+                        help="skip the synthesis table (its candidate counts print as -)")
     parser.add_argument("--selection-times", action="store_true",
                         help="first print the pose selection's times (module docstring)")
     args = parser.parse_args()
@@ -286,6 +335,10 @@ def main() -> None:
         if reason:
             print(f"{row} - | - | cannot be handed over: {reason.split(': ', 1)[1]} | - | - |")
             continue
+        if args.runs_only:
+            runnable.append((obj, path))
+            counted.update({(obj.name, first): "-" for first in ("left", "right")})
+            continue
         start = time.perf_counter()
         result = {side: synthesize(model, side) for side in ("left", "right")}
         synthesis = time.perf_counter() - start
@@ -305,7 +358,8 @@ def main() -> None:
           f"{len(args.only) if args.only else len(OBJECTS)}")
     print(f"load average (1 min) after: {os.getloadavg()[0]:.2f}")
     if args.handover:
-        handovers(runnable, args.first_hands, args.noise, args.seed, counted)
+        handovers(runnable, args.first_hands, args.noise, args.seed, counted, args.save,
+                  args.reuse)
 
 
 if __name__ == "__main__":

@@ -12,19 +12,20 @@ current arm postures, these steps:
    pose and the weight's moment about its pinch (a set above ipopt_every_up_to: the
    screen and pre-solve of :class:`_LazyIk` instead, Ipopt on the best few);
 4. :meth:`~PoseSelectionEngine._choose`: the distance (Eq. 10) and manipulability (Eq. 11)
-   ranking (:mod:`.ranking`), then for the best candidate the approach waypoint (Sec. 3.5:
-   Eq. 9 for X_H1Oj_approach with the first arm held at q_first*, warm-started from q_j*,
-   :meth:`.ik.TwoArmChain.solve_waypoint`, so that only the second arm moves between
-   waypoint and final pose) and the first hand's retreat. A best candidate whose waypoint
-   fails, whose moves to the waypoint sweep the hand through the object or the first hand,
-   carry the object into the chest or, for an IK pose off the candidate's orientation
-   (Eq. 9 minimises that error, it does not bound it), strike the object with the open
-   second hand's fingertips on the approach, becomes infeasible and the ranking is redone
-   without it. Before any Ipopt solve of a best, the waypoint screen
-   (:meth:`~PoseSelectionEngine._waypoint_screen`, the best and the next few together)
-   runs the Newton pre-solve on its approach poses: a best whose second hand cannot even
-   be placed at one of them is set aside, and Ipopt tries the set-aside ones only when no
-   other candidate is left.
+   ranking, with config.hold_ranking also the pinch's hold (the centre of mass's distance
+   from the second hand's pinch axis, :mod:`.ranking`), then for the best candidate the
+   approach waypoint (Sec. 3.5: Eq. 9 for X_H1Oj_approach with the first arm held at
+   q_first*, warm-started from q_j*, :meth:`.ik.TwoArmChain.solve_waypoint`, so that only
+   the second arm moves between waypoint and final pose) and the first hand's retreat. A
+   best candidate whose waypoint fails, whose moves to the waypoint sweep the hand through
+   the object or the first hand, carry the object into the chest or, for an IK pose off the
+   candidate's orientation (Eq. 9 minimises that error, it does not bound it), strike the
+   object with the open second hand's fingertips on the approach, becomes infeasible and the
+   ranking is redone without it. Before any Ipopt solve of a best, the waypoint screen
+   (:meth:`~PoseSelectionEngine._waypoint_screen`, the best and the next few together) runs
+   the Newton pre-solve on its approach poses: a best whose second hand cannot even be
+   placed at one of them is set aside, and Ipopt tries the set-aside ones only when no other
+   candidate is left.
 The first hand's retreat (ours) is the first arm's joints that back H1 off the object,
 straight back along its palm normal or back and sideways, the second arm held at q_j*, found
 by the pre-solve's Newton steps (:meth:`.ik.TwoArmChain.reach_many`), such that the open first
@@ -192,6 +193,7 @@ class PoseSelectionEngine:
         self._scene = None
         self.second_proximal = np.full((len(X_OOj), 3), np.nan)
         self.moment_arm = np.full(len(X_OOj), np.nan)
+        self.com_distance = np.full(len(X_OOj), np.nan)
         self.finger_spread = np.full(len(X_OOj), np.nan)
         self._boxes_H2_closed: list = []
         self._tips_H2 = np.full((len(X_OOj), 3, 3), np.nan)
@@ -207,6 +209,7 @@ class PoseSelectionEngine:
                 self.config.hand, self.second_hand, proximal, avoid.second_distal,
                 RigidTransform(X).inverse().multiply(model.center_of_mass),
             )
+            self.com_distance[j] = self.moment_arm[j]
             if not self.candidates.candidates[j].fingertip:
                 self.moment_arm[j] = 0.0  # the palm, behind the object, takes its moment
             self._boxes_H2_closed.append(hand_boxes(
@@ -434,7 +437,7 @@ class PoseSelectionEngine:
         screened: dict[int, bool] = {}
         set_aside: list[CandidateResult] = []
         while True:
-            ranking = rank_candidates(distance, manipulability, self._rankable(results))
+            ranking = self._rank(distance, manipulability, results)
             if ranking.selected < 0 and set_aside:  # Ipopt solves each of their steps
                 for r in set_aside:
                     r.feasible, r.reason = True, ""
@@ -469,7 +472,7 @@ class PoseSelectionEngine:
                 # where it is.
                 best, waypoint, approach = no_retreat
                 best.feasible, best.reason = True, ""
-                ranking = rank_candidates(distance, manipulability, self._rankable(results))
+                ranking = self._rank(distance, manipulability, results)
                 return _Choice(ranking, best.index, best.q, waypoint.q, waypoint, approach,
                                best.q, 0.0)
             best = results[ranking.selected]
@@ -631,6 +634,13 @@ class PoseSelectionEngine:
             if first_counting[1] > 0.0:
                 return first_counting
         return first_counting
+
+    def _rank(self, distance: np.ndarray, manipulability: list[float],
+              results: list[CandidateResult]) -> Ranking:
+        """The ranking of the rankable candidates (:meth:`_rankable`): Eq. 10 and 11, and with
+        config.hold_ranking the hold rank on :attr:`com_distance` (:mod:`.ranking`)."""
+        hold = self.com_distance if self.config.hold_ranking else None
+        return rank_candidates(distance, manipulability, self._rankable(results), hold)
 
     def _rankable(self, results: list[CandidateResult]) -> np.ndarray:
         """The feasible candidates the ranking chooses among: the fallback positions' ones

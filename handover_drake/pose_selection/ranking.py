@@ -17,6 +17,14 @@ term: Eq. 9 already minimises the orientation error and the paper ranks on d and
 only. A near pose can therefore not win on manipulability alone unless it is also among the best
 reachable (Fig. 9: the farther poses survive the first ranking, the most
 manipulable of them is chosen). Infeasible candidates score -1 and rank last.
+
+3. Hold (ours, when `hold` is given): h_j, the distance [m] of the object's centre of mass
+   from the second hand's pinch axis at candidate j, the weight's lever about that axis in
+   its worst orientation; nearer is better, r_h counts the feasible candidates with a
+   strictly larger h, and the score is r_d + r_m + r_h. The grip is sized for the static
+   moment only, so the release's jolt and the arm's moves home (moments that grow with h)
+   are what a pinch far from the centre of mass cannot hold, and Eq. 10 alone favours the
+   far ends of the object, away from the first hand near its centre of mass.
 """
 
 import dataclasses
@@ -42,15 +50,20 @@ def ranks(values: np.ndarray, tolerance: float = TIE_TOLERANCE) -> np.ndarray:
 
 
 def rank_candidates(
-    distance: np.ndarray, manipulability: np.ndarray, feasible: np.ndarray
+    distance: np.ndarray, manipulability: np.ndarray, feasible: np.ndarray,
+    hold: np.ndarray | None = None,
 ) -> Ranking:
-    """Sequential ranking by distance (Eq. 10) then manipulability (Eq. 11)."""
+    """Sequential ranking by distance (Eq. 10) then manipulability (Eq. 11), and with `hold`
+    (m, the centre of mass's distance from each pinch axis) the hold rank of the module
+    docstring in the sum."""
     distance = np.asarray(distance, dtype=float)
     manipulability = np.asarray(manipulability, dtype=float)
     feasible = np.asarray(feasible, dtype=bool)
     score = np.full(len(distance), -1.0)
     if feasible.any():
         score[feasible] = ranks(distance[feasible]) + ranks(manipulability[feasible])
+        if hold is not None:
+            score[feasible] += ranks(-np.asarray(hold, dtype=float)[feasible])
     # np.lexsort sorts by the last key first.
     order = np.lexsort((-manipulability, -distance, -score))
     selected = int(order[0]) if feasible.any() else -1
