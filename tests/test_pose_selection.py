@@ -474,7 +474,7 @@ class TestRetreatAndPinch:
         feasible_but_5 = [c.feasible or c.index == 5 for c in selection.candidates]
         assert rank_candidates([c.distance for c in selection.candidates],
                                [c.manipulability for c in selection.candidates],
-                               feasible_but_5, engine.com_distance).selected == 5
+                               feasible_but_5).selected == 5
         assert not passed_over.feasible
         assert passed_over.reason == (
             "the open first hand finds no retreat off the object that keeps its fingertips "
@@ -589,7 +589,7 @@ class TestTurnedInHand:
         assert any(f and b for f, b in zip(feasible, fallback, strict=True))
         unrestricted = rank_candidates([c.distance for c in selection.candidates],
                                        [c.manipulability for c in selection.candidates],
-                                       feasible, engine.com_distance).selected
+                                       feasible).selected
         assert fallback[unrestricted]
         assert not fallback[selection.selected]
         assert selection.candidates[selection.selected].feasible
@@ -622,7 +622,7 @@ class TestOpenFingertips:
         feasible_but_5 = [c.feasible or c.index == 5 for c in selection.candidates]
         assert rank_candidates([c.distance for c in selection.candidates],
                                [c.manipulability for c in selection.candidates],
-                               feasible_but_5, engine.com_distance).selected == 5
+                               feasible_but_5).selected == 5
         assert selection.selected != 5
         # The strike, computed apart: the thumb's sphere on the approach polyline.
         waypoint, approach = engine._solve_approach(turned)

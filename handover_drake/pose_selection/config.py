@@ -118,10 +118,10 @@ class PoseSelectionConfig:
     keeps (the paper's evaluation; its sets have 8-24); a larger set, such as a synthesized
     one, is screened, pre-solved by Newton steps and confirmed by Ipopt only for the best
     few (engine._LazyIk), which keeps its selection within a few tenths of a second."""
-    hold_ranking: bool = True
+    hold_ranking: bool = False
     """Rank the candidates by their pinch's hold too (the centre of mass's distance from the
     second hand's pinch axis, nearer first: :mod:`.ranking`, step 3) besides Eq. 10 and 11;
-    False: the paper's two rankings alone."""
+    False (default): the paper's two rankings alone."""
     candidates: str = ""
     """The second hand's candidates: "paper" (the annotated set of models/candidates, Table 2;
     for a user's object the generic positions), "synth" (synthesized from the mesh,
