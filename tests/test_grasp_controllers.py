@@ -506,3 +506,81 @@ class TestSpringRests:
         s = self.step(machine, s, [True, True, True])
         np.testing.assert_array_equal(s.q_hold, self.q)
         np.testing.assert_array_equal(s.stiffness, machine.force.stiffness(holding=True))
+
+
+class TestLatchedTargets:
+    """The GMM's targets latch where the grasp settles near them and stay while the
+    prediction moves; a disturbance of alpha_o lets the GMM steer again."""
+
+    points = TestGraspStateMachine.points
+    config = GraspStabilizerConfig(open_non_proximal=[0.3, 0.3, 0.3])
+    latched_non_proximal = np.full(3, 0.3)
+    tolerance = config.force.holding_tolerance
+
+    def alpha(self, points: np.ndarray) -> float:
+        c = self.config
+        return object_position_alpha(*points, c.thumb_base, c.middle_base)
+
+    def settled(self, gmm: FixedTarget):
+        """A machine whose first stabilizing period settles (the GMM's target within the
+        tolerance) with the predicted non-proximal joints where they are."""
+        machine = GraspStateMachine(self.config, gmm)
+        s = dataclasses.replace(machine.initial_state(), mode=GraspMode.STABILIZE,
+                                q_grasp=np.full(3, math.nan))
+        s = self.step(machine, s, self.points)
+        assert s.settled
+        return machine, s
+
+    @staticmethod
+    def step(machine, s, points):
+        return machine.step(s, grasp=True, q=np.full(3, 0.3), forces=np.ones(3),
+                            points=points, in_contact=np.ones(3, dtype=bool))
+
+    def test_latches_at_the_alpha_reached(self):
+        alpha = self.alpha(self.points)
+        machine, s = self.settled(FixedTarget(alpha + 0.5 * self.tolerance, (0.3, 0.3, 0.3)))
+        assert s.alpha_target == alpha
+        np.testing.assert_array_equal(s.q_hold, np.full(3, 0.3))
+
+    def test_targets_stay_while_the_prediction_moves(self):
+        alpha = self.alpha(self.points)
+        gmm = FixedTarget(alpha + 0.5 * self.tolerance, (0.3, 0.3, 0.3))
+        machine, s = self.settled(gmm)
+        slipped = self.points + np.array([0.0, 0.002, 0.0])
+        assert 0.0 < abs(self.alpha(slipped) - alpha) < self.config.object_position.disturbance
+        gmm.alpha_target, gmm.non_proximal = alpha - 0.05, np.array([0.05, 0.6, 0.1])
+        for points in (self.points, slipped, self.points, slipped):
+            s = self.step(machine, s, points)
+            assert s.settled
+            assert s.alpha_target == alpha
+            np.testing.assert_array_equal(s.non_proximal, self.latched_non_proximal)
+
+    def test_a_disturbance_steers_again_then_latches_anew(self):
+        alpha = self.alpha(self.points)
+        gmm = FixedTarget(alpha + 0.5 * self.tolerance, (0.3, 0.3, 0.3))
+        machine, s = self.settled(gmm)
+        disturbed = self.points + np.array([0.0, 0.01, 0.0])
+        alpha_disturbed = self.alpha(disturbed)
+        assert abs(alpha_disturbed - alpha) > self.config.object_position.disturbance
+        gmm.alpha_target, gmm.non_proximal = alpha_disturbed + 2.0 * self.tolerance, np.full(3, 0.6)
+        s = self.step(machine, s, disturbed)
+        step = self.config.approach.speed * self.config.period
+        assert not s.settled
+        assert s.alpha_target == gmm.alpha_target
+        np.testing.assert_allclose(s.non_proximal, np.full(3, 0.3 + step), rtol=0, atol=1e-12)
+        gmm.alpha_target = alpha_disturbed - 0.5 * self.tolerance
+        s = self.step(machine, s, disturbed)
+        assert s.settled
+        assert s.alpha_target == alpha_disturbed
+
+    def test_a_target_never_reached_is_followed(self):
+        alpha = self.alpha(self.points)
+        gmm = FixedTarget(alpha + 2.0 * self.tolerance)
+        machine = GraspStateMachine(self.config, gmm)
+        s = dataclasses.replace(machine.initial_state(), mode=GraspMode.STABILIZE,
+                                q_grasp=np.full(3, math.nan))
+        for target in (alpha + 2.0 * self.tolerance, alpha - 3.0 * self.tolerance):
+            gmm.alpha_target = target
+            s = self.step(machine, s, self.points)
+            assert not s.settled
+            assert s.alpha_target == target
