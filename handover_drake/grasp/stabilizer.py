@@ -192,13 +192,13 @@ class GraspStateMachine:
                  points: np.ndarray) -> tuple[float, np.ndarray, bool]:
         """alpha_o's target [rad], the non-proximal targets [rad] and whether they are latched.
 
-        The GMM gives a grasp to reach, not a path to track: its prediction, conditioned on the
-        contact triangle, moves with every slip of the fingertips, and a target that follows
-        it keeps the object moving in the hand. So the targets follow the GMM (the
-        non-proximal ones at the fingers' closing speed) until alpha_o comes within
-        force.holding_tolerance of its target, then latch: alpha_o's at the alpha_o reached,
-        where the holding spring rests, the others where they are. The GMM steers again only
-        when alpha_o leaves the latched target by more than object_position.disturbance.
+        The targets follow the GMM (the non-proximal ones at the fingers' closing speed) until
+        alpha_o comes within force.holding_tolerance of its target, then latch, alpha_o's at
+        the alpha_o reached (where the holding spring rests) and the others where they are,
+        because the GMM gives a grasp to reach, not a path to track: a target that kept
+        following its prediction, which moves with the contact triangle, would keep the
+        object moving in the hand. The GMM steers again once alpha_o leaves the latched
+        target by more than object_position.disturbance.
         """
         c = self.config
         if s.settled and abs(alpha - s.alpha_target) <= c.object_position.disturbance:
