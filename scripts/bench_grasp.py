@@ -6,11 +6,8 @@ Each trial shifts the object's start in the hand by a seeded uniform draw of up 
 all fingertips on the object, the object still in the hand at the end); falls, unstable
 grasps and contact-solver failures are counted as such.
 
-    .venv/bin/python scripts/bench_grasp.py --seeds 3 [--first-seed 0] [--stabilization on]
-        [--objects ...] [--scenario FILE]
-
---seeds N runs seeds first-seed .. first-seed + N - 1 (default 0 ..), so that seeds never
-tuned on can be kept apart.
+    .venv/bin/python scripts/bench_grasp.py --seeds 3 [--stabilization on] [--objects ...]
+        [--scenario FILE]
 
 --scenario starts every trial from that scenario file (default: the default scenario), so
 that controller or hand settings can be compared on the same trials. --grasp-model steers
@@ -30,7 +27,6 @@ from handover_drake.scenario import load_scenario
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--motion", choices=["handover", "shake"], default="handover")
     parser.add_argument("--jitter", type=float, default=0.002, help="start offset bound [m]")
     parser.add_argument("--objects", nargs="*", default=None)
@@ -39,9 +35,6 @@ def main() -> int:
     parser.add_argument("--grasp-model", default=None,
                         help="GMM YAML steering alpha_o, or 'default' (default: none)")
     args = parser.parse_args()
-    if args.seeds < 1 or args.first_seed < 0:
-        parser.error(f"--seeds {args.seeds} --first-seed {args.first_seed}: need seeds >= 1 "
-                     "and first-seed >= 0")
     gmm = None if args.grasp_model is None else GraspGMM.load(
         DEFAULT_GMM if args.grasp_model == "default" else args.grasp_model)
     objects = args.objects or registered_objects()
@@ -55,7 +48,7 @@ def main() -> int:
             results = [hold_object(load_scenario(args.scenario, object=name, seed=seed,
                                                  stabilization=stabilization),
                                    args.motion, gmm=gmm, jitter=args.jitter)
-                       for seed in range(args.first_seed, args.first_seed + args.seeds)]
+                       for seed in range(args.seeds)]
             count = {s: sum(r.status == s for r in results)
                      for s in ("held", "fell", "unstable", "failed")}
             held = [r for r in results if r.status == "held"]
@@ -69,8 +62,7 @@ def main() -> int:
                         f"{count['fell']}/{n} | {count['unstable']}/{n} | {count['failed']}/{n} | "
                         f"{cells} |")
             print(rows[-1], flush=True)
-    print(f"\n{args.motion} motion, seeds {args.first_seed}-{args.first_seed + args.seeds - 1}, "
-          f"start jitter {1000 * args.jitter:g} mm, "
+    print(f"\n{args.motion} motion, {args.seeds} seeds, start jitter {1000 * args.jitter:g} mm, "
           f"scenario {args.scenario or 'default'}, GMM {args.grasp_model or 'none'}\n")
     print("\n".join(rows))
     return 0

@@ -71,12 +71,7 @@ class ForcePIConfig:
     holding_tolerance: [rad of alpha_o]; the holding spring waits for alpha_o to reach its
       target, since a spring holding the object away from the target winds the alpha_o loop
       into its limits and lightens a finger until it lets go; a target never reached leaves
-      only the centring. Within it the grasp has settled and the GMM's targets latch
-      (grasp.stabilizer.GraspStateMachine._targets), alpha_o's at the alpha_o reached, so
-      that the spring and the alpha_o loop agree; 0.06 rad (3.4 deg) stops the GMM from
-      rolling the object in the hand once it is near the demonstrated grasp, which kept the
-      grasp bench within 3 mm and 3 deg with the GMM (docs/decisions.md, "The GMM's
-      targets latch").
+      only the centring.
     """
 
     lever_arm: float = 0.026
@@ -84,7 +79,7 @@ class ForcePIConfig:
     integral_gain: float = 0.26
     centring_stiffness: float = 2.0
     holding_stiffness: float = 8.0
-    holding_tolerance: float = 0.06
+    holding_tolerance: float = 0.03
 
 
 
@@ -108,10 +103,6 @@ class ObjectPositionPIDConfig:
       winds into its limits when the GMM's target cannot be reached and lightens a finger
       until it lets go (docs/decisions.md, "A holding spring").
     derivative_gain: [N s/rad], damps the object's motion along the axis.
-    disturbance: [rad]; alpha_o this far from the target latched once the grasp settled is
-      a disturbance and the GMM steers again (grasp.stabilizer.GraspStateMachine._targets);
-      twice the drift of a held object while the arm moves (about 0.05 rad), so that the
-      motion alone never re-queries it.
     """
 
     grip_strength: float = 3.0
@@ -119,7 +110,6 @@ class ObjectPositionPIDConfig:
     proportional_gain: float = 40.0
     integral_gain: float = 5.0
     derivative_gain: float = 0.2
-    disturbance: float = 0.1
 
 
 @dataclasses.dataclass
@@ -203,7 +193,6 @@ class GraspStabilizerConfig:
             "object_position.proportional_gain": self.object_position.proportional_gain,
             "object_position.integral_gain": self.object_position.integral_gain,
             "object_position.derivative_gain": self.object_position.derivative_gain,
-            "object_position.disturbance": self.object_position.disturbance,
         }
         for name, value in positive.items():
             if not (math.isfinite(value) and value > 0.0):

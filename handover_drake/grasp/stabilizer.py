@@ -1,8 +1,7 @@
 """The grasp stabilizer's state machine as a pure core (paper Sec. 3.1, Fig. 2).
 
 open -> approach (close at constant speed until every fingertip touches) ->
-stabilize (force PI per finger under the alpha_o PID, targets from the GMM until the grasp
-settles, then latched),
+stabilize (force PI per finger under the alpha_o PID, targets from the GMM),
 or -> hold (the paper's baseline: the original's closing until contact or stall, then
 holding the reached angles, grasp.baseline) when stabilization is off; a release command
 returns to open from any mode.
@@ -54,7 +53,6 @@ class StabilizerState:
     q_hold: the holding spring's [rad], at the first such period with alpha_o within the
     tolerance of its target (nan before: no holding spring; GraspStateMachine._rest);
     alpha, alpha_target: last measured and target alpha_o [rad] (nan before);
-    settled: the GMM's targets are latched (GraspStateMachine._targets);
     f_ref: force set-points [N]; effort: proximal efforts [N m];
     non_proximal: non-proximal joint targets [rad];
     stiffness: the 3x3 stiffness of the springs inside `effort` [N m/rad] (the position
@@ -77,7 +75,6 @@ class StabilizerState:
     stiffness: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((3, 3)))
     q_sample: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     q_hold: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, math.nan))
-    settled: bool = False
 
     def __deepcopy__(self, memo: dict) -> "StabilizerState":
         return self
@@ -170,7 +167,7 @@ class GraspStateMachine:
                 s = dataclasses.replace(
                     s, mode=GraspMode.STABILIZE, force=self.force.start(),
                     position=self.position.start(), q_grasp=np.full(3, math.nan),
-                    q_hold=np.full(3, math.nan), alpha_target=math.nan, settled=False,
+                    q_hold=np.full(3, math.nan), alpha_target=math.nan,
                     f_ref=force_setpoints(g, 0.0))
         if s.mode == GraspMode.HOLD:
             return dataclasses.replace(s, effort=self.approach.hold(s.approach, q))
@@ -188,43 +185,23 @@ class GraspStateMachine:
             s = dataclasses.replace(s, q_hold=q.copy())
         return s
 
-    def _targets(self, s: StabilizerState, alpha: float,
-                 points: np.ndarray) -> tuple[float, np.ndarray, bool]:
-        """alpha_o's target [rad], the non-proximal targets [rad] and whether they are latched.
-
-        The targets follow the GMM (the non-proximal ones at the fingers' closing speed) until
-        alpha_o comes within force.holding_tolerance of its target, then latch, alpha_o's at
-        the alpha_o reached (where the holding spring rests) and the others where they are,
-        because the GMM gives a grasp to reach, not a path to track: a target that kept
-        following its prediction, which moves with the contact triangle, would keep the
-        object moving in the hand. The GMM steers again once alpha_o leaves the latched
-        target by more than object_position.disturbance.
-        """
-        c = self.config
-        if s.settled and abs(alpha - s.alpha_target) <= c.object_position.disturbance:
-            return s.alpha_target, s.non_proximal, True
-        alpha_target, predicted = self.gmm.predict(triangle_edges(points))
-        step = c.approach.speed * c.period
-        non_proximal = s.non_proximal + np.clip(np.asarray(predicted) - s.non_proximal,
-                                                -step, step)
-        if abs(alpha - alpha_target) <= c.force.holding_tolerance:
-            return alpha, non_proximal, True
-        return alpha_target, non_proximal, False
-
     def _stabilize(self, s, q, forces, points, in_contact, g, hold_alpha) -> StabilizerState:
         """High level (only while all three fingertips touch) then low level."""
         c, dt = self.config, self.config.period
         if np.all(in_contact):
             alpha = object_position_alpha(*points, c.thumb_base, c.middle_base)
-            alpha_target, non_proximal, settled = s.alpha_target, s.non_proximal, s.settled
+            alpha_target, non_proximal = s.alpha_target, s.non_proximal
             if self.gmm is not None and not hold_alpha:
-                alpha_target, non_proximal, settled = self._targets(s, alpha, points)
+                alpha_target, predicted = self.gmm.predict(triangle_edges(points))
+                step = c.approach.speed * dt
+                non_proximal = s.non_proximal + np.clip(
+                    np.asarray(predicted) - s.non_proximal, -step, step)
             elif math.isnan(alpha_target):
                 alpha_target = alpha
             position, f_ref, _ = self.position.update(s.position, alpha_target, alpha, dt, g)
             s = self._rest(dataclasses.replace(
                 s, alpha=alpha, alpha_target=alpha_target, position=position, f_ref=f_ref,
-                non_proximal=np.asarray(non_proximal), settled=settled), q)
+                non_proximal=np.asarray(non_proximal)), q)
         q_grasp = q if np.isnan(s.q_grasp).any() else s.q_grasp
         q_hold = s.q_hold if s.holding else None
         force, tau = self.force.update(s.force, s.f_ref, forces, q, q_grasp, dt, q_hold)
