@@ -151,7 +151,7 @@ class HandoverSupervisor(LeafSystem):
         """`second_grip(moment_arm, finger_spread)` gives the second hand's grip strength (N)
         for the selected candidate's pinch geometry; None leaves the stabilizer's own.
         `distances`: the object's distance model, to check the estimate against the cloud
-        (None: the localizer's own mean distance only). `second_palm_H2`: points (k, 3, m)
+        (None: the localizer's own mean distance only). `second_palm_H2`: points (k, 3), m,
         on the second palm's face in its hand frame, the palm's clearance for
         corrections.depth_margin (None: the grasp pose never goes deeper)."""
         super().__init__()
@@ -360,14 +360,19 @@ class HandoverSupervisor(LeafSystem):
         record["seconds"] = time.perf_counter() - start
         return applied, record
 
-    def hand_travel(self, q_start: np.ndarray, q_end: np.ndarray) -> float:
-        """The second hand's straight-line move between two controlled-joint targets (m, the
-        encoders' model)."""
+    def hand_move(self, q_start: np.ndarray, q_end: np.ndarray) -> np.ndarray:
+        """The second hand's displacement (m, in the world, the encoders' model) between two
+        controlled-joint targets."""
         self._set_posture(q_start)
         p_start = self._second_hand_frame.CalcPoseInWorld(self._plant_context).translation()
         self._set_posture(q_end)
         p_end = self._second_hand_frame.CalcPoseInWorld(self._plant_context).translation()
-        return float(np.linalg.norm(p_end - p_start))
+        return p_end - p_start
+
+    def hand_travel(self, q_start: np.ndarray, q_end: np.ndarray) -> float:
+        """The second hand's straight-line move between two controlled-joint targets (m, the
+        encoders' model)."""
+        return float(np.linalg.norm(self.hand_move(q_start, q_end)))
 
     def deepened(self, plan: Plan, X_H1O: RigidTransform) -> tuple[Plan, float]:
         """The plan with the second hand's grasp pose (and the retreat posture's second arm)
@@ -385,11 +390,8 @@ class HandoverSupervisor(LeafSystem):
         extra = deeper_by(float(np.min(self._distances.distances(palm_O))), margin)
         if extra <= 0.0:
             return plan, 0.0
-        self._set_posture(look_point(plan))
-        p_start = self._second_hand_frame.CalcPoseInWorld(self._plant_context).translation()
-        self._set_posture(plan.q_final)
-        p_end = self._second_hand_frame.CalcPoseInWorld(self._plant_context).translation()
-        direction = (p_end - p_start) / np.linalg.norm(p_end - p_start)
+        move = self.hand_move(look_point(plan), plan.q_final)
+        direction = move / np.linalg.norm(move)
         q_base = np.array(plan.q_final, dtype=float)
         arm = self._supervisor.second_arm
         q_final = q_base.copy()
